@@ -1,0 +1,11 @@
+"""Microfacet model formulas, each written once for NumPy and CasADi (``xp`` namespaces).
+
+Submodules: :mod:`~sgdstat.models.fresnel`, :mod:`~sgdstat.models.beckmann`,
+:mod:`~sgdstat.models.ggx`, :mod:`~sgdstat.models.g1_approx`,
+:mod:`~sgdstat.models.distributions`, :mod:`~sgdstat.models.cook_torrance`,
+:mod:`~sgdstat.models.sampling`, and the SGD modules ``sgd`` and ``sgd_table``.
+Import what you need from the submodules; this package imports nothing eagerly so that
+each submodule stays importable on its own.
+"""
+
+__all__: list[str] = []
