@@ -1,0 +1,173 @@
+"""Cook-Torrance BRDF with a pluggable microfacet distribution.
+
+Bagher et al. (2012), supplemental, "The reflectance function"::
+
+    rho(i, o) = rho_d / pi
+              + rho_s / pi * F(theta_d) D(theta_h) G1(theta_i) G1(theta_o) / (cos theta_i cos theta_o)
+
+with the seed Fresnel term :func:`~sgdstat.models.fresnel.fresnel` and ``D``, ``G1`` of
+a :class:`~sgdstat.models.distributions.Distribution`. Angles are the Rusinkiewicz
+``(theta_h, theta_d, phi_d)`` of :mod:`sgdstat.geometry`, radians; ``rho`` is in 1/sr.
+
+Horizon masking: where ``cos theta_i <= 0`` or ``cos theta_o <= 0`` both :func:`brdf`
+and :func:`specular` return exactly 0 (the configuration is not a reflection); no
+division by the vanishing cosines happens there, so values and gradients stay finite.
+
+Shapes: with ``xp=NUMPY``, angles (numeric data) and parameters broadcast like NumPy,
+e.g. parameters of shape ``(nwalkers, 1)`` against angles of shape ``(n,)`` give
+``(nwalkers, n)``. With ``xp=CASADI``, numeric angle arrays of shape ``(n,)`` become
+``(n, 1)`` constant columns, so scalar symbolic parameters give an ``(n, 1)``
+expression; angles may also be CasADi symbols.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from sgdstat.backend import CASADI, NUMPY
+from sgdstat.geometry import cos_theta_io, half_diff_from_dirs
+from sgdstat.models.distributions import get_distribution
+from sgdstat.models.fresnel import fresnel
+
+__all__ = ["brdf", "brdf_dirs", "specular", "diffuse", "visible"]
+
+
+def _angles(xp, *angles):
+    if xp is CASADI:
+        import casadi as ca
+
+        return tuple(
+            a if isinstance(a, (ca.SX, ca.MX, ca.DM)) else ca.DM(np.asarray(a, float).reshape(-1)) for a in angles
+        )
+    return tuple(np.asarray(a, float) if not hasattr(a, "shape") else a for a in angles)
+
+
+def _geometry(theta_h, theta_d, phi_d, xp):
+    cos_i, cos_o = cos_theta_io(theta_h, theta_d, phi_d, xp=xp)
+    vis = xp.minimum(cos_i, cos_o) > 0
+    ci = xp.where(vis, cos_i, 1.0)
+    co = xp.where(vis, cos_o, 1.0)
+    return vis, ci, co
+
+
+def visible(theta_h, theta_d, phi_d, *, xp=NUMPY):
+    """Mask of configurations with ``cos theta_i > 0`` and ``cos theta_o > 0``.
+
+    Parameters
+    ----------
+    theta_h, theta_d, phi_d : array_like
+        Rusinkiewicz angles, radians, broadcastable.
+    xp : Namespace, optional
+
+    Returns
+    -------
+    mask : array_like of bool (NumPy) or 0/1 expression (CasADi)
+    """
+    return _geometry(*_angles(xp, theta_h, theta_d, phi_d), xp)[0]
+
+
+def _specular(dist, params, theta_h, theta_d, vis, ci, co, xp):
+    F = fresnel(xp.cos(theta_d), params["F0"], params["F1"], xp=xp)
+    D = dist.D(theta_h, params, xp=xp)
+    g = dist.G1(xp.arccos(ci), params, xp=xp) * dist.G1(xp.arccos(co), params, xp=xp)
+    val = params["rho_s"] / xp.pi * F * D * g / (ci * co)
+    return xp.where(vis, val, 0.0)
+
+
+def specular(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY):
+    """Specular lobe ``rho_s/pi F D G1(theta_i) G1(theta_o) / (cos_i cos_o)``, 1/sr.
+
+    Parameters
+    ----------
+    model : str or Distribution
+        ``"sgd"``, ``"beckmann"``, ``"ggx"`` or a
+        :class:`~sgdstat.models.distributions.Distribution`.
+    params : mapping
+        ``rho_s, F0, F1`` and the lobe parameters (``rho_d`` is not used).
+    theta_h, theta_d, phi_d : array_like or symbols
+        Rusinkiewicz angles, radians (see the module docstring for shapes).
+    xp : Namespace, optional
+
+    Returns
+    -------
+    array_like
+        0 where ``cos theta_i <= 0`` or ``cos theta_o <= 0``.
+    """
+    dist = get_distribution(model)
+    theta_h, theta_d, phi_d = _angles(xp, theta_h, theta_d, phi_d)
+    vis, ci, co = _geometry(theta_h, theta_d, phi_d, xp)
+    return _specular(dist, params, theta_h, theta_d, vis, ci, co, xp)
+
+
+def diffuse(params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY):
+    """Diffuse term ``rho_d / pi`` (1/sr), 0 where a cosine is not positive.
+
+    Parameters
+    ----------
+    params : mapping
+        Needs ``rho_d``.
+    theta_h, theta_d, phi_d : array_like or symbols
+        Rusinkiewicz angles, radians.
+    xp : Namespace, optional
+    """
+    vis = visible(theta_h, theta_d, phi_d, xp=xp)
+    return xp.where(vis, params["rho_d"] / xp.pi, 0.0)
+
+
+def brdf(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY):
+    """Cook-Torrance BRDF ``rho = rho_d/pi + specular`` in 1/sr.
+
+    Parameters
+    ----------
+    model : str or Distribution
+        ``"sgd"``, ``"beckmann"``, ``"ggx"`` or a Distribution.
+    params : mapping
+        All of ``model``'s ``param_names``: floats, arrays (broadcast against the
+        angles) or CasADi symbols.
+    theta_h, theta_d, phi_d : array_like or symbols
+        Rusinkiewicz angles, radians (numeric data or CasADi symbols).
+    xp : Namespace, optional
+        ``NUMPY`` or ``CASADI``.
+
+    Returns
+    -------
+    rho : array_like
+        NumPy: broadcast shape of parameters and angles. CasADi with ``(n,)`` numeric
+        angles: an ``(n, 1)`` expression. Exactly 0 where ``cos theta_i <= 0`` or
+        ``cos theta_o <= 0``.
+
+    Examples
+    --------
+    >>> p = dict(rho_d=0.1, rho_s=0.5, m=0.2, F0=0.05, F1=0.0)
+    >>> float(brdf("beckmann", p, 0.0, 0.3, 0.0)) > 0.1 / np.pi
+    True
+    """
+    dist = get_distribution(model)
+    theta_h, theta_d, phi_d = _angles(xp, theta_h, theta_d, phi_d)
+    vis, ci, co = _geometry(theta_h, theta_d, phi_d, xp)
+    spec = _specular(dist, params, theta_h, theta_d, vis, ci, co, xp)
+    return xp.where(vis, params["rho_d"] / xp.pi, 0.0) + spec
+
+
+def brdf_dirs(model, params: Mapping[str, Any], wi, wo, *, xp=NUMPY):
+    """Cook-Torrance BRDF for direction pairs.
+
+    Parameters
+    ----------
+    model : str or Distribution
+    params : mapping
+        As in :func:`brdf`.
+    wi, wo : array_like, shape ``(..., 3)``
+        Unit incoming/outgoing directions in the local frame (numeric data).
+    xp : Namespace, optional
+
+    Returns
+    -------
+    rho : array_like
+        As :func:`brdf` for the angles ``half_diff_from_dirs(wi, wo)`` (shape ``(...)``
+        for NumPy).
+    """
+    theta_h, theta_d, phi_d, _ = half_diff_from_dirs(wi, wo)
+    return brdf(model, params, theta_h, theta_d, phi_d, xp=xp)
