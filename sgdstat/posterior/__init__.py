@@ -1,0 +1,36 @@
+"""Bayesian posterior of the BRDF and noise parameters: priors, emcee sampling, diagnostics.
+
+Submodules: :mod:`~sgdstat.posterior.priors` (explicit configurable priors),
+:mod:`~sgdstat.posterior.sampler` (vectorised log posterior in unconstrained
+coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diagnostics`
+(emcee autocorrelation times, ArviZ split R-hat and bulk/tail ESS),
+:mod:`~sgdstat.posterior.summary` (tables, InferenceData), :mod:`~sgdstat.posterior.scale`
+(power-posterior likelihood scale from residual autocorrelation) and
+:mod:`~sgdstat.posterior.sbc` (simulation-based calibration). See ``docs/posterior.md``.
+"""
+
+from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
+from sgdstat.posterior.priors import DEFAULT_PRIORS, Prior
+from sgdstat.posterior.sampler import EnsembleResult, LogPosterior, SamplerConfig, laplace_walkers, run_ensemble
+from sgdstat.posterior.scale import ScaleCorrection, correlation_lengths, scale_correction
+from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table, to_inference_data
+
+__all__ = [
+    "ConvergenceCriteria",
+    "Diagnostics",
+    "diagnose",
+    "DEFAULT_PRIORS",
+    "Prior",
+    "EnsembleResult",
+    "LogPosterior",
+    "SamplerConfig",
+    "laplace_walkers",
+    "run_ensemble",
+    "ScaleCorrection",
+    "correlation_lengths",
+    "scale_correction",
+    "add_derived",
+    "natural_draws",
+    "posterior_table",
+    "to_inference_data",
+]

@@ -1,0 +1,345 @@
+"""Affine-invariant ensemble sampling (emcee) in unconstrained coordinates.
+
+The sampled density of ``z`` (unconstrained, ``array[nwalkers, ndim]``) is
+
+    log p(z) = temper * loglike(theta(z)) + log prior(theta(z)) + log |d theta / d z|,
+
+with ``theta = space.to_natural(z)``; ``temper`` is 1 for the plain posterior and the
+``n_eff / n`` factor of :mod:`sgdstat.posterior.scale` for the power posterior. The
+log-density is vectorised: emcee (``vectorize=True``) passes each half-ensemble of its
+red-blue moves as one ``array[nwalkers/2, ndim]`` and the likelihood is evaluated once
+per call on all walkers inside the prior support.
+
+Runs proceed in chunks of ``chunk`` steps until the chain passes every criterion of
+:func:`sgdstat.posterior.diagnostics.diagnose` (at least ``min_tau_multiple * tau_max``
+long in emcee's integrated autocorrelation time, split R-hat, bulk/tail ESS,
+acceptance) or ``max_steps`` is reached. Chains go to emcee's HDF5 backend when a path is given.
+emcee stores the generator state with every saved step and restores it when a sampler
+is created on an existing file, and the stopping rule is evaluated only at chunk
+boundaries from the stored chain, so an interrupted run resumed with the same
+arguments ends with the same chain as an uninterrupted one (tested).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
+
+__all__ = ["SamplerConfig", "LogPosterior", "laplace_walkers", "EnsembleResult", "run_ensemble"]
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """Settings of :func:`run_ensemble`.
+
+    Attributes
+    ----------
+    nwalkers : int
+        Number of walkers (default 32; must exceed ``2 * ndim``).
+    chunk : int
+        Steps between convergence checks (default 500).
+    max_steps : int
+        Hard limit on the chain length (default 20000).
+    moves : str
+        ``"de"`` (default): emcee's ``DEMove`` with probability 0.8 and
+        ``DESnookerMove`` with 0.2 (ter Braak & Vrugt 2008), about three times shorter
+        autocorrelation times than the stretch move on 7-dimensional correlated
+        Gaussians; ``"stretch"``: Goodman & Weare's stretch move with ``a = 2``.
+    progress : bool
+        Print a line per chunk to stderr (default True).
+    max_init_tries : int
+        Redraws of initial walkers outside the support before shrinking (default 100).
+    criteria : ConvergenceCriteria
+        Stopping and ``converged`` thresholds.
+    """
+
+    nwalkers: int = 32
+    chunk: int = 500
+    max_steps: int = 20000
+    moves: str = "de"
+    progress: bool = True
+    max_init_tries: int = 100
+    criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
+
+    @classmethod
+    def from_config(cls, config: Mapping | None) -> SamplerConfig:
+        """Build from a mapping (e.g. the ``posterior.sampler`` config section).
+
+        Keys are the attribute names; ``criteria`` may be a mapping of
+        :class:`ConvergenceCriteria` fields. Unknown keys raise ``ValueError``.
+        """
+        config = dict(config or {})
+        known = {f.name for f in fields(cls)}
+        unknown = set(config) - known
+        if unknown:
+            raise ValueError(f"unknown sampler settings {sorted(unknown)}")
+        crit = config.pop("criteria", None)
+        if isinstance(crit, Mapping):
+            crit = dict(crit)
+            if "acceptance_range" in crit:
+                crit["acceptance_range"] = tuple(crit["acceptance_range"])
+            config["criteria"] = ConvergenceCriteria(**crit)
+        elif crit is not None:
+            config["criteria"] = crit
+        return cls(**config)
+
+
+class LogPosterior:
+    """Vectorised log posterior density in unconstrained coordinates.
+
+    Parameters
+    ----------
+    loglike : callable
+        ``loglike(natural) -> array[n]`` where ``natural`` maps each name to
+        ``array[n, 1]`` (the contract of ``Likelihood.loglike``).
+    space : object
+        Has ``names``, ``to_natural(z) -> dict of array[n]`` and
+        ``log_jacobian(z) -> array[n]`` for ``z`` of shape ``array[n, ndim]``.
+    prior : Prior
+        Has ``log_prob(natural) -> array[n]`` (``-inf`` outside its support).
+    temper : float, optional
+        Power applied to the likelihood, in (0, 1] (default 1).
+    """
+
+    def __init__(self, loglike: Callable, space, prior, *, temper: float = 1.0):
+        if not 0 < temper <= 1:
+            raise ValueError(f"temper must be in (0, 1], got {temper}")
+        self.loglike = loglike
+        self.space = space
+        self.prior = prior
+        self.temper = float(temper)
+
+    @property
+    def names(self) -> tuple:
+        """Parameter names in coordinate order."""
+        return tuple(self.space.names)
+
+    def __call__(self, z):
+        """Log density of each walker.
+
+        Parameters
+        ----------
+        z : array[n, ndim]
+
+        Returns
+        -------
+        array[n]
+            ``-inf`` outside the prior support or where the likelihood is not finite.
+        """
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        natural = {k: np.asarray(v, dtype=float) for k, v in self.space.to_natural(z).items()}
+        base = np.asarray(self.prior.log_prob(natural), dtype=float) + np.asarray(
+            self.space.log_jacobian(z), dtype=float
+        )
+        out = np.full(z.shape[0], -np.inf)
+        ok = np.isfinite(base)
+        if np.any(ok):
+            sub = {k: np.broadcast_to(v, ok.shape)[ok][:, None] for k, v in natural.items()}
+            ll = np.asarray(self.loglike(sub), dtype=float).reshape(-1)
+            out[ok] = base[ok] + self.temper * ll
+        out[~np.isfinite(out)] = -np.inf
+        return out
+
+
+def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, max_tries: int = 100):
+    """Initial walkers drawn from the Laplace approximation, kept inside the support.
+
+    Draws ``N(mean, cov)``; walkers with a non-finite log density are redrawn up to
+    ``max_tries`` times, then pulled towards ``mean`` by halving their offset until
+    finite (``mean`` itself must have a finite density).
+
+    Parameters
+    ----------
+    mean : array[ndim]
+        Mode (maximum-likelihood point) in unconstrained coordinates.
+    cov : array[ndim, ndim]
+        Laplace covariance in the same coordinates (symmetrised; a small jitter is
+        added when it is not positive definite).
+    nwalkers : int
+    log_prob_fn : callable
+        ``array[n, ndim] -> array[n]``.
+    seed : int or numpy.random.Generator
+    max_tries : int, optional
+
+    Returns
+    -------
+    array[nwalkers, ndim]
+
+    Raises
+    ------
+    ValueError
+        If the log density at ``mean`` is not finite.
+    """
+    rng = np.random.default_rng(seed)
+    mean = np.asarray(mean, dtype=float)
+    cov = np.asarray(cov, dtype=float)
+    cov = 0.5 * (cov + cov.T)
+    if not np.isfinite(log_prob_fn(mean[None, :])[0]):
+        raise ValueError("log density at the starting mode is not finite")
+    jitter = 0.0
+    while True:
+        try:
+            chol = np.linalg.cholesky(cov + jitter * np.eye(mean.size))
+            break
+        except np.linalg.LinAlgError:
+            jitter = max(1e-12, 10 * jitter) * max(1.0, float(np.max(np.abs(np.diag(cov)))))
+    walkers = mean + rng.standard_normal((nwalkers, mean.size)) @ chol.T
+    bad = ~np.isfinite(log_prob_fn(walkers))
+    for _ in range(max_tries):
+        if not np.any(bad):
+            return walkers
+        walkers[bad] = mean + rng.standard_normal((int(bad.sum()), mean.size)) @ chol.T
+        bad = ~np.isfinite(log_prob_fn(walkers))
+    while np.any(bad):
+        walkers[bad] = mean + 0.5 * (walkers[bad] - mean)
+        bad = ~np.isfinite(log_prob_fn(walkers))
+    return walkers
+
+
+@dataclass
+class EnsembleResult:
+    """Chain and diagnostics of one ensemble run.
+
+    Attributes
+    ----------
+    names : tuple of str
+    chain : array[nsteps, nwalkers, ndim]
+        Raw chain in unconstrained coordinates.
+    log_prob : array[nsteps, nwalkers]
+    diagnostics : Diagnostics
+    """
+
+    names: tuple
+    chain: np.ndarray
+    log_prob: np.ndarray
+    diagnostics: Diagnostics
+
+    def kept(self) -> np.ndarray:
+        """Burnt-in and thinned chain, ``array[ndraws, nwalkers, ndim]``."""
+        d = self.diagnostics
+        return self.chain[d.burn :: d.thin]
+
+    def flat(self) -> np.ndarray:
+        """Kept draws of all walkers, ``array[ndraws * nwalkers, ndim]``."""
+        kept = self.kept()
+        return kept.reshape(-1, kept.shape[-1])
+
+
+def _moves(name: str):
+    import emcee
+
+    if name == "de":
+        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+    if name == "stretch":
+        return emcee.moves.StretchMove(a=2.0)
+    raise ValueError(f"unknown moves {name!r}; expected 'de' or 'stretch'")
+
+
+def _make_backend(path, seed):
+    import emcee
+
+    if path is None:
+        return emcee.backends.Backend()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    backend = emcee.backends.HDFBackend(str(path), name="mcmc")
+    if backend.initialized:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            stored = f["mcmc"].attrs.get("sgdstat_seed")
+        if stored is not None and int(stored) != int(seed):
+            raise ValueError(f"{path} was started with seed {stored}, not {seed}")
+    return backend
+
+
+def _record_seed(backend, seed):
+    if hasattr(backend, "filename"):
+        with backend.open("a") as f:
+            f["mcmc"].attrs["sgdstat_seed"] = int(seed)
+
+
+def run_ensemble(
+    log_prob_fn: Callable,
+    initial,
+    names,
+    *,
+    seed: int,
+    config: SamplerConfig | None = None,
+    backend_path=None,
+) -> EnsembleResult:
+    """Run emcee in chunks until converged or ``max_steps``, resuming a stored run.
+
+    Parameters
+    ----------
+    log_prob_fn : callable
+        Vectorised log density ``array[n, ndim] -> array[n]``.
+    initial : array[nwalkers, ndim]
+        Initial walkers (ignored when ``backend_path`` holds a started run).
+    names : sequence of str
+        Parameter names, length ``ndim``.
+    seed : int
+        Seed of emcee's generator (recorded in the HDF5 file; resuming with another
+        seed raises ``ValueError``).
+    config : SamplerConfig, optional
+    backend_path : str or Path, optional
+        emcee HDF5 backend file (group ``mcmc``). Without it the chain stays in memory.
+
+    Returns
+    -------
+    EnsembleResult
+    """
+    import emcee
+
+    config = config or SamplerConfig()
+    initial = np.asarray(initial, dtype=float)
+    nwalkers, ndim = initial.shape
+    if nwalkers != config.nwalkers:
+        raise ValueError(f"{nwalkers} initial walkers but config.nwalkers = {config.nwalkers}")
+    backend = _make_backend(backend_path, seed)
+    sampler = emcee.EnsembleSampler(
+        nwalkers,
+        ndim,
+        log_prob_fn,
+        vectorize=True,
+        backend=backend,
+        moves=_moves(config.moves),
+    )
+    if backend.iteration == 0:
+        _record_seed(backend, seed)
+        state = emcee.State(initial, random_state=np.random.RandomState(seed).get_state())
+        resumed = False
+    else:
+        state = backend.get_last_sample()
+        resumed = True
+    while True:
+        it = backend.iteration
+        if it >= config.max_steps:
+            break
+        if it > 0 and it % config.chunk == 0:
+            diag = diagnose(backend.get_chain(), backend.accepted / it, names, config.criteria)
+            if config.progress:
+                print(
+                    f"[sgdstat.posterior] step {it}/{config.max_steps} "
+                    f"tau_max {np.max(diag.tau):.1f} ({it / np.max(diag.tau):.0f} tau) "
+                    f"acceptance {np.mean(diag.acceptance):.2f}: {diag.reason}",
+                    file=sys.stderr,
+                )
+            if diag.converged:
+                break
+        nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
+        state = sampler.run_mcmc(state, nsteps, progress=False, skip_initial_state_check=resumed)
+    chain = backend.get_chain()
+    acceptance = backend.accepted / backend.iteration
+    return EnsembleResult(
+        names=tuple(names),
+        chain=chain,
+        log_prob=backend.get_log_prob(),
+        diagnostics=diagnose(chain, acceptance, names, config.criteria),
+    )

@@ -1,0 +1,182 @@
+"""Honest likelihood scale for ~1e6 spatially correlated samples: the power posterior.
+
+With an iid likelihood over ~1e6 MERL samples the posterior width is ``O(n**-1/2)`` and
+intervals are decided by model misfit, whose residuals are smooth over the measurement
+grid. Following the coarsened / power posterior of Miller & Dunson (2019, JASA 114,
+"Robust Bayesian inference via coarsening", section 3: the power posterior
+``prior * L**zeta``), the log-likelihood is multiplied by
+
+    temper = n_eff / n,
+
+the fraction of effectively independent samples. ``n_eff`` comes from the
+autocorrelation of the maximum-likelihood residuals on the (theta_h, theta_d, phi_d)
+grid: per axis ``a`` the empirical lag-``l`` autocorrelation ``rho_a(l)`` (pairs of
+occupied cells ``l`` apart along ``a``, no wrap-around), the integrated correlation
+length ``tau_a = 1 + 2 sum_{l=1}^{W_a} rho_a(l)`` summed up to the last lag before
+``rho_a`` first drops to zero or below (Geyer's initial positive sequence, truncated
+at ``max_lag``), and
+
+    n_eff = n / prod_a max(1, tau_a).
+
+For a separable stationary field the variance of a sample mean is
+``sigma**2 / n * prod_a tau_a``, so ``n_eff`` is the number of iid samples with the same
+information about a location parameter. The estimate should use residuals at the
+native grid resolution (every sample of the channel, not a subsample). Methods:
+``"none"`` (temper 1) and ``"power"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["METHODS", "ScaleCorrection", "axis_autocorrelation", "correlation_lengths", "scale_correction"]
+
+METHODS = ("none", "power")
+
+
+def _field(residuals, indices, shape):
+    residuals = np.asarray(residuals, dtype=float).reshape(-1)
+    indices = np.asarray(indices, dtype=np.int64)
+    if indices.shape != (residuals.size, 3):
+        raise ValueError(f"indices must be array[n, 3], got {indices.shape} for n={residuals.size}")
+    if np.any(indices < 0):
+        raise ValueError("grid indices must be non-negative")
+    shape = tuple(int(s) for s in (shape if shape is not None else indices.max(axis=0) + 1))
+    ok = np.isfinite(residuals)
+    field = np.zeros(shape)
+    mask = np.zeros(shape)
+    idx = tuple(indices[ok].T)
+    centred = residuals[ok] - residuals[ok].mean()
+    np.add.at(field, idx, centred)
+    np.add.at(mask, idx, 1.0)
+    if np.any(mask > 1):
+        raise ValueError("several residuals share a grid cell")
+    return field, mask
+
+
+def axis_autocorrelation(field, mask, axis: int, max_lag: int) -> np.ndarray:
+    """Empirical autocorrelation of a masked field along one axis.
+
+    Parameters
+    ----------
+    field : array[n0, n1, n2]
+        Centred residuals, 0 in empty cells.
+    mask : array[n0, n1, n2]
+        1 in occupied cells, 0 elsewhere.
+    axis : int
+    max_lag : int
+
+    Returns
+    -------
+    array[max_lag + 1]
+        ``rho(0) = 1``; ``rho(l)`` is the mean product over occupied pairs ``l`` apart
+        divided by the mean square over occupied cells (``nan`` where no pair exists).
+    """
+    var = np.sum(field**2) / np.sum(mask)
+    rho = np.full(max_lag + 1, np.nan)
+    rho[0] = 1.0
+    n = field.shape[axis]
+    for lag in range(1, min(max_lag, n - 1) + 1):
+        a = np.take(field, np.arange(0, n - lag), axis=axis)
+        b = np.take(field, np.arange(lag, n), axis=axis)
+        pairs = np.sum(np.take(mask, np.arange(0, n - lag), axis=axis) * np.take(mask, np.arange(lag, n), axis=axis))
+        if pairs > 0:
+            rho[lag] = np.sum(a * b) / pairs / var
+    return rho
+
+
+def correlation_lengths(residuals, indices, *, shape=None, max_lag: int | None = None) -> np.ndarray:
+    """Integrated correlation length of residuals along each grid axis.
+
+    Parameters
+    ----------
+    residuals : array[n]
+        Residuals (e.g. standardised maximum-likelihood residuals) of the samples.
+    indices : array[n, 3] of int
+        Grid cell ``(i, j, k)`` of each sample (theta_h, theta_d, phi_d bins).
+    shape : tuple of 3 int, optional
+        Grid shape (default: ``indices.max(axis=0) + 1``).
+    max_lag : int, optional
+        Largest lag summed (default: half the axis length).
+
+    Returns
+    -------
+    array[3]
+        ``tau_a = 1 + 2 * sum of rho_a(l)`` over the initial positive lags, in grid cells.
+    """
+    field, mask = _field(residuals, indices, shape)
+    taus = np.empty(3)
+    for axis in range(3):
+        lag_max = max_lag if max_lag is not None else max(1, field.shape[axis] // 2)
+        rho = axis_autocorrelation(field, mask, axis, lag_max)[1:]
+        stop = np.flatnonzero(~(rho > 0))
+        positive = rho[: stop[0]] if stop.size else rho
+        taus[axis] = 1.0 + 2.0 * float(np.sum(positive))
+    return taus
+
+
+@dataclass(frozen=True)
+class ScaleCorrection:
+    """Effect of the likelihood-scale correction.
+
+    Attributes
+    ----------
+    method : str
+        ``"none"`` or ``"power"``.
+    n : int
+        Number of residuals used (samples of the channel at native resolution).
+    n_eff : float
+        Effective number of independent samples (``n`` for ``"none"``).
+    temper : float
+        Factor multiplying the log-likelihood, ``n_eff / n``.
+    corr_length : array[3] or None
+        Per-axis integrated correlation lengths (``None`` for ``"none"``).
+    """
+
+    method: str
+    n: int
+    n_eff: float
+    temper: float
+    corr_length: np.ndarray | None
+
+    def as_dict(self) -> dict:
+        """JSON-friendly dictionary."""
+        return {
+            "method": self.method,
+            "n": int(self.n),
+            "n_eff": float(self.n_eff),
+            "temper": float(self.temper),
+            "corr_length": None if self.corr_length is None else [float(t) for t in self.corr_length],
+        }
+
+
+def scale_correction(method: str, residuals, indices=None, *, shape=None, max_lag=None) -> ScaleCorrection:
+    """Likelihood temper factor for the chosen method.
+
+    Parameters
+    ----------
+    method : {"none", "power"}
+    residuals : array[n]
+        Maximum-likelihood residuals of every sample of the channel.
+    indices : array[n, 3] of int, optional
+        Grid cells of the residuals (required for ``"power"``).
+    shape, max_lag : optional
+        Passed to :func:`correlation_lengths`.
+
+    Returns
+    -------
+    ScaleCorrection
+    """
+    n = int(np.count_nonzero(np.isfinite(np.asarray(residuals, dtype=float))))
+    if method == "none":
+        return ScaleCorrection("none", n, float(n), 1.0, None)
+    if method != "power":
+        raise ValueError(f"unknown scale method {method!r}; expected one of {METHODS}")
+    if indices is None:
+        raise ValueError("the power posterior needs the grid indices of the residuals")
+    taus = correlation_lengths(residuals, indices, shape=shape, max_lag=max_lag)
+    factor = float(np.prod(np.maximum(taus, 1.0)))
+    n_eff = n / factor
+    return ScaleCorrection("power", n, n_eff, n_eff / n, taus)
