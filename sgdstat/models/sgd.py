@@ -1,0 +1,258 @@
+"""Shifted Gamma microfacet Distribution (SGD) of Bagher, Soler & Holzschuch (EGSR 2012).
+
+Supplemental material, "The SGD normal distribution function"::
+
+    D(theta_m) = chi_[0, pi/2)(theta_m) P22(tan**2 theta_m) / (pi cos**4 theta_m)
+    P22(x)     = K exp(-(alpha + x/alpha)) / (alpha + x/alpha)**p
+    K          = 1 / (alpha Gamma(1 - p, alpha))
+    Lambda     = int_{cot theta}^inf (r tan theta - 1) P2(r) dr,   G1 = 1 / (1 + Lambda)
+    P2(r)      = U(p, p + 1/2, alpha + r**2/alpha) exp(-alpha - r**2/alpha)
+                 / (sqrt(pi alpha) Gamma(1 - p, alpha))
+
+Conventions: ``x = tan**2 theta_m`` is the squared slope of the microfacet normal, so
+``P22(x) / pi`` is the density of the 2-D slope vector and ``int_0^inf P22(x) dx = 1``;
+``P2`` is the density of one slope component. ``alpha > 0`` (dimensionless; ``p = 0`` is
+Beckmann with ``m**2 = alpha``) and ``p >= 0``, including ``p >= 1`` where the order
+``1 - p`` of the upper incomplete gamma function is zero or negative. Angles in radians.
+
+CasADi has no incomplete gamma function, so ``Gamma(1 - p, alpha)`` is a fixed 64-node
+Gauss-Legendre quadrature on the substitution ``t = alpha cosh(v)**2`` (smooth and
+differentiable in ``alpha`` and ``p``, relative error ~1e-14). The exact ``Lambda`` uses
+the isotropic identity (polar coordinates in slope space, ``a = cot theta``)::
+
+    int_a^inf (r - a) P2(r) dr = (1/pi) int_{a**2}^inf P22(x) (sqrt(x - a**2)
+                                  - a arccos(a / sqrt(x))) dx
+
+with the same kind of substitution ``alpha + x/alpha = t0 cosh(v)**2``,
+``t0 = alpha + a**2/alpha``, which makes the integrand analytic in ``v``.
+
+``sgd_K``, ``sgd_P22`` and ``sgd_D`` take ``xp`` (see :mod:`sgdstat.backend`);
+``sgd_P2``, ``sgd_lambda`` and ``sgd_G1`` are NumPy/SciPy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sgdstat.backend import NUMPY
+
+__all__ = ["sgd_K", "sgd_P22", "sgd_D", "sgd_lambda", "sgd_G1"]
+
+_N_NODES = 64
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(_N_NODES)
+#: Gauss-Legendre nodes and weights on [0, 1].
+_NODES = 0.5 * (_GL_X + 1.0)
+_WEIGHTS = 0.5 * _GL_W
+#: Quadratures stop where exp(-(t - t_start)) = exp(-_TAU_MAX) ~ 4e-18.
+_TAU_MAX = 40.0
+#: Beyond cot(theta)**2 / alpha = _T0_ZERO, Lambda < exp(-_T0_ZERO) underflows to 0.
+_T0_ZERO = 1.0e4
+#: Below this q, q - arctan(q) is summed from its Taylor series (no cancellation).
+_Q_SERIES = 0.1
+#: Points per block in the vectorised Lambda quadrature (keeps blocks in cache).
+_BLOCK = 4096
+
+
+def _upper_gamma_1mp(alpha, p, xp):
+    """Upper incomplete gamma Gamma(1 - p, alpha) by fixed quadrature.
+
+    ``Gamma(1 - p, alpha) = int_alpha^inf t**-p exp(-t) dt``; with ``t = alpha cosh(v)**2``,
+    ``dt = alpha sinh(2 v) dv`` and ``v`` in ``[0, acosh(sqrt(1 + 40/alpha))]``.
+    """
+    r = xp.sqrt(_TAU_MAX / alpha)
+    vmax = xp.log(r + xp.sqrt(1.0 + r * r))
+    log_alpha = xp.log(alpha)
+    total = 0.0
+    for s, w in zip(_NODES, _WEIGHTS, strict=True):
+        e = xp.exp(float(s) * vmax)
+        cosh2 = 0.25 * (e + 1.0 / e) ** 2
+        sinh_2v = 0.5 * (e * e - 1.0 / (e * e))
+        t = alpha * cosh2
+        total = total + float(w) * xp.exp(-t - p * (log_alpha + xp.log(cosh2))) * sinh_2v
+    return total * alpha * vmax
+
+
+def sgd_K(alpha, p, xp=NUMPY):
+    """SGD normalisation constant K = 1 / (alpha Gamma(1 - p, alpha)).
+
+    Parameters
+    ----------
+    alpha : float, array_like or symbol
+        SGD alpha > 0 (dimensionless); tested on 1e-6 .. 2.
+    p : float, array_like or symbol
+        SGD p >= 0 (dimensionless), ``p >= 1`` included (order ``1 - p <= 0``).
+    xp : Namespace, optional
+        ``NUMPY`` (default) or ``CASADI`` (symbolic ``alpha``, ``p``).
+
+    Returns
+    -------
+    K : array_like or symbol
+        Broadcast shape of ``alpha`` and ``p``; makes ``int_0^inf P22(x) dx = 1``.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), definition of ``K_{alpha,p}``.
+    ``Gamma(1 - p, alpha)`` is a 64-node Gauss-Legendre quadrature (see the module
+    docstring), so the expression is smooth in both parameters and CasADi can
+    differentiate it.
+    """
+    return 1.0 / (alpha * _upper_gamma_1mp(alpha, p, xp))
+
+
+def sgd_P22(x, alpha, p, xp=NUMPY):
+    """SGD squared-slope density P22(x) = K exp(-(alpha + x/alpha)) (alpha + x/alpha)**-p.
+
+    Parameters
+    ----------
+    x : array_like
+        Squared slope ``tan**2 theta_m >= 0`` (dimensionless).
+    alpha, p : float, array_like or symbol
+        SGD parameters (see :func:`sgd_K`).
+    xp : Namespace, optional
+        ``NUMPY`` (default) or ``CASADI``.
+
+    Returns
+    -------
+    P22 : array_like or symbol
+        Broadcast shape of the inputs; ``int_0^inf P22(x) dx = 1`` and ``P22(x) / pi`` is
+        the density of the 2-D slope vector.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), definition of ``P22``.
+    """
+    t = alpha + x / alpha
+    return sgd_K(alpha, p, xp=xp) * xp.exp(-t - p * xp.log(t))
+
+
+def sgd_D(theta_m, alpha, p, xp=NUMPY):
+    """SGD normal distribution D(theta_m) = chi P22(tan**2 theta_m) / (pi cos**4 theta_m), 1/sr.
+
+    Parameters
+    ----------
+    theta_m : array_like
+        Polar angle of the microfacet normal, radians. ``D = 0`` at and below the horizon
+        (``cos theta_m <= 0``), without NaN.
+    alpha, p : float, array_like or symbol
+        SGD parameters (see :func:`sgd_K`).
+    xp : Namespace, optional
+        ``NUMPY`` (default) or ``CASADI``.
+
+    Returns
+    -------
+    D : array_like or symbol
+        Broadcast shape of the inputs; ``int D cos theta_m d omega = 1`` over the
+        hemisphere.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), "The SGD normal distribution function".
+    """
+    c = xp.cos(theta_m)
+    up = c > 0
+    c = xp.where(up, c, 1.0)
+    s = xp.sin(theta_m)
+    c2 = c * c
+    val = sgd_P22(s * s / c2, alpha, p, xp=xp) / (xp.pi * c2 * c2)
+    return xp.where(up, val, 0.0)
+
+
+def _q_minus_arctan_q(q):
+    """``q - arctan(q)`` for ``q >= 0`` without cancellation at small ``q``."""
+    q2 = q * q
+    series = q * q2 * (1 / 3 - q2 * (1 / 5 - q2 * (1 / 7 - q2 * (1 / 9 - q2 * (
+        1 / 11 - q2 * (1 / 13 - q2 * (1 / 15 - q2 / 17)))))))
+    return np.where(q < _Q_SERIES, series, q - np.arctan(q))
+
+
+def _lambda_block(a, alpha, p, log_k):
+    """Exact Lambda / tan(theta) for 1-D blocks of ``a = cot theta > 0``, ``t0 <= _T0_ZERO``.
+
+    ``Lambda / tan = (alpha/pi) K int_{t0}^inf exp(-t) t**-p h dt`` with ``t = t0 cosh(v)**2``,
+    ``h = sqrt(eps) - a arctan(sqrt(eps)/a)``, ``eps = (a**2 + alpha**2) sinh(v)**2``. The
+    factor ``K exp(-t0) t0**-p`` is taken out in logs so tiny values keep full precision.
+    """
+    a = a[:, None]
+    alpha = alpha[:, None]
+    p = p[:, None]
+    t0 = alpha + a * a / alpha
+    r = np.sqrt(_TAU_MAX / t0)
+    vmax = np.log(r + np.sqrt(1.0 + r * r))
+    e = np.exp(vmax * _NODES)
+    ei = 1.0 / e
+    ch = 0.5 * (e + ei)
+    sh = 0.5 * (e - ei)
+    root = np.sqrt(a * a + alpha * alpha)
+    sqrt_eps = root * sh
+    h = a * _q_minus_arctan_q(sqrt_eps / a)
+    f = np.exp(-t0 * sh * sh - 2.0 * p * np.log(ch)) * h * (2.0 * ch * sh)
+    integral = (f @ _WEIGHTS)[:, None] * vmax
+    pref = np.exp(log_k[:, None] - t0 + (1.0 - p) * np.log(t0)) * alpha / np.pi
+    return (pref * integral)[:, 0]
+
+
+def sgd_lambda(theta, alpha, p):
+    """Exact Smith Lambda(theta) of the SGD, by fixed quadrature (NumPy only).
+
+    Parameters
+    ----------
+    theta : array_like
+        Polar angle of the direction, radians; ``|theta|`` is used. ``Lambda = 0`` at
+        ``theta = 0`` and ``inf`` for ``|theta| >= pi/2`` (at or below the horizon).
+    alpha, p : array_like
+        SGD parameters, ``alpha > 0``, ``p >= 0`` (see :func:`sgd_K`).
+
+    Returns
+    -------
+    Lambda : ndarray
+        float64, broadcast shape of the inputs, ``>= 0``.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), definition of ``Lambda``, rewritten
+    over ``P22`` (module docstring) and integrated with 64 Gauss-Legendre nodes on an
+    alpha-scaled ``cosh`` substitution; absolute error of ``G1`` ~1e-12, about 1e5 points
+    per second on one core. ``K`` is evaluated on the broadcast of ``alpha`` and ``p``
+    only, so tables over a ``theta`` axis pay for it once per parameter pair.
+    """
+    theta = np.abs(np.asarray(theta, dtype=float))
+    alpha_b, p_b = np.broadcast_arrays(np.asarray(alpha, dtype=float),
+                                       np.asarray(p, dtype=float))
+    log_k = -np.log(alpha_b * _upper_gamma_1mp(alpha_b, p_b, NUMPY))
+    theta, alpha_f, p_f, log_k = np.broadcast_arrays(theta, alpha_b, p_b, log_k)
+    shape = theta.shape
+    theta, alpha_f, p_f, log_k = (np.ravel(v) for v in (theta, alpha_f, p_f, log_k))
+    visible = theta < 0.5 * np.pi
+    s = np.sin(theta)
+    a = np.cos(theta) / np.where(s > 0, s, 1.0)
+    compute = visible & (s > 0) & (a <= np.sqrt(_T0_ZERO * alpha_f))
+    out = np.where(visible, 0.0, np.inf)
+    idx = np.flatnonzero(compute)
+    for start in range(0, idx.size, _BLOCK):
+        sel = idx[start:start + _BLOCK]
+        out[sel] = _lambda_block(a[sel], alpha_f[sel], p_f[sel], log_k[sel]) / a[sel]
+    return out.reshape(shape)
+
+
+def sgd_G1(theta, alpha, p):
+    """Exact Smith masking G1(theta) = 1 / (1 + Lambda(theta)) of the SGD (NumPy only).
+
+    Parameters
+    ----------
+    theta : array_like
+        Polar angle of the direction, radians. ``G1 = 1`` at ``theta = 0`` and ``0`` for
+        ``|theta| >= pi/2``; it tends to 0 continuously at the horizon.
+    alpha, p : array_like
+        SGD parameters (see :func:`sgd_K`).
+
+    Returns
+    -------
+    G1 : ndarray
+        float64 in [0, 1], broadcast shape of the inputs.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), definition of ``G1``; ``Lambda`` from
+    :func:`sgd_lambda`.
+    """
+    return 1.0 / (1.0 + sgd_lambda(theta, alpha, p))
