@@ -49,6 +49,8 @@ _TAU_MAX = 40.0
 _T0_ZERO = 1.0e4
 #: Below this q, q - arctan(q) is summed from its Taylor series (no cancellation).
 _Q_SERIES = 0.1
+#: Taylor coefficients of (q - arctan q) / q**3 in powers of q**2.
+_ATAN_SERIES = np.array([(-1) ** k / (2 * k + 3) for k in range(8)])
 #: Points per block in the vectorised Lambda quadrature (keeps blocks in cache).
 _BLOCK = 4096
 
@@ -158,11 +160,14 @@ def sgd_D(theta_m, alpha, p, xp=NUMPY):
 
 
 def _q_minus_arctan_q(q):
-    """``q - arctan(q)`` for ``q >= 0`` without cancellation at small ``q``."""
+    """``q - arctan(q)`` for ``q >= 0`` without cancellation at small ``q``.
+
+    Below ``_Q_SERIES`` the Taylor series ``sum_k (-1)**k q**(2k+3) / (2k+3)`` is summed to
+    ``k = 7`` (truncation ~q**14 relative, < 1e-14).
+    """
     q2 = q * q
-    series = q * q2 * (1 / 3 - q2 * (1 / 5 - q2 * (1 / 7 - q2 * (1 / 9 - q2 * (
-        1 / 11 - q2 * (1 / 13 - q2 * (1 / 15 - q2 / 17)))))))
-    return np.where(q < _Q_SERIES, series, q - np.arctan(q))
+    series = np.polynomial.polynomial.polyval(q2, _ATAN_SERIES)
+    return np.where(q < _Q_SERIES, q * q2 * series, q - np.arctan(q))
 
 
 def _lambda_block(a, alpha, p, log_k):
@@ -216,8 +221,7 @@ def sgd_lambda(theta, alpha, p):
     only, so tables over a ``theta`` axis pay for it once per parameter pair.
     """
     theta = np.abs(np.asarray(theta, dtype=float))
-    alpha_b, p_b = np.broadcast_arrays(np.asarray(alpha, dtype=float),
-                                       np.asarray(p, dtype=float))
+    alpha_b, p_b = np.broadcast_arrays(np.asarray(alpha, dtype=float), np.asarray(p, dtype=float))
     log_k = -np.log(alpha_b * _upper_gamma_1mp(alpha_b, p_b, NUMPY))
     theta, alpha_f, p_f, log_k = np.broadcast_arrays(theta, alpha_b, p_b, log_k)
     shape = theta.shape
@@ -229,7 +233,7 @@ def sgd_lambda(theta, alpha, p):
     out = np.where(visible, 0.0, np.inf)
     idx = np.flatnonzero(compute)
     for start in range(0, idx.size, _BLOCK):
-        sel = idx[start:start + _BLOCK]
+        sel = idx[start : start + _BLOCK]
         out[sel] = _lambda_block(a[sel], alpha_f[sel], p_f[sel], log_k[sel]) / a[sel]
     return out.reshape(shape)
 
