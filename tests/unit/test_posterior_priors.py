@@ -1,0 +1,95 @@
+"""Unit tests of sgdstat.posterior.priors."""
+
+import numpy as np
+import pytest
+from scipy import integrate, stats
+
+from sgdstat.posterior.priors import (
+    DEFAULT_PRIORS,
+    FresnelPolygon,
+    HalfNormal,
+    LogUniform,
+    Prior,
+    Uniform,
+    make_marginal,
+)
+
+SGD_NAMES = ("rho_d", "rho_s", "alpha", "p", "F0", "F1", "sigma")
+
+
+@pytest.mark.parametrize(
+    "dist, lo, hi",
+    [(Uniform(0.0, 4.0), 0.0, 4.0), (LogUniform(1e-6, 2.0), 1e-6, 2.0), (HalfNormal(2.0), 0.0, np.inf)],
+)
+def test_marginal_densities_integrate_to_one(dist, lo, hi):
+    if isinstance(dist, LogUniform):  # integrate in log x: density * x
+        total, _ = integrate.quad(lambda u: np.exp(dist.log_prob(np.exp(u)) + u), np.log(lo), np.log(hi))
+    else:
+        total, _ = integrate.quad(lambda x: np.exp(dist.log_prob(x)), lo, hi)
+    assert total == pytest.approx(1.0, abs=1e-8)
+
+
+@pytest.mark.parametrize(
+    "dist, cdf",
+    [
+        (Uniform(0.0, 4.0), stats.uniform(0, 4).cdf),
+        (LogUniform(1e-6, 2.0), stats.loguniform(1e-6, 2.0).cdf),
+        (HalfNormal(2.0), stats.halfnorm(scale=2.0).cdf),
+    ],
+)
+def test_marginal_samples_follow_density(dist, cdf):
+    x = dist.sample(np.random.default_rng(0), 4000)
+    assert stats.kstest(x, cdf).pvalue > 0.01
+
+
+def test_outside_support_is_minus_inf():
+    assert Uniform(0, 4).log_prob(4.5) == -np.inf
+    assert LogUniform(1e-6, 2).log_prob(0.0) == -np.inf
+    assert HalfNormal(1.0).log_prob(-1e-3) == -np.inf
+    assert FresnelPolygon().log_prob(0.5, -0.6) == -np.inf  # F0 - F1 = 1.1 > 1
+    assert FresnelPolygon().log_prob(11.0, 10.5) == -np.inf  # F0 > f0_max
+
+
+def test_fresnel_polygon_is_normalised_and_samples_inside():
+    f = FresnelPolygon(f0_max=10.0, f_normal_min=-0.1)
+    assert f.area == pytest.approx(11.0)
+    f0, f1 = f.sample(np.random.default_rng(1), 5000)
+    assert np.all(np.isfinite(f.log_prob(f0, f1)))
+    assert np.all(f1 >= -1.0) and np.all(f0 - f1 <= 1.0) and np.all(f0 >= 0)
+    # Monte Carlo normalisation over the bounding box [0, 10] x [-1, 10.1]
+    rng = np.random.default_rng(2)
+    u0, u1 = rng.uniform(0, 10, 200_000), rng.uniform(-1, 10.1, 200_000)
+    mc = np.mean(np.exp(f.log_prob(u0, u1))) * 10 * 11.1
+    assert mc == pytest.approx(1.0, abs=0.02)  # binomial sd of the hit fraction ~ 0.002
+
+
+def test_prior_sums_marginals_and_follows_names():
+    prior = Prior(SGD_NAMES)
+    draws = prior.sample(10, seed=3)
+    assert tuple(draws) == SGD_NAMES
+    lp = prior.log_prob(draws)
+    assert lp.shape == (10,)
+    expected = sum(make_marginal(DEFAULT_PRIORS[n]).log_prob(draws[n]) for n in SGD_NAMES if n[0] != "F")
+    expected = expected + FresnelPolygon(**DEFAULT_PRIORS["fresnel"]).log_prob(draws["F0"], draws["F1"])
+    np.testing.assert_allclose(lp, expected, rtol=1e-14)
+
+
+def test_prior_is_seeded():
+    a, b = Prior(SGD_NAMES).sample(5, seed=7), Prior(SGD_NAMES).sample(5, seed=7)
+    for n in SGD_NAMES:
+        np.testing.assert_array_equal(a[n], b[n])
+
+
+def test_config_overrides_and_errors():
+    prior = Prior(("rho_d", "sigma"), {"rho_d": {"dist": "halfnormal", "scale": 0.5}})
+    assert prior.marginals["rho_d"] == HalfNormal(0.5)
+    with pytest.raises(ValueError, match="no prior"):
+        Prior(("rho_d", "unknown_param"))
+    with pytest.raises(ValueError, match="F0 and F1"):
+        Prior(("F0", "sigma"))
+    with pytest.raises(ValueError, match="unknown prior dist"):
+        make_marginal({"dist": "cauchy", "scale": 1.0})
+    with pytest.raises(ValueError):
+        Uniform(1.0, 1.0)
+    with pytest.raises(ValueError):
+        LogUniform(0.0, 1.0)
