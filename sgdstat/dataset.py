@@ -1,0 +1,471 @@
+"""One measured material, the per-channel samples a fit sees, and data reductions.
+
+A :class:`Material` holds the three channel arrays of a MERL table (BRDF in 1/sr, shape
+``(n_theta_h, n_theta_d, n_phi_d)``, invalid samples negative). :meth:`Material.channel`
+turns one channel into :class:`ChannelData`: flat 1-D columns of the valid samples with
+their Rusinkiewicz angles, ``cos theta_i``, ``cos theta_o`` (from
+:func:`sgdstat.geometry.cos_theta_io`), value, weight, ``count`` and grid indices.
+
+``count`` is how many raw samples a sample stands for (1 for raw data) and ``weight`` is
+the weight of each of those raw samples, so a sum over the raw data is estimated by
+``sum(count * weight * term)``. The reductions :func:`subsample` (stratified, seeded) and
+:func:`bin_average` (coarser grid) set ``count`` so that a likelihood built on reduced data
+stays scaled like one built on all raw samples.
+
+Angles in radians, cuts given in degrees.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from sgdstat.geometry import cos_theta_io
+from sgdstat.merl_io import bin_angles, bin_edges, read_merl
+from sgdstat.reference import CHANNELS
+
+__all__ = [
+    "GRAZING_CUT_DEG",
+    "HORIZON_EPS",
+    "WEIGHTS",
+    "DatasetError",
+    "ChannelData",
+    "Material",
+    "channel_index",
+    "horizon_mask",
+    "bin_solid_angle",
+    "subsample",
+    "bin_average",
+]
+
+GRAZING_CUT_DEG = 80.0
+"""Default cut on theta_i and theta_o, degrees: MERL data are least reliable near grazing
+(few camera pixels per sample, large Fresnel and shadowing effects, and in the
+NBRDF-derived stand-ins large network errors); Ngan et al. (2005) discard theta > 80 deg
+for the same reason."""
+
+HORIZON_EPS = 1e-10
+"""A direction with ``cos theta <= HORIZON_EPS`` counts as at or below the horizon (the
+same threshold as the NBRDF converter, so that directions exactly on the horizon, whose
+cosine rounds to +-1e-17, are classified consistently)."""
+
+WEIGHTS = ("uniform", "solid_angle")
+"""Weighting schemes of :meth:`Material.channel`."""
+
+
+class DatasetError(ValueError):
+    """A channel cannot be turned into fit data (the message names material and channel)."""
+
+
+def channel_index(channel: int | str) -> int:
+    """Channel number 0, 1, 2 from an int or ``"red"``/``"green"``/``"blue"``.
+
+    Raises
+    ------
+    ValueError
+        For any other value.
+    """
+    if isinstance(channel, str) and channel in CHANNELS:
+        return CHANNELS.index(channel)
+    if isinstance(channel, (int, np.integer)) and 0 <= int(channel) < 3:
+        return int(channel)
+    raise ValueError(f"channel must be 0, 1, 2 or one of {CHANNELS}, got {channel!r}")
+
+
+def horizon_mask(cos_i, cos_o) -> np.ndarray:
+    """True where both directions are strictly above the horizon (``cos > HORIZON_EPS``)."""
+    return (np.asarray(cos_i) > HORIZON_EPS) & (np.asarray(cos_o) > HORIZON_EPS)
+
+
+def bin_solid_angle(dims: tuple[int, int, int]) -> np.ndarray:
+    """Measure ``d omega_i d omega_o`` of each MERL bin, in sr^2.
+
+    With ``d omega_i d omega_o = 4 cos theta_d sin theta_d sin theta_h d theta_h d phi_h
+    d theta_d d phi_d`` (the map ``i -> o = 2 (i.h) h - i`` has Jacobian ``4 cos theta_d``,
+    Walter et al. 2007, eq. 14), integrating ``phi_h`` over ``2 pi`` (isotropy) and counting
+    both ``phi_d`` and ``phi_d + pi`` (the fold into ``[0, pi)``), bin ``(i, j, k)`` has
+    measure ``8 pi dphi_d (cos th_i - cos th_{i+1}) (sin^2 td_{j+1} - sin^2 td_j)`` over its
+    cell edges (:func:`sgdstat.merl_io.bin_edges`). The grid totals ``8 pi^2`` (all pairs
+    whose half vector is in the upper hemisphere, including those below the horizon).
+
+    Parameters
+    ----------
+    dims : tuple of int
+        ``(n_theta_h, n_theta_d, n_phi_d)``.
+
+    Returns
+    -------
+    ndarray, shape dims
+    """
+    eh, ed, ep = bin_edges(dims)
+    m_h = np.cos(eh[:-1]) - np.cos(eh[1:])
+    s2 = np.sin(ed) ** 2
+    m_d = s2[1:] - s2[:-1]
+    m_p = np.diff(ep)
+    return 8.0 * np.pi * m_h[:, None, None] * m_d[None, :, None] * m_p[None, None, :]
+
+
+_COLUMNS = ("theta_h", "theta_d", "phi_d", "cos_i", "cos_o", "value", "weight", "count")
+_INDICES = ("i", "j", "k")
+
+
+@dataclass(frozen=True)
+class ChannelData:
+    """The samples of one channel a fit sees; all columns are 1-D arrays of length ``n``.
+
+    Attributes
+    ----------
+    material : str
+        Material name.
+    channel : int
+        0, 1, 2 = red, green, blue.
+    dims : tuple of int
+        The grid that ``i, j, k`` index (the file's, or a coarser one after
+        :func:`bin_average`).
+    theta_h, theta_d, phi_d : ndarray, shape (n,), radians
+        Rusinkiewicz angles of each sample (``phi_d`` in ``[0, pi)``).
+    cos_i, cos_o : ndarray, shape (n,)
+        Cosines of the incoming and outgoing polar angles (``> HORIZON_EPS`` for the
+        samples of :meth:`Material.channel`; :func:`bin_average` recomputes them at the
+        mean angles).
+    value : ndarray, shape (n,), 1/sr
+        Measured BRDF (non-negative, finite).
+    weight : ndarray, shape (n,)
+        Weight of each raw sample this sample stands for (1 for ``"uniform"``, sr^2 for
+        ``"solid_angle"``).
+    count : ndarray, shape (n,), float
+        Number of raw samples this sample stands for (1 for raw data).
+    i, j, k : ndarray of int64, shape (n,)
+        Grid indices into ``dims`` (for residual maps and autocorrelations).
+    """
+
+    material: str
+    channel: int
+    dims: tuple[int, int, int]
+    theta_h: np.ndarray = field(repr=False)
+    theta_d: np.ndarray = field(repr=False)
+    phi_d: np.ndarray = field(repr=False)
+    cos_i: np.ndarray = field(repr=False)
+    cos_o: np.ndarray = field(repr=False)
+    value: np.ndarray = field(repr=False)
+    weight: np.ndarray = field(repr=False)
+    count: np.ndarray = field(repr=False)
+    i: np.ndarray = field(repr=False)
+    j: np.ndarray = field(repr=False)
+    k: np.ndarray = field(repr=False)
+
+    def __post_init__(self):
+        n = len(self.value)
+        for name in _COLUMNS + _INDICES:
+            col = getattr(self, name)
+            if col.ndim != 1 or len(col) != n:
+                raise ValueError(
+                    f"ChannelData column {name} has shape {col.shape}, expected ({n},)"
+                )
+
+    def __len__(self) -> int:
+        return len(self.value)
+
+    @property
+    def channel_name(self) -> str:
+        """``"red"``, ``"green"`` or ``"blue"``."""
+        return CHANNELS[self.channel]
+
+    @property
+    def n_raw(self) -> float:
+        """Number of raw samples represented, ``sum(count)``."""
+        return float(self.count.sum())
+
+    def take(self, index: np.ndarray, **replace) -> ChannelData:
+        """A new ``ChannelData`` with the samples ``index`` (integer array or boolean mask).
+
+        Keyword arguments replace whole columns (already indexed) or ``dims``.
+        """
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        for name in _COLUMNS + _INDICES:
+            kw[name] = kw[name][index]
+        kw.update(replace)
+        return ChannelData(**kw)
+
+
+@dataclass(frozen=True)
+class Material:
+    """One measured material: the three channel arrays of a MERL table.
+
+    Attributes
+    ----------
+    name : str
+        Material name (the file stem when read from a file).
+    path : Path or None
+        The file it was read from (None for in-memory data, e.g. synthetic).
+    dims : tuple of int
+        ``(n_theta_h, n_theta_d, n_phi_d)``.
+    values : ndarray, shape (3, n_theta_h, n_theta_d, n_phi_d), 1/sr
+        Red, green and blue BRDF tables; negative entries are invalid samples.
+    """
+
+    name: str
+    path: Path | None
+    dims: tuple[int, int, int]
+    values: np.ndarray = field(repr=False)
+
+    def __post_init__(self):
+        if self.values.shape != (3, *self.dims):
+            raise ValueError(f"values have shape {self.values.shape}, dims are {self.dims}")
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, name: str | None = None) -> Material:
+        """Read a MERL ``.binary`` file (see :func:`sgdstat.merl_io.read_merl`).
+
+        Parameters
+        ----------
+        path : str or path-like
+        name : str, optional
+            Material name; default the file name without its extension.
+        """
+        path = Path(path)
+        values = read_merl(path)
+        return cls(name or path.stem, path, tuple(values.shape[1:]), values)
+
+    def summary(self) -> dict:
+        """Dims and per-channel statistics of the valid (non-negative) entries.
+
+        Returns
+        -------
+        dict
+            ``{"name", "path", "dims", "channels": {color: {"n_valid", "min", "max",
+            "median"}}}``; statistics in 1/sr (None for a channel without valid entries).
+        """
+        channels = {}
+        for c, color in enumerate(CHANNELS):
+            v = self.values[c][self.values[c] >= 0]
+            stats = (float(v.min()), float(v.max()), float(np.median(v))) if v.size else (None,) * 3
+            channels[color] = dict(zip(("min", "max", "median"), stats, strict=True))
+            channels[color]["n_valid"] = int(v.size)
+        return {
+            "name": self.name,
+            "path": None if self.path is None else str(self.path),
+            "dims": list(self.dims),
+            "channels": channels,
+        }
+
+    def channel(
+        self,
+        channel: int | str,
+        *,
+        grazing_cut_deg: float | None = GRAZING_CUT_DEG,
+        theta_d_cut_deg: float | None = None,
+        weights: str = "uniform",
+    ) -> ChannelData:
+        """Valid samples of one channel inside the cuts, as flat columns.
+
+        Samples that are invalid in the file (negative), or whose incoming or outgoing
+        direction is at or below the horizon (``cos <= HORIZON_EPS``), are always dropped.
+        Like the horizon, the cuts are strict and samples on a cut (within
+        ``HORIZON_EPS`` in cosine, resp. radians, as rounding leaves them) are dropped.
+
+        Parameters
+        ----------
+        channel : int or str
+            0/1/2 or ``"red"``/``"green"``/``"blue"``.
+        grazing_cut_deg : float or None, default 80
+            Keep only ``theta_i < cut`` and ``theta_o < cut`` (degrees): grazing data are
+            the least reliable (see :data:`GRAZING_CUT_DEG`). None keeps everything above
+            the horizon.
+        theta_d_cut_deg : float or None, default None
+            Keep only ``theta_d < cut`` (degrees). Off by default; useful because the
+            NBRDF stand-ins and the MERL gantry are both unreliable at ``theta_d > 85``
+            deg, where Fresnel makes the values large.
+        weights : {"uniform", "solid_angle"}, default "uniform"
+            ``"uniform"``: every sample weighs 1, the usual least-squares choice on MERL
+            data (each measured sample is one observation). ``"solid_angle"``: the
+            measure ``d omega_i d omega_o`` of the sample's bin (:func:`bin_solid_angle`,
+            sr^2), so sums approximate integrals over direction pairs and the
+            quadratically refined specular bins do not dominate.
+
+        Returns
+        -------
+        ChannelData
+            ``count`` = 1 and ``(i, j, k)`` the file's grid indices, in C order.
+
+        Raises
+        ------
+        DatasetError
+            If the channel has a non-finite value, no valid sample inside the cuts, or only
+            zeros there (the message names material and channel).
+        """
+        c = channel_index(channel)
+        if weights not in WEIGHTS:
+            raise ValueError(f"weights must be one of {WEIGHTS}, got {weights!r}")
+        where = f"material {self.name!r}, channel {CHANNELS[c]}"
+        table = self.values[c]
+        finite = np.isfinite(table)
+        if not finite.all():
+            raise DatasetError(f"{where}: {np.count_nonzero(~finite)} non-finite values")
+
+        th, td, pd = bin_angles(self.dims)
+        cos_i, cos_o = cos_theta_io(th[:, None, None], td[None, :, None], pd[None, None, :])
+        keep = (table >= 0) & horizon_mask(cos_i, cos_o)
+        if grazing_cut_deg is not None:
+            lim = np.cos(np.radians(grazing_cut_deg)) + HORIZON_EPS
+            keep &= (cos_i > lim) & (cos_o > lim)
+        if theta_d_cut_deg is not None:
+            keep &= (td < np.radians(theta_d_cut_deg) - HORIZON_EPS)[None, :, None]
+        cuts = f"grazing cut {grazing_cut_deg} deg, theta_d cut {theta_d_cut_deg} deg"
+        if not keep.any():
+            raise DatasetError(f"{where}: no valid sample inside the cuts ({cuts})")
+        value = table[keep]
+        if not value.any():
+            raise DatasetError(f"{where}: all {value.size} valid samples are zero ({cuts})")
+
+        i, j, k = np.nonzero(keep)
+        if weights == "solid_angle":
+            weight = bin_solid_angle(self.dims)[keep]
+        else:
+            weight = np.ones(value.size)
+        return ChannelData(
+            material=self.name,
+            channel=c,
+            dims=self.dims,
+            theta_h=th[i],
+            theta_d=td[j],
+            phi_d=pd[k],
+            cos_i=cos_i[keep],
+            cos_o=cos_o[keep],
+            value=value,
+            weight=weight,
+            count=np.ones(value.size),
+            i=i.astype(np.int64),
+            j=j.astype(np.int64),
+            k=k.astype(np.int64),
+        )
+
+
+def subsample(data: ChannelData, n: int, *, seed: int) -> ChannelData:
+    """Deterministic stratified subsample of ``n`` samples that keeps the specular peak.
+
+    The strata are the ``theta_h`` bins (index ``i``). Every stratum present keeps at least
+    one sample, and the ``n`` samples are spread as evenly as the strata allow
+    ("water-filling": a stratum keeps ``min(N_b, q)`` samples, ``q`` as large as fits in
+    ``n``; leftovers go to the lowest ``theta_h`` strata first). MERL's ``theta_h`` bins are
+    quadratically refined near 0, so the specular peak lives in the first few, narrow,
+    bins; a uniform random subsample can miss or thin them by chance, this one cannot.
+    Strata that the horizon or the cuts have partly emptied (large ``theta_h``) keep a
+    larger share than under proportional allocation. Within a stratum the samples are
+    drawn without replacement with ``numpy.random.default_rng(seed)`` and kept in their
+    original order.
+
+    Parameters
+    ----------
+    data : ChannelData
+    n : int
+        Number of samples to keep; at least the number of strata. If ``n >= len(data)``
+        the data are returned unchanged.
+    seed : int
+        Seed of the generator; the same seed gives the same subsample.
+
+    Returns
+    -------
+    ChannelData
+        Each kept sample's ``count`` is multiplied by ``(sum of count in its stratum) /
+        (sum of count kept in its stratum)``, so ``n_raw`` is preserved per stratum.
+
+    Raises
+    ------
+    ValueError
+        If ``n`` is smaller than the number of ``theta_h`` strata.
+    """
+    if n >= len(data):
+        return data
+    strata, inverse, sizes = np.unique(data.i, return_inverse=True, return_counts=True)
+    if n < strata.size:
+        raise ValueError(
+            f"cannot keep every theta_h bin: n = {n} is less than the {strata.size} strata"
+        )
+    # largest q with sum(min(sizes, q)) <= n, then leftovers to the lowest strata
+    q = 1
+    hi = int(sizes.max())
+    while q < hi:
+        mid = (q + hi + 1) // 2
+        if np.minimum(sizes, mid).sum() <= n:
+            q = mid
+        else:
+            hi = mid - 1
+    alloc = np.minimum(sizes, q)
+    room = np.flatnonzero(alloc < sizes)
+    alloc[room[: n - int(alloc.sum())]] += 1
+
+    rng = np.random.default_rng(seed)
+    order = np.argsort(inverse, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    picked = []
+    for b in range(strata.size):
+        members = order[starts[b] : starts[b + 1]]
+        picked.append(np.sort(rng.choice(members, size=int(alloc[b]), replace=False)))
+    index = np.sort(np.concatenate(picked))
+
+    total = np.bincount(inverse, weights=data.count, minlength=strata.size)
+    kept = np.bincount(inverse[index], weights=data.count[index], minlength=strata.size)
+    count = data.count[index] * (total / kept)[inverse[index]]
+    return data.take(index, count=count)
+
+
+def bin_average(data: ChannelData, factors: tuple[int, int, int]) -> ChannelData:
+    """Average the samples onto a coarser grid, merging ``factors`` bins per axis.
+
+    Coarse bin ``(I, J, K) = (i // f_h, j // f_d, k // f_p)`` (the last coarse bin of an
+    axis may be partial). Within a coarse bin the value and the three angles are averaged
+    with weights ``count * weight`` (for ``"solid_angle"`` weights: the integral mean over
+    the cell), ``cos_i``/``cos_o`` are recomputed from the mean angles, ``count`` is the
+    sum of counts and ``weight`` is the mean weight per raw sample, so ``count * weight``
+    is the total weight of the merged samples. Evaluating a model at the mean angles
+    approximates its cell average to second order in the cell size.
+
+    Parameters
+    ----------
+    data : ChannelData
+    factors : tuple of int
+        ``(f_h, f_d, f_p)``, each >= 1.
+
+    Returns
+    -------
+    ChannelData
+        On the grid ``dims = ceil(data.dims / factors)``, one sample per occupied coarse
+        bin, in C order of ``(I, J, K)``.
+    """
+    factors = tuple(int(f) for f in factors)
+    if len(factors) != 3 or min(factors) < 1:
+        raise ValueError(f"factors must be three integers >= 1, got {factors}")
+    dims = tuple(-(-d // f) for d, f in zip(data.dims, factors, strict=True))
+    big_i, big_j, big_k = data.i // factors[0], data.j // factors[1], data.k // factors[2]
+    flat = np.ravel_multi_index((big_i, big_j, big_k), dims)
+    cells, inverse = np.unique(flat, return_inverse=True)
+    w = data.count * data.weight
+    sum_w = np.bincount(inverse, weights=w)
+
+    def mean(col):
+        return np.bincount(inverse, weights=w * col) / sum_w
+
+    count = np.bincount(inverse, weights=data.count)
+    th, td, pd = mean(data.theta_h), mean(data.theta_d), mean(data.phi_d)
+    cos_i, cos_o = cos_theta_io(th, td, pd)
+    ci, cj, ck = np.unravel_index(cells, dims)
+    return ChannelData(
+        material=data.material,
+        channel=data.channel,
+        dims=dims,
+        theta_h=th,
+        theta_d=td,
+        phi_d=pd,
+        cos_i=cos_i,
+        cos_o=cos_o,
+        value=mean(data.value),
+        weight=sum_w / count,
+        count=count,
+        i=ci.astype(np.int64),
+        j=cj.astype(np.int64),
+        k=ck.astype(np.int64),
+    )
