@@ -1,0 +1,53 @@
+"""Unit tests of sgdstat.posterior.diagnostics."""
+
+import arviz as az
+import numpy as np
+import pytest
+from emcee.autocorr import integrated_time
+
+from sgdstat.posterior.diagnostics import ConvergenceCriteria, autocorr_times, burn_and_thin, diagnose
+
+
+def iid_chain(nsteps=2000, nwalkers=16, ndim=2, seed=0):
+    return np.random.default_rng(seed).standard_normal((nsteps, nwalkers, ndim))
+
+
+def test_autocorr_is_emcee_estimate():
+    chain = iid_chain()
+    np.testing.assert_array_equal(autocorr_times(chain), integrated_time(chain, tol=0, quiet=True))
+
+
+def test_iid_chain_converges_and_matches_arviz():
+    chain = iid_chain()
+    d = diagnose(chain, np.full(16, 0.4), ("a", "b"))
+    assert d.converged and d.reason == "converged"
+    assert np.all(np.abs(d.tau - 1.0) < 0.2)
+    kept = chain[d.burn :: d.thin]
+    ds = az.convert_to_dataset({"a": kept[:, :, 0].T, "b": kept[:, :, 1].T})
+    assert d.rhat[0] == pytest.approx(float(az.rhat(ds)["a"]), rel=1e-12)
+    assert d.ess_bulk[1] == pytest.approx(float(az.ess(ds, method="bulk")["b"]), rel=1e-12)
+    assert d.ess_tail[0] == pytest.approx(float(az.ess(ds, method="tail")["a"]), rel=1e-12)
+    out = d.as_dict()
+    assert set(out["tau"]) == {"a", "b"} and out["converged"]
+
+
+def test_short_correlated_chain_is_flagged_with_reason():
+    rng = np.random.default_rng(1)
+    walk = np.cumsum(rng.standard_normal((300, 8, 1)), axis=0)  # random walk: huge tau
+    d = diagnose(walk, np.full(8, 0.05), ("x",))
+    assert not d.converged
+    assert "tau_max" in d.reason and "R-hat x=" in d.reason and "acceptance" in d.reason
+
+
+def test_burn_and_thin_rules():
+    crit = ConvergenceCriteria()
+    burn, thin = burn_and_thin(np.array([10.0, 20.0]), 5000, crit)
+    assert burn == 60 and thin == 5
+    assert burn_and_thin(np.array([1000.0]), 100, crit)[0] == 50  # capped at half
+    with pytest.raises(ValueError, match="burn_tau"):
+        ConvergenceCriteria(burn_tau=2.0)
+
+
+def test_name_count_must_match():
+    with pytest.raises(ValueError, match="names"):
+        diagnose(iid_chain(ndim=2), np.full(16, 0.4), ("a",))

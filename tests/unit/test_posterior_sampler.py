@@ -1,0 +1,93 @@
+"""Unit tests of sgdstat.posterior.sampler (API behaviour and error cases)."""
+
+import numpy as np
+import pytest
+
+from sgdstat.fit.transforms import parameter_space
+from sgdstat.posterior.priors import Prior
+from sgdstat.posterior.sampler import LogPosterior, SamplerConfig, laplace_walkers, run_ensemble
+
+
+def std_normal(z):
+    return -0.5 * np.sum(np.asarray(z) ** 2, axis=-1)
+
+
+def test_config_from_mapping():
+    cfg = SamplerConfig.from_config(
+        {"nwalkers": 24, "chunk": 100, "criteria": {"rhat_max": 1.02, "acceptance_range": [0.05, 0.95]}}
+    )
+    assert cfg.nwalkers == 24 and cfg.chunk == 100
+    assert cfg.criteria.rhat_max == 1.02 and cfg.criteria.acceptance_range == (0.05, 0.95)
+    with pytest.raises(ValueError, match="unknown sampler settings"):
+        SamplerConfig.from_config({"nwalker": 3})
+
+
+def test_laplace_walkers_stay_in_support_and_are_seeded():
+    def half_space(z):  # support x0 > 0.5, mean at 1: many N(1, 1) draws fall outside
+        return np.where(z[:, 0] > 0.5, std_normal(z - 1.0), -np.inf)
+
+    a = laplace_walkers(np.ones(2), np.eye(2), 32, half_space, seed=4)
+    b = laplace_walkers(np.ones(2), np.eye(2), 32, half_space, seed=4)
+    assert a.shape == (32, 2)
+    np.testing.assert_array_equal(a, b)
+    assert np.all(a[:, 0] > 0.5)
+    c = laplace_walkers(np.ones(2), np.eye(2), 32, half_space, seed=4, max_tries=0)
+    assert np.all(c[:, 0] > 0.5)  # shrinking towards the mode
+    with pytest.raises(ValueError, match="not finite"):
+        laplace_walkers(np.zeros(2), np.eye(2), 8, half_space, seed=0)
+
+
+def test_log_posterior_adds_prior_jacobian_and_tempered_likelihood():
+    space = parameter_space("sgd", "gaussian_cbrt")
+    prior = Prior(space.names)
+    calls = []
+
+    def loglike(natural):
+        calls.append(natural["alpha"].shape)
+        return -np.ones(natural["alpha"].shape[0]) * 10.0
+
+    z = space.to_unconstrained(prior.sample(6, seed=2))
+    post = LogPosterior(loglike, space, prior, temper=0.25)
+    out = post(z)
+    nat = space.to_natural(z)
+    np.testing.assert_allclose(out, prior.log_prob(nat) + space.log_jacobian(z) - 2.5, rtol=1e-13)
+    assert calls == [(6, 1)]  # one batched call with (nw, 1) columns
+    assert post.names == space.names
+
+
+def test_log_posterior_skips_likelihood_outside_prior():
+    space = parameter_space("ggx", "gaussian_cbrt")
+    prior = Prior(space.names, {"fresnel": {"f0_max": 1.0, "f_normal_min": 0.0}})
+    nat = prior.sample(4, seed=1)
+    nat["F0"] = np.array([0.5, 2.0, 0.5, 0.5])  # second walker outside F0 <= 1
+    seen = []
+
+    def loglike(natural):
+        seen.append(natural["F0"].ravel().copy())
+        return np.zeros(natural["F0"].shape[0])
+
+    out = LogPosterior(loglike, space, prior)(space.to_unconstrained(nat))
+    assert out[1] == -np.inf and np.all(np.isfinite(out[[0, 2, 3]]))
+    assert seen[0].size == 3
+    with pytest.raises(ValueError, match="temper"):
+        LogPosterior(loglike, space, prior, temper=0.0)
+
+
+def test_run_rejects_other_seed_on_resume(tmp_path):
+    cfg = SamplerConfig(nwalkers=8, chunk=20, max_steps=20, progress=False)
+    init = np.random.default_rng(0).standard_normal((8, 2))
+    path = tmp_path / "chain.h5"
+    run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg, backend_path=path)
+    with pytest.raises(ValueError, match="seed"):
+        run_ensemble(std_normal, init, ("a", "b"), seed=2, config=cfg, backend_path=path)
+    with pytest.raises(ValueError, match="nwalkers"):
+        run_ensemble(std_normal, init[:6], ("a", "b"), seed=1, config=cfg)
+
+
+def test_max_steps_stops_unconverged_run():
+    cfg = SamplerConfig(nwalkers=8, chunk=25, max_steps=60, progress=False)
+    init = np.random.default_rng(0).standard_normal((8, 2))
+    res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg)
+    assert res.chain.shape == (60, 8, 2) and res.log_prob.shape == (60, 8)
+    assert not res.diagnostics.converged
+    assert res.flat().shape[1] == 2
