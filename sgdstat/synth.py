@@ -1,0 +1,296 @@
+"""Synthetic MERL-format data: a Cook-Torrance model on a MERL grid, with known noise.
+
+The noise-free table is :func:`sgdstat.models.cook_torrance.brdf` at the bin angles of
+:func:`sgdstat.merl_io.bin_angles`. Observed values are
+
+    obs = model * exp(eps + g)
+
+* ``eps`` - independent per sample: ``sigma * N(0, 1)`` (``"lognormal"``, so ``log obs``
+  is normal around ``log model`` and ``model`` is the median), ``sigma * t_dof``
+  (``"student-t"``; ``sigma`` is the scale, the standard deviation is
+  ``sigma * sqrt(dof / (dof - 2))``) or 0 (``"none"``);
+* ``g`` - optional smooth, spatially correlated component: a stationary Gaussian random
+  field over the ``(theta_h, theta_d)`` bin indices (shared by all ``phi_d`` of a bin),
+  with standard deviation ``corr_sigma`` and correlation ``exp(-r^2 / (2 L^2))`` at a
+  distance of ``r`` bins (:func:`gaussian_random_field`), independent per channel.
+
+Bins where ``cos theta_i`` or ``cos theta_o`` is at or below the horizon
+(``<= sgdstat.dataset.HORIZON_EPS``) are stored invalid (negative) as in MERL files, and a
+``dropout`` fraction of the other samples, drawn at random, too. Everything is drawn from
+``numpy.random.default_rng`` seeded per channel from one seed, so the same seed gives the
+same bytes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from sgdstat.dataset import HORIZON_EPS, Material
+from sgdstat.geometry import cos_theta_io
+from sgdstat.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
+from sgdstat.models.cook_torrance import brdf
+from sgdstat.reference import CHANNELS, published_params
+
+__all__ = [
+    "MODELS",
+    "NOISE_KINDS",
+    "NoiseModel",
+    "sgd_half_max_slope2",
+    "params_from_sgd",
+    "material_params",
+    "gaussian_random_field",
+    "synthesize",
+]
+
+MODELS = ("sgd", "beckmann", "ggx")
+NOISE_KINDS = ("lognormal", "student-t", "none")
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """How synthetic observations scatter around the model (see the module docstring).
+
+    Attributes
+    ----------
+    kind : {"lognormal", "student-t", "none"}, default "lognormal"
+        Distribution of the independent log-residual ``eps``.
+    sigma : float, default 0.05
+        Standard deviation (``"lognormal"``) or scale (``"student-t"``) of ``eps``; about
+        a 5 % multiplicative scatter by default.
+    dof : float or None, default None
+        Degrees of freedom of ``"student-t"`` (required there, > 0).
+    corr_length : float or None, default None
+        Correlation length ``L`` of the correlated component, in bins; None: no component.
+    corr_sigma : float, default 0
+        Standard deviation of the correlated component.
+    dropout : float, default 0
+        Probability that a sample above the horizon is stored invalid, in ``[0, 1)``.
+    """
+
+    kind: str = "lognormal"
+    sigma: float = 0.05
+    dof: float | None = None
+    corr_length: float | None = None
+    corr_sigma: float = 0.0
+    dropout: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in NOISE_KINDS:
+            raise ValueError(f"noise kind must be one of {NOISE_KINDS}, got {self.kind!r}")
+        if self.kind != "none" and not self.sigma >= 0:
+            raise ValueError(f"sigma must be >= 0, got {self.sigma}")
+        if self.kind == "student-t" and not (self.dof is not None and self.dof > 0):
+            raise ValueError(f"student-t noise needs dof > 0, got {self.dof}")
+        if self.corr_length is not None and not self.corr_length > 0:
+            raise ValueError(f"corr_length must be > 0 bins, got {self.corr_length}")
+        if not self.corr_sigma >= 0:
+            raise ValueError(f"corr_sigma must be >= 0, got {self.corr_sigma}")
+        if not 0 <= self.dropout < 1:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+
+
+def sgd_half_max_slope2(alpha: float, p: float) -> float:
+    """Squared slope ``x = tan^2 theta_m`` where the SGD ``P22`` falls to half its peak.
+
+    ``P22(x) / P22(0) = exp(-x / alpha) (1 + x / alpha^2)^-p`` (Bagher et al. 2012,
+    supplemental), so ``x`` solves ``x / alpha + p log(1 + x / alpha^2) = ln 2``; it lies
+    in ``(0, alpha ln 2]`` (equality for ``p = 0``).
+
+    Parameters
+    ----------
+    alpha : float
+        SGD ``alpha > 0``.
+    p : float
+        SGD ``p >= 0``.
+
+    Returns
+    -------
+    float
+        The half-maximum squared slope.
+    """
+    ln2 = np.log(2.0)
+    top = alpha * ln2
+    if p == 0:
+        return top
+
+    def excess(x):
+        return x / alpha + p * np.log1p(x / alpha**2) - ln2
+
+    return brentq(excess, 0.0, top, xtol=1e-15 * top, rtol=4 * np.finfo(float).eps)
+
+
+def params_from_sgd(model: str, sgd_params: Mapping[str, float]) -> dict[str, float]:
+    """Parameters of ``model`` that mimic an SGD parameter set.
+
+    ``rho_d, rho_s, F0, F1`` are copied. The lobe width is matched at half maximum of the
+    squared-slope density: with ``x_half`` from :func:`sgd_half_max_slope2`,
+
+    * Beckmann, ``P22 ~ exp(-x / m^2)``: ``m = sqrt(x_half / ln 2)``, exactly the SGD
+      lobe when ``p = 0`` (SGD with ``p = 0`` is Beckmann with ``m^2 = alpha``);
+    * GGX, ``P22 ~ (1 + x / alpha^2)^-2``: ``alpha = sqrt(x_half / (sqrt 2 - 1))``.
+
+    Matching the half width rather than the slope variance keeps the specular highlight
+    the same size and works for GGX (whose slope variance is infinite) and for the
+    heavy-tailed SGD fits with large ``p``.
+
+    Parameters
+    ----------
+    model : {"sgd", "beckmann", "ggx"}
+    sgd_params : mapping
+        ``rho_d, rho_s, alpha, p, F0, F1``.
+
+    Returns
+    -------
+    dict
+        The parameter names of ``model`` (a copy of the SGD set for ``"sgd"``).
+    """
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    base = {k: float(sgd_params[k]) for k in ("rho_d", "rho_s", "F0", "F1")}
+    if model == "sgd":
+        return {**base, "alpha": float(sgd_params["alpha"]), "p": float(sgd_params["p"])}
+    x_half = sgd_half_max_slope2(float(sgd_params["alpha"]), float(sgd_params["p"]))
+    if model == "beckmann":
+        return {**base, "m": float(np.sqrt(x_half / np.log(2.0)))}
+    return {**base, "alpha": float(np.sqrt(x_half / (np.sqrt(2.0) - 1.0)))}
+
+
+def material_params(model: str, material: str) -> list[dict[str, float]]:
+    """Per-channel parameters of ``model`` for a material of the published SGD table.
+
+    Parameters
+    ----------
+    model : {"sgd", "beckmann", "ggx"}
+    material : str
+        MERL material name in :func:`sgdstat.reference.published_materials`.
+
+    Returns
+    -------
+    list of dict
+        Red, green, blue; derived with :func:`params_from_sgd`.
+
+    Raises
+    ------
+    KeyError
+        If the material is not in the table.
+    """
+    return [params_from_sgd(model, published_params(material, c)) for c in CHANNELS]
+
+
+def gaussian_random_field(
+    shape: tuple[int, int], corr_length: float, sigma: float, rng: np.random.Generator
+) -> np.ndarray:
+    """A stationary Gaussian random field on a 2-D grid with Gaussian correlation.
+
+    Circulant embedding: white noise is filtered by FFT with the square root of the
+    spectrum of the target covariance ``sigma^2 exp(-r^2 / (2 L^2))`` on a grid padded by
+    ``ceil(4 L)`` bins per axis (so the periodic wrap-around leaves a correlation below
+    ``exp(-8)``), then cropped. The field has exactly that covariance in expectation:
+    marginal standard deviation ``sigma``, correlation ``exp(-1/2)`` at ``L`` bins.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(n0, n1)`` grid size.
+    corr_length : float
+        ``L`` in bins (> 0).
+    sigma : float
+        Marginal standard deviation.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    ndarray, shape (n0, n1)
+    """
+    pad = int(np.ceil(4.0 * corr_length))
+    m0, m1 = shape[0] + pad, shape[1] + pad
+    d0 = np.minimum(np.arange(m0), m0 - np.arange(m0))
+    d1 = np.minimum(np.arange(m1), m1 - np.arange(m1))
+    cov = np.exp(-(d0[:, None] ** 2 + d1[None, :] ** 2) / (2.0 * corr_length**2))
+    spectrum = np.maximum(np.fft.rfft2(cov).real, 0.0)
+    white = rng.standard_normal((m0, m1))
+    field = np.fft.irfft2(np.sqrt(spectrum) * np.fft.rfft2(white), s=(m0, m1))
+    return sigma * field[: shape[0], : shape[1]]
+
+
+def _per_channel(params) -> list[Mapping[str, float]]:
+    if isinstance(params, Mapping):
+        return [params] * 3
+    params = list(params)
+    if len(params) != 3 or not all(isinstance(p, Mapping) for p in params):
+        raise ValueError("params must be one mapping or three (red, green, blue)")
+    return params
+
+
+def synthesize(
+    model: str,
+    params: Mapping[str, float] | Sequence[Mapping[str, float]] | str,
+    *,
+    dims: tuple[int, int, int] = MERL_DIMS,
+    noise: NoiseModel = NoiseModel(),
+    seed: int = 0,
+    name: str = "synthetic",
+    progress=None,
+) -> Material:
+    """Synthetic measurement of a Cook-Torrance model on a MERL grid.
+
+    Parameters
+    ----------
+    model : {"sgd", "beckmann", "ggx"}
+    params : mapping, sequence of three mappings, or str
+        One parameter set for all channels, one per channel (red, green, blue), or a
+        material name of the published table (:func:`material_params`).
+    dims : tuple of int, default (90, 90, 180)
+        ``(n_theta_h, n_theta_d, n_phi_d)``.
+    noise : NoiseModel, default ``NoiseModel()`` (log-normal, sigma 0.05)
+    seed : int, default 0
+        Seed; channel ``c`` uses the ``c``-th child of ``numpy.random.SeedSequence(seed)``.
+    name : str, default "synthetic"
+        Material name of the result.
+    progress : callable or None
+        Called with a short message before each long step (e.g. printing to stderr).
+
+    Returns
+    -------
+    Material
+        ``values`` in 1/sr, shape ``(3, *dims)``, invalid samples ``INVALID_STORED``;
+        ``path`` None. Write it with ``sgdstat.merl_io.write_merl(path, m.values)``.
+
+    Raises
+    ------
+    ValueError
+        Unknown model, malformed params, or a non-finite model value above the horizon.
+    KeyError
+        Unknown material name.
+    """
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    per_channel = (
+        material_params(model, params) if isinstance(params, str) else _per_channel(params)
+    )
+    th, td, pd = np.meshgrid(*bin_angles(dims), indexing="ij", sparse=True)
+    cos_i, cos_o = cos_theta_io(th, td, pd)
+    above = (cos_i > HORIZON_EPS) & (cos_o > HORIZON_EPS)
+    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)]
+    values = np.empty((3, *dims))
+    for c, (p, rng) in enumerate(zip(per_channel, rngs, strict=True)):
+        if progress is not None:
+            progress(f"{CHANNELS[c]}: evaluating {model} on a {'x'.join(map(str, dims))} grid")
+        f = np.broadcast_to(brdf(model, p, th, td, pd), dims)
+        if not np.isfinite(f[above]).all():
+            raise ValueError(f"{model} with {dict(p)} is not finite on the {dims} grid")
+        log_noise = np.zeros(dims)
+        if noise.kind == "lognormal":
+            log_noise += noise.sigma * rng.standard_normal(dims)
+        elif noise.kind == "student-t":
+            log_noise += noise.sigma * rng.standard_t(noise.dof, size=dims)
+        if noise.corr_length is not None and noise.corr_sigma > 0:
+            field = gaussian_random_field(dims[:2], noise.corr_length, noise.corr_sigma, rng)
+            log_noise += field[:, :, None]
+        keep = above & (rng.random(dims) >= noise.dropout)
+        values[c] = np.where(keep, f * np.exp(log_noise), INVALID_STORED)
+    return Material(name, None, tuple(dims), values)
