@@ -13,11 +13,11 @@ per call on all walkers inside the prior support.
 Runs proceed in chunks of ``chunk`` steps until the chain passes every criterion of
 :func:`sgdstat.posterior.diagnostics.diagnose` (at least ``min_tau_multiple * tau_max``
 long in emcee's integrated autocorrelation time, split R-hat, bulk/tail ESS,
-acceptance) or ``max_steps`` is reached. Chains go to emcee's HDF5 backend when a path is given.
-emcee stores the generator state with every saved step and restores it when a sampler
-is created on an existing file, and the stopping rule is evaluated only at chunk
-boundaries from the stored chain, so an interrupted run resumed with the same
-arguments ends with the same chain as an uninterrupted one (tested).
+acceptance) or ``max_steps`` is reached. Chains go to an emcee HDF5 backend file (group ``mcmc``) when a path is given,
+written once per chunk. The file stores the generator state of its last step and emcee
+restores it when a sampler is created on an existing file, and the stopping rule is
+evaluated only at chunk boundaries from the stored chain, so an interrupted run resumed
+with the same arguments ends with the same chain as an uninterrupted one (tested).
 """
 
 from __future__ import annotations
@@ -241,6 +241,46 @@ def _moves(name: str):
     raise ValueError(f"unknown moves {name!r}; expected 'de' or 'stretch'")
 
 
+def _chunked_hdf_backend(path):
+    """emcee ``HDFBackend`` that buffers steps in memory and writes them on ``flush()``.
+
+    emcee's backend opens the file on every step (about 10 ms each here); this one
+    writes one chunk per file opening. The file layout is emcee's, readable with
+    ``emcee.backends.HDFBackend(path, name="mcmc", read_only=True)``; an interruption
+    loses at most the unflushed steps, and the stored generator state always belongs to
+    the last stored step, so resuming stays exact.
+    """
+    import emcee
+
+    class ChunkedHDFBackend(emcee.backends.HDFBackend):
+        def __init__(self, filename):
+            super().__init__(filename, name="mcmc")
+            self._buffer = []
+
+        def save_step(self, state, accepted):
+            self._check(state, accepted)
+            self._buffer.append(
+                (np.array(state.coords), np.array(state.log_prob), np.array(accepted), state.random_state)
+            )
+
+        def flush(self):
+            if not self._buffer:
+                return
+            with self.open("a") as f:
+                g = f[self.name]
+                it = g.attrs["iteration"]
+                k = len(self._buffer)
+                g["chain"][it : it + k] = np.stack([b[0] for b in self._buffer])
+                g["log_prob"][it : it + k] = np.stack([b[1] for b in self._buffer])
+                g["accepted"][:] += np.sum([b[2] for b in self._buffer], axis=0)
+                for i, v in enumerate(self._buffer[-1][3]):
+                    g.attrs[f"random_state_{i}"] = v
+                g.attrs["iteration"] = it + k
+            self._buffer = []
+
+    return ChunkedHDFBackend(str(path))
+
+
 def _make_backend(path, seed):
     import emcee
 
@@ -248,7 +288,7 @@ def _make_backend(path, seed):
         return emcee.backends.Backend()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    backend = emcee.backends.HDFBackend(str(path), name="mcmc")
+    backend = _chunked_hdf_backend(path)
     if backend.initialized:
         import h5py
 
@@ -335,6 +375,8 @@ def run_ensemble(
                 break
         nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
         state = sampler.run_mcmc(state, nsteps, progress=False, skip_initial_state_check=resumed)
+        if hasattr(backend, "flush"):
+            backend.flush()
     chain = backend.get_chain()
     acceptance = backend.accepted / backend.iteration
     return EnsembleResult(
