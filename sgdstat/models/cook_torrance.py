@@ -34,22 +34,42 @@ from sgdstat.models.fresnel import fresnel
 __all__ = ["brdf", "brdf_dirs", "specular", "diffuse", "visible"]
 
 
-def _angles(xp, *angles):
-    if xp is CASADI:
-        import casadi as ca
+def _is_symbolic(*values):
+    import casadi as ca
 
-        return tuple(
-            a if isinstance(a, (ca.SX, ca.MX, ca.DM)) else ca.DM(np.asarray(a, float).reshape(-1)) for a in angles
-        )
-    return tuple(np.asarray(a, float) if not hasattr(a, "shape") else a for a in angles)
+    return any(isinstance(v, (ca.SX, ca.MX)) for v in values)
 
 
-def _geometry(theta_h, theta_d, phi_d, xp):
-    cos_i, cos_o = cos_theta_io(theta_h, theta_d, phi_d, xp=xp)
-    vis = xp.minimum(cos_i, cos_o) > 0
-    ci = xp.where(vis, cos_i, 1.0)
-    co = xp.where(vis, cos_o, 1.0)
-    return vis, ci, co
+class _Geometry:
+    """Per-sample data of one set of angles: horizon mask and the guarded cosines.
+
+    Numeric angles are reduced with NumPy once (for ``xp=CASADI`` they are then turned
+    into ``(n, 1)`` constant columns); symbolic angles are handled with ``xp``.
+    """
+
+    def __init__(self, theta_h, theta_d, phi_d, xp):
+        if _is_symbolic(theta_h, theta_d, phi_d):
+            cos_i, cos_o = cos_theta_io(theta_h, theta_d, phi_d, xp=xp)
+            self.vis = xp.minimum(cos_i, cos_o) > 0
+            ci = xp.where(self.vis, cos_i, 1.0)
+            co = xp.where(self.vis, cos_o, 1.0)
+            self.theta_h, self.cos_d = theta_h, xp.cos(theta_d)
+            self.theta_i, self.theta_o = xp.arccos(ci), xp.arccos(co)
+            self.inv_cc = 1.0 / (ci * co)
+            return
+        th, td, pd = (np.asarray(a, float) for a in (theta_h, theta_d, phi_d))
+        if xp is CASADI:
+            th, td, pd = (a.reshape(-1) for a in np.broadcast_arrays(th, td, pd))
+        cos_i, cos_o = cos_theta_io(th, td, pd)
+        vis = np.minimum(cos_i, cos_o) > 0
+        ci = np.where(vis, cos_i, 1.0)
+        co = np.where(vis, cos_o, 1.0)
+        cols = (th, np.cos(td), np.arccos(ci), np.arccos(co), 1.0 / (ci * co), vis)
+        if xp is CASADI:
+            import casadi as ca
+
+            cols = tuple(ca.DM(np.asarray(c, float)) for c in cols)
+        self.theta_h, self.cos_d, self.theta_i, self.theta_o, self.inv_cc, self.vis = cols
 
 
 def visible(theta_h, theta_d, phi_d, *, xp=NUMPY):
@@ -65,15 +85,22 @@ def visible(theta_h, theta_d, phi_d, *, xp=NUMPY):
     -------
     mask : array_like of bool (NumPy) or 0/1 expression (CasADi)
     """
-    return _geometry(*_angles(xp, theta_h, theta_d, phi_d), xp)[0]
+    return _Geometry(theta_h, theta_d, phi_d, xp).vis
 
 
-def _specular(dist, params, theta_h, theta_d, vis, ci, co, xp):
-    F = fresnel(xp.cos(theta_d), params["F0"], params["F1"], xp=xp)
-    D = dist.D(theta_h, params, xp=xp)
-    g = dist.G1(xp.arccos(ci), params, xp=xp) * dist.G1(xp.arccos(co), params, xp=xp)
-    val = params["rho_s"] / xp.pi * F * D * g / (ci * co)
-    return xp.where(vis, val, 0.0)
+def _specular(dist, params, geo, xp):
+    F = fresnel(geo.cos_d, params["F0"], params["F1"], xp=xp)
+    D = dist.D(geo.theta_h, params, xp=xp)
+    if xp is CASADI and not _is_symbolic(geo.theta_i):
+        # one G1 call for both columns: table-based G1 builds its parameter part once
+        import casadi as ca
+
+        n = geo.theta_i.shape[0]
+        g2 = dist.G1(ca.vertcat(geo.theta_i, geo.theta_o), params, xp=xp)
+        g = g2[:n] * g2[n:]
+    else:
+        g = dist.G1(geo.theta_i, params, xp=xp) * dist.G1(geo.theta_o, params, xp=xp)
+    return xp.where(geo.vis, params["rho_s"] / xp.pi * F * D * g * geo.inv_cc, 0.0)
 
 
 def specular(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY):
@@ -95,10 +122,7 @@ def specular(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NU
     array_like
         0 where ``cos theta_i <= 0`` or ``cos theta_o <= 0``.
     """
-    dist = get_distribution(model)
-    theta_h, theta_d, phi_d = _angles(xp, theta_h, theta_d, phi_d)
-    vis, ci, co = _geometry(theta_h, theta_d, phi_d, xp)
-    return _specular(dist, params, theta_h, theta_d, vis, ci, co, xp)
+    return _specular(get_distribution(model), params, _Geometry(theta_h, theta_d, phi_d, xp), xp)
 
 
 def diffuse(params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY):
@@ -144,11 +168,9 @@ def brdf(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY)
     >>> float(brdf("beckmann", p, 0.0, 0.3, 0.0)) > 0.1 / np.pi
     True
     """
-    dist = get_distribution(model)
-    theta_h, theta_d, phi_d = _angles(xp, theta_h, theta_d, phi_d)
-    vis, ci, co = _geometry(theta_h, theta_d, phi_d, xp)
-    spec = _specular(dist, params, theta_h, theta_d, vis, ci, co, xp)
-    return xp.where(vis, params["rho_d"] / xp.pi, 0.0) + spec
+    geo = _Geometry(theta_h, theta_d, phi_d, xp)
+    spec = _specular(get_distribution(model), params, geo, xp)
+    return xp.where(geo.vis, params["rho_d"] / xp.pi, 0.0) + spec
 
 
 def brdf_dirs(model, params: Mapping[str, Any], wi, wo, *, xp=NUMPY):

@@ -108,9 +108,36 @@ def _symbolic(model):
     return dist, sym, ca.vertcat(*[sym[k] for k in dist.param_names])
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_casadi_matches_numpy(model):
+@pytest.fixture(scope="module")
+def numeric_angle_functions():
+    """Per model: 10,000 random angle triples and CasADi Functions of the parameters
+    (value and Jacobian) built once on them, as a fit does."""
     rng = np.random.default_rng(14)
+    out = {}
+    for model in MODELS:
+        dist, sym, pvec = _symbolic(model)
+        ang = _random_angles(rng, 10_000)
+        e = brdf(model, sym, *ang, xp=CASADI)
+        out[model] = (ang, ca.Function("rho", [pvec], [e, ca.jacobian(e, pvec)]))
+    return out
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_casadi_matches_numpy(model, numeric_angle_functions):
+    """10,000 random angle triples, each at 4 random parameter sets."""
+    rng = np.random.default_rng(20)
+    dist = get_distribution(model)
+    ang, f = numeric_angle_functions[model]
+    for _ in range(4):
+        p = {k: v[0] for k, v in _random_params(model, rng, 1).items()}
+        got = np.asarray(f([p[k] for k in dist.param_names])[0]).ravel()
+        np.testing.assert_allclose(got, brdf(model, p, *ang), rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("model", ["beckmann", "ggx"])
+def test_casadi_symbolic_angles_match_numpy(model):
+    """Angles may be symbols too (closed-form lobes); mapped over 10,000 inputs."""
+    rng = np.random.default_rng(19)
     n = 10_000
     dist, sym, pvec = _symbolic(model)
     angs = [ca.SX.sym(s) for s in ("th", "td", "pd")]
@@ -119,8 +146,7 @@ def test_casadi_matches_numpy(model):
     ang = _random_angles(rng, n)
     P = np.vstack([cols[k] for k in dist.param_names])
     got = np.asarray(f(P, *(a[None] for a in ang))).ravel()
-    ref = brdf(model, cols, *ang)
-    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(got, brdf(model, cols, *ang), rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -138,18 +164,14 @@ def test_casadi_numeric_angle_columns(model):
 
 @pytest.mark.parametrize("seed", [16, 17, 18])
 @pytest.mark.parametrize("model", MODELS)
-def test_casadi_gradient_matches_finite_differences(model, seed):
+def test_casadi_gradient_matches_finite_differences(model, seed, numeric_angle_functions):
     rng = np.random.default_rng(seed)
-    n = 400
-    dist, sym, pvec = _symbolic(model)
-    ang = _random_angles(rng, n)
-    angs = [ca.SX.sym(s) for s in ("th", "td", "pd")]
-    e = brdf(model, sym, *angs, xp=CASADI)
-    f = ca.Function("J", [pvec, *angs], [ca.jacobian(e, pvec)])
+    dist = get_distribution(model)
+    ang, f = numeric_angle_functions[model]
+    ang = tuple(a[:1000] for a in ang)
     p = {k: v[0] for k, v in _random_params(model, rng, 1).items()}
     p0 = np.array([p[k] for k in dist.param_names])
-    J = np.asarray(f(p0, *(a[None] for a in ang)))  # (1, npar * n), column blocks per sample
-    J = J.reshape(n, len(p0)).T
+    J = np.asarray(f(p0)[1])[:1000].T  # (npar, n)
     vis = visible(*ang)
     for j, name in enumerate(dist.param_names):
         h = 1e-6 * max(abs(p0[j]), 1e-3)
