@@ -1,0 +1,80 @@
+# sgdstat workflow configuration. Validated against workflow/schemas/config.schema.yaml;
+# every key has a default there, so a user config only needs the keys it changes.
+
+# Where measurements come from.
+#   synthetic: generate MERL-format files from the published SGD table (embedded default;
+#              needs no download). One file per material, see `synthetic` below.
+#   merl:      read <merl_dir>/<material>.binary (real MERL files, or any MERL-format file).
+source: synthetic
+
+# Folder of MERL .binary files, used when source is "merl".
+merl_dir: ""
+
+# Materials to process: a list of names (file stems), or "all" for every .binary file in
+# merl_dir (source: merl) or all 100 published materials (source: synthetic).
+# The default spans metal, plastic, paint and fabric.
+materials:
+  - brass
+  - aluminium
+  - green-plastic
+  - blue-metallic-paint
+  - dark-red-paint
+  - red-fabric
+
+# Synthetic data (source: synthetic): the published SGD parameters of each material, on a
+# MERL grid, with multiplicative noise.
+synthetic:
+  model: sgd              # model that generates the data: sgd, beckmann or ggx
+  grid: [90, 90, 180]     # n_theta_h, n_theta_d, n_phi_d (MERL standard: 90 90 180)
+  noise: lognormal        # lognormal, student-t or none
+  sigma: 0.05             # log-scale noise sd (5% multiplicative noise)
+  dof: 5.0                # Student-t degrees of freedom (noise: student-t)
+  corr_length: 0.0        # correlation length of a smooth noise field, in bins (0: none)
+  corr_sigma: 0.0         # sd of that correlated field (log scale)
+  dropout: 0.0            # fraction of samples marked invalid at random
+  seed: 2012              # base seed; each material gets a seed derived from it and its name
+
+# Sample selection for every fit (see docs/data.md).
+data:
+  grazing_cut_deg: 80.0   # drop samples with theta_i or theta_o above this (MERL is unreliable at grazing)
+  theta_d_cut_deg: 90.0   # drop samples with theta_d above this (90: keep all)
+  weights: uniform        # uniform (each valid sample counts once) or solid_angle (MERL bin measure)
+
+# Maximum-likelihood fits (see docs/likelihood.md).
+fit:
+  models: [sgd, beckmann, ggx]   # models fitted to every material and channel
+  likelihood: gaussian_cbrt      # gaussian_cbrt, student_t_cbrt or log (Loew et al. 2012)
+  subsample: 50000               # samples used by the multi-start search (0: all); the best start is polished on all samples
+  seed: 7                        # seed of the subsample
+
+# Posterior sampling with emcee (see docs/posterior.md).
+posterior:
+  model: sgd              # model whose posterior is sampled (sgd, beckmann or ggx)
+  subsample: 20000        # samples used by the sampler (stratified over theta_h, counts keep the scale)
+  correction: power       # honest-scale correction: power (coarsened posterior, temper n_eff/n) or none
+  nwalkers: 32            # emcee walkers
+  max_steps: 20000        # stop here even if the chain is shorter than 50 tau
+  tau_factor: 50          # converged when the chain is at least this many tau_max long
+  seed: 11
+  priors:
+    rho_scale: 1.0        # half-normal scale of rho_d and rho_s
+    F0_max: 10.0          # upper end of the uniform prior on F0
+
+# Refit of the G1 approximation (lambda, c, k) over the posterior (see docs/g1fit.md).
+g1:
+  draws: 400              # posterior draws of (alpha, p) refitted per channel
+  seed: 13
+
+# Sphere renders and CIEDE2000 maps (see docs/render.md).
+render:
+  enabled: true
+  size: 256               # image side in pixels
+  spp: 64                 # samples per pixel
+  lighting: sky           # sky (gradient with a sun disc) or point
+  seed: 17
+
+# Simulation-based calibration (`snakemake --cores 2 sbc`, see docs/posterior.md).
+sbc:
+  replications: 200
+  grid: [16, 16, 32]
+  seed: 19

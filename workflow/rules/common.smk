@@ -1,0 +1,92 @@
+# Configuration validation, material discovery, input functions and targets.
+import hashlib
+import re
+from pathlib import Path
+
+from snakemake.utils import validate
+
+
+validate(config, schema="../schemas/config.schema.yaml")
+
+CHANNELS = ["red", "green", "blue"]
+PUBLISHED_MATERIALS = None
+
+
+def published_materials():
+    """Material names of the published table (read lazily: sgdstat must be installed)."""
+    global PUBLISHED_MATERIALS
+    if PUBLISHED_MATERIALS is None:
+        from sgdstat.reference import published_materials as _pm
+
+        PUBLISHED_MATERIALS = _pm()
+    return PUBLISHED_MATERIALS
+
+
+def _materials():
+    """Resolve `materials` against the data source, with messages that name the problem."""
+    chosen = config["materials"]
+    if config["source"] == "merl":
+        folder = Path(config["merl_dir"]).expanduser()
+        if not config["merl_dir"] or not folder.is_dir():
+            raise ValueError(
+                f"config: source is 'merl' but merl_dir={config['merl_dir']!r} is not a folder"
+            )
+        found = sorted(p.stem for p in folder.glob("*.binary"))
+        if chosen == "all":
+            if not found:
+                raise ValueError(f"config: no .binary files in merl_dir={str(folder)!r}")
+            return found
+        missing = [m for m in chosen if m not in found]
+        if missing:
+            raise ValueError(
+                f"config: materials {missing} have no <name>.binary in merl_dir={str(folder)!r}"
+            )
+        return list(chosen)
+    if chosen == "all":
+        return published_materials()
+    unknown = [m for m in chosen if m not in published_materials()]
+    if unknown:
+        raise ValueError(
+            f"config: source 'synthetic' needs materials of the published table; unknown: {unknown}"
+        )
+    return list(chosen)
+
+
+MATERIALS = _materials()
+FIT_MODELS = config["fit"]["models"]
+POSTERIOR_MODEL = config["posterior"]["model"]
+
+
+wildcard_constraints:
+    material="|".join(re.escape(m) for m in sorted(MATERIALS)),
+    channel="red|green|blue",
+    model="sgd|beckmann|ggx",
+
+
+def material_seed(base, material):
+    """A seed derived from a base seed and the material name (stable across runs)."""
+    digest = hashlib.sha256(f"{base}:{material}".encode()).hexdigest()
+    return int(digest[:8], 16)
+
+
+def measurement(wildcards):
+    """Path of the MERL-format file of a material."""
+    if config["source"] == "merl":
+        return str(Path(config["merl_dir"]).expanduser() / f"{wildcards.material}.binary")
+    return f"results/data/{wildcards.material}.binary"
+
+
+def all_outputs():
+    """Every final target of the default run."""
+    targets = [
+        "results/tables/sgd_params.csv",
+        "results/tables/g1_params.csv",
+        "results/tables/model_comparison.csv",
+        "results/tables/g1_vs_published.csv",
+        "results/index.html",
+    ]
+    targets += [f"results/tables/{m}_params.csv" for m in FIT_MODELS if m != "sgd"]
+    if any(m in published_materials() for m in MATERIALS):
+        targets.append("results/tables/vs_published.csv")
+    targets += expand("results/reports/{material}.html", material=MATERIALS)
+    return targets

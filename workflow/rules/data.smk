@@ -1,0 +1,38 @@
+# Measurements: synthesise the embedded default, or check the user's MERL files.
+
+
+rule synthesise:
+    output:
+        "results/data/{material}.binary",
+    log:
+        "logs/synthesise/{material}.log",
+    benchmark:
+        "results/benchmarks/synthesise/{material}.tsv"
+    params:
+        synthetic=config["synthetic"],
+        seed=lambda wc: material_seed(config["synthetic"]["seed"], wc.material),
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
+    script:
+        "../scripts/synthesise.py"
+
+
+rule check_data:
+    input:
+        measurement,
+    output:
+        "results/data/{material}.summary.json",
+    log:
+        "logs/check_data/{material}.log",
+    benchmark:
+        "results/benchmarks/check_data/{material}.tsv"
+    params:
+        data=config["data"],
+    threads: 1
+    resources:
+        mem_mb=1500,
+        runtime=10,
+    script:
+        "../scripts/check_data.py"

@@ -1,0 +1,41 @@
+# Refit of the shadowing approximation G1 ~ (lambda, c, k, theta0) over the SGD posterior,
+# and the comparison with the published approximation on all 300 published rows.
+
+
+rule g1_refit:
+    input:
+        idata="results/posterior/{material}/{channel}/idata.nc",
+    output:
+        "results/g1/{material}/{channel}.json",
+    log:
+        "logs/g1_refit/{material}/{channel}.log",
+    benchmark:
+        "results/benchmarks/g1_refit/{material}/{channel}.tsv"
+    params:
+        g1=config["g1"],
+        seed=lambda wc: material_seed(config["g1"]["seed"], f"{wc.material}/{wc.channel}"),
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=20,
+    script:
+        "../scripts/g1_refit.py"
+
+
+rule g1_vs_published:
+    output:
+        report(
+            "results/tables/g1_vs_published.csv",
+            caption="../report/g1_vs_published.rst",
+            category="Tables",
+        ),
+    log:
+        "logs/g1_vs_published.log",
+    benchmark:
+        "results/benchmarks/g1_vs_published.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+    script:
+        "../scripts/g1_vs_published.py"

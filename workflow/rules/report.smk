@@ -1,0 +1,90 @@
+# Sphere renders, per-material uncertainty reports and the index page.
+
+
+def render_stats(materials):
+    """Delta E statistics of the renders (empty when rendering is disabled)."""
+    if not config["render"]["enabled"]:
+        return []
+    return expand("results/renders/{material}/delta_e.csv", material=materials)
+
+
+rule render:
+    input:
+        data=measurement,
+        fits=expand("results/fits/{model}/{{material}}.json", model=FIT_MODELS),
+        summaries=expand(
+            "results/posterior/{{material}}/{channel}/summary.csv", channel=CHANNELS
+        ),
+    output:
+        stats="results/renders/{material}/delta_e.csv",
+        images=directory("results/renders/{material}/images"),
+    log:
+        "logs/render/{material}.log",
+    benchmark:
+        "results/benchmarks/render/{material}.tsv"
+    params:
+        render=config["render"],
+        models=FIT_MODELS,
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=20,
+    script:
+        "../scripts/render.py"
+
+
+rule report:
+    input:
+        data=measurement,
+        fits=expand("results/fits/{model}/{{material}}.json", model=FIT_MODELS),
+        idata=expand("results/posterior/{{material}}/{channel}/idata.nc", channel=CHANNELS),
+        summaries=expand(
+            "results/posterior/{{material}}/{channel}/summary.csv", channel=CHANNELS
+        ),
+        diagnostics=expand(
+            "results/posterior/{{material}}/{channel}/diagnostics.json", channel=CHANNELS
+        ),
+        g1=expand("results/g1/{{material}}/{channel}.json", channel=CHANNELS),
+        metrics="results/metrics/{material}.json",
+        renders=lambda wc: render_stats([wc.material]),
+    output:
+        report(
+            "results/reports/{material}.html",
+            caption="../report/material.rst",
+            category="Materials",
+            labels={"material": "{material}"},
+        ),
+    log:
+        "logs/report/{material}.log",
+    benchmark:
+        "results/benchmarks/report/{material}.tsv"
+    params:
+        data=config["data"],
+        models=FIT_MODELS,
+        posterior_model=POSTERIOR_MODEL,
+        source=config["source"],
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=20,
+    script:
+        "../scripts/report.py"
+
+
+rule index:
+    input:
+        reports=expand("results/reports/{material}.html", material=MATERIALS),
+        sgd="results/tables/sgd_params.csv",
+        comparison="results/tables/model_comparison.csv",
+    output:
+        "results/index.html",
+    log:
+        "logs/index.log",
+    params:
+        materials=MATERIALS,
+    threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=5,
+    script:
+        "../scripts/index.py"

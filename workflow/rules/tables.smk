@@ -1,0 +1,73 @@
+# Per-material metrics of every model, and the tables of results/tables/.
+
+
+rule metrics:
+    input:
+        data=measurement,
+        fits=expand("results/fits/{model}/{{material}}.json", model=FIT_MODELS),
+    output:
+        "results/metrics/{material}.json",
+    log:
+        "logs/metrics/{material}.log",
+    benchmark:
+        "results/benchmarks/metrics/{material}.tsv"
+    params:
+        data=config["data"],
+        fit=config["fit"],
+        models=FIT_MODELS,
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=20,
+    script:
+        "../scripts/metrics.py"
+
+
+def table_inputs(wildcards):
+    return {
+        "fits": expand(
+            "results/fits/{model}/{material}.json", model=FIT_MODELS, material=MATERIALS
+        ),
+        "summaries": expand(
+            "results/posterior/{material}/{channel}/summary.csv",
+            material=MATERIALS,
+            channel=CHANNELS,
+        ),
+        "diagnostics": expand(
+            "results/posterior/{material}/{channel}/diagnostics.json",
+            material=MATERIALS,
+            channel=CHANNELS,
+        ),
+        "g1": expand("results/g1/{material}/{channel}.json", material=MATERIALS, channel=CHANNELS),
+        "metrics": expand("results/metrics/{material}.json", material=MATERIALS),
+        "renders": render_stats(MATERIALS),
+    }
+
+
+rule tables:
+    input:
+        unpack(table_inputs),
+    output:
+        sgd=report("results/tables/sgd_params.csv", caption="../report/sgd_params.rst", category="Tables"),
+        g1=report("results/tables/g1_params.csv", caption="../report/g1_params.rst", category="Tables"),
+        others=[f"results/tables/{m}_params.csv" for m in FIT_MODELS if m != "sgd"],
+        comparison=report(
+            "results/tables/model_comparison.csv",
+            caption="../report/model_comparison.rst",
+            category="Tables",
+        ),
+        vs_published="results/tables/vs_published.csv",
+    log:
+        "logs/tables.log",
+    benchmark:
+        "results/benchmarks/tables.tsv"
+    params:
+        materials=MATERIALS,
+        models=FIT_MODELS,
+        posterior_model=POSTERIOR_MODEL,
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    script:
+        "../scripts/tables.py"

@@ -1,0 +1,110 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: sgdstat workflow configuration (config/config.yaml documents every key)
+type: object
+additionalProperties: false
+properties:
+  source:
+    type: string
+    enum: [synthetic, merl]
+    default: synthetic
+  merl_dir:
+    type: string
+    default: ""
+  materials:
+    oneOf:
+      - type: string
+        enum: [all]
+      - type: array
+        items: {type: string, pattern: "^[A-Za-z0-9][A-Za-z0-9._+-]*$"}
+        minItems: 1
+    default: [brass, aluminium, green-plastic, blue-metallic-paint, dark-red-paint, red-fabric]
+  synthetic:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      model: {type: string, enum: [sgd, beckmann, ggx], default: sgd}
+      grid:
+        type: array
+        items: {type: integer, minimum: 1}
+        minItems: 3
+        maxItems: 3
+        default: [90, 90, 180]
+      noise: {type: string, enum: [lognormal, student-t, none], default: lognormal}
+      sigma: {type: number, minimum: 0, default: 0.05}
+      dof: {type: number, exclusiveMinimum: 0, default: 5.0}
+      corr_length: {type: number, minimum: 0, default: 0.0}
+      corr_sigma: {type: number, minimum: 0, default: 0.0}
+      dropout: {type: number, minimum: 0, maximum: 0.99, default: 0.0}
+      seed: {type: integer, minimum: 0, default: 2012}
+  data:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      grazing_cut_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 80.0}
+      theta_d_cut_deg: {type: number, exclusiveMinimum: 0, maximum: 90, default: 90.0}
+      weights: {type: string, enum: [uniform, solid_angle], default: uniform}
+  fit:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      models:
+        type: array
+        items: {type: string, enum: [sgd, beckmann, ggx]}
+        minItems: 1
+        uniqueItems: true
+        default: [sgd, beckmann, ggx]
+      likelihood: {type: string, enum: [gaussian_cbrt, student_t_cbrt, log], default: gaussian_cbrt}
+      subsample: {type: integer, minimum: 0, default: 50000}
+      seed: {type: integer, minimum: 0, default: 7}
+  posterior:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      model: {type: string, enum: [sgd, beckmann, ggx], default: sgd}
+      subsample: {type: integer, minimum: 0, default: 20000}
+      correction: {type: string, enum: [power, none], default: power}
+      nwalkers: {type: integer, minimum: 4, default: 32}
+      max_steps: {type: integer, minimum: 100, default: 20000}
+      tau_factor: {type: number, minimum: 1, default: 50}
+      seed: {type: integer, minimum: 0, default: 11}
+      priors:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          rho_scale: {type: number, exclusiveMinimum: 0, default: 1.0}
+          F0_max: {type: number, exclusiveMinimum: 0, default: 10.0}
+  g1:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      draws: {type: integer, minimum: 10, default: 400}
+      seed: {type: integer, minimum: 0, default: 13}
+  render:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      size: {type: integer, minimum: 16, default: 256}
+      spp: {type: integer, minimum: 1, default: 64}
+      lighting: {type: string, enum: [sky, point], default: sky}
+      seed: {type: integer, minimum: 0, default: 17}
+  sbc:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      replications: {type: integer, minimum: 10, default: 200}
+      grid:
+        type: array
+        items: {type: integer, minimum: 2}
+        minItems: 3
+        maxItems: 3
+        default: [16, 16, 32]
+      seed: {type: integer, minimum: 0, default: 19}
