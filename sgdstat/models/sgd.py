@@ -33,10 +33,11 @@ with the same kind of substitution ``alpha + x/alpha = t0 cosh(v)**2``,
 from __future__ import annotations
 
 import numpy as np
+from scipy import integrate, special
 
 from sgdstat.backend import NUMPY
 
-__all__ = ["sgd_K", "sgd_P22", "sgd_D", "sgd_lambda", "sgd_G1"]
+__all__ = ["sgd_K", "sgd_P22", "sgd_D", "sgd_P2", "sgd_lambda", "sgd_G1", "sgd_lambda_quad"]
 
 _N_NODES = 64
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_N_NODES)
@@ -51,6 +52,10 @@ _T0_ZERO = 1.0e4
 _Q_SERIES = 0.1
 #: Taylor coefficients of (q - arctan q) / q**3 in powers of q**2.
 _ATAN_SERIES = np.array([(-1) ** k / (2 * k + 3) for k in range(8)])
+#: Relative disagreement between scipy's hyperu and the fixed quadrature that rejects hyperu.
+_HYPERU_RTOL = 1.0e-10
+#: Relative tolerance of the adaptive (scipy.integrate.quad) fallbacks.
+_QUAD_RTOL = 1.0e-13
 #: Points per block in the vectorised Lambda quadrature (keeps blocks in cache).
 _BLOCK = 4096
 
@@ -159,6 +164,124 @@ def sgd_D(theta_m, alpha, p, xp=NUMPY):
     return xp.where(up, val, 0.0)
 
 
+def _hyperu_fixed(p, z):
+    """U(p, p + 1/2, z) by fixed quadrature of the slope marginalisation (cross-check).
+
+    Kummer's transformation and ``t = w**2``, ``w = sinh(s)`` give
+    ``U = (2/sqrt(pi)) z**(1/2 - p) int_0^inf exp(-z sinh(s)**2) cosh(s)**(1 - 2p) ds``,
+    integrated with 64 Gauss-Legendre nodes up to ``z sinh(s)**2 = 40``.
+    """
+    z = z[..., None]
+    p = p[..., None]
+    r = np.sqrt(_TAU_MAX / z)
+    smax = np.log(r + np.sqrt(1.0 + r * r))
+    e = np.exp(smax * _NODES)
+    ch = 0.5 * (e + 1.0 / e)
+    sh = 0.5 * (e - 1.0 / e)
+    f = np.exp(-z * sh * sh + (1.0 - 2.0 * p) * np.log(ch))
+    integral = (f @ _WEIGHTS)[..., None] * smax
+    return (integral * 2.0 / np.sqrt(np.pi) * z ** (0.5 - p))[..., 0]
+
+
+def _hyperu_quad(p, z):
+    """U(p, p + 1/2, z) from the integral representation with ``a = p`` (adaptive quad).
+
+    ``U(a, b, z) = (1/Gamma(a)) int_0^inf exp(-z t) t**(a-1) (1+t)**(b-a-1) dt`` (DLMF 13.4.4),
+    ``b - a - 1 = -1/2``, split at ``t = 1``: ``[0, 1]`` with QUADPACK's algebraic weight,
+    ``[1, inf)`` in ``u = ln t``. For ``p < 1/2`` the term ``int exp(-z t) t**(p-1) dt``
+    ``= Gamma(p) z**-p`` is taken out first so that ``p -> 0`` (``U -> 1``) stays exact.
+    Scalar ``p >= 0``, ``z > 0``.
+    """
+    if p == 0.0:
+        return 1.0
+    umax = max(np.log(200.0 / z), 1.0)
+    subtract = p < 0.5
+    peak = np.log(max(p - (0.0 if subtract else 0.5), 1e-3) / z)
+    points = [u for u in (peak - 2.0, peak, peak + 2.0) if 0.0 < u < umax] or None
+    opts = dict(epsabs=0.0, epsrel=_QUAD_RTOL, limit=200)
+    if subtract:
+        head, _ = integrate.quad(
+            lambda t: -np.exp(-z * t) / (np.sqrt(1.0 + t) * (1.0 + np.sqrt(1.0 + t))),
+            0.0,
+            1.0,
+            weight="alg",
+            wvar=(p, 0.0),
+            **opts,
+        )
+        tail, _ = integrate.quad(
+            lambda u: np.exp(p * u - z * np.exp(u)) * (1.0 / np.sqrt(1.0 + np.exp(u)) - 1.0),
+            0.0,
+            umax,
+            points=points,
+            **opts,
+        )
+        return z ** (-p) + special.rgamma(p) * (head + tail)
+    head, _ = integrate.quad(
+        lambda t: np.exp(-z * t) / np.sqrt(1.0 + t),
+        0.0,
+        1.0,
+        weight="alg",
+        wvar=(p - 1.0, 0.0),
+        **opts,
+    )
+    tail, _ = integrate.quad(
+        lambda u: np.exp(p * u - z * np.exp(u)) / np.sqrt(1.0 + np.exp(u)),
+        0.0,
+        umax,
+        points=points,
+        **opts,
+    )
+    return special.rgamma(p) * (head + tail)
+
+
+def _hyperu_guarded(p, z):
+    """``scipy.special.hyperu(p, p + 1/2, z)`` with a guard against NaN and inaccuracy.
+
+    scipy's value is kept where it is finite and agrees with :func:`_hyperu_fixed` to
+    ``_HYPERU_RTOL``; elsewhere (isolated NaN, ~1e-3 errors near ``p = 0``, ~1e-6 errors
+    for ``p`` in (1, 2) at ``z ~ 15``) :func:`_hyperu_quad` replaces it. Arrays of one shape.
+    """
+    u = special.hyperu(p, p + 0.5, z)
+    check = _hyperu_fixed(p, z)
+    bad = ~(np.abs(u - check) <= _HYPERU_RTOL * np.abs(check))
+    out = np.array(u, dtype=float)
+    for i in np.flatnonzero(bad):
+        out.flat[i] = _hyperu_quad(float(p.flat[i]), float(z.flat[i]))
+    return out
+
+
+def sgd_P2(r, alpha, p):
+    """SGD slope marginal P2(r), density of one slope component (NumPy/SciPy only).
+
+    ``P2(r) = U(p, p + 1/2, z) exp(-z) / (sqrt(pi alpha) Gamma(1 - p, alpha))`` with
+    ``z = alpha + r**2 / alpha`` and Tricomi's confluent hypergeometric ``U``.
+
+    Parameters
+    ----------
+    r : array_like
+        Slope component (dimensionless, any sign).
+    alpha, p : array_like
+        SGD parameters, ``alpha > 0``, ``p >= 0`` (see :func:`sgd_K`).
+
+    Returns
+    -------
+    P2 : ndarray
+        float64, broadcast shape of the inputs, ``int P2 dr = 1``; equals
+        ``(1/pi) int P22(r**2 + y**2) dy``.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), definition of ``P2``; the square root
+    covers ``pi alpha``. ``U`` comes from ``scipy.special.hyperu``, guarded: values that are
+    NaN or disagree with an independent fixed quadrature by more than 1e-10 relative are
+    recomputed from the integral representation of ``U`` with ``scipy.integrate.quad``.
+    """
+    r, alpha, p = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (r, alpha, p)))
+    z = alpha + r * r / alpha
+    u = _hyperu_guarded(p, z)
+    return u * np.exp(-z) / (np.sqrt(np.pi * alpha) * _upper_gamma_1mp(alpha, p, NUMPY))
+
+
 def _q_minus_arctan_q(q):
     """``q - arctan(q)`` for ``q >= 0`` without cancellation at small ``q``.
 
@@ -260,3 +383,57 @@ def sgd_G1(theta, alpha, p):
     :func:`sgd_lambda`.
     """
     return 1.0 / (1.0 + sgd_lambda(theta, alpha, p))
+
+
+def sgd_lambda_quad(theta, alpha, p):
+    """Exact Lambda(theta) as the tail integral of P2 (slow reference route, NumPy/SciPy).
+
+    ``Lambda = int_{cot theta}^inf (r tan theta - 1) P2(r) dr`` with
+    ``scipy.integrate.quad`` for each point, breakpoints on the scales ``alpha`` and
+    ``sqrt(alpha)`` of :func:`sgd_P2`; the range stops where ``P2`` has dropped by
+    ``exp(-80)`` from its value at ``cot theta``. Independent of :func:`sgd_lambda`.
+
+    Parameters
+    ----------
+    theta : array_like
+        Polar angle, radians, in ``[0, pi/2)``; ``|theta|`` is used, ``Lambda = inf`` for
+        ``|theta| >= pi/2``.
+    alpha, p : array_like
+        SGD parameters (see :func:`sgd_K`).
+
+    Returns
+    -------
+    Lambda : ndarray
+        float64, broadcast shape of the inputs. About 10 ms per point.
+
+    Notes
+    -----
+    Supplemental material of Bagher et al. (2012), definition of ``Lambda``.
+    """
+    theta, alpha, p = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (np.abs(theta), alpha, p))
+    )
+    out = np.empty(theta.shape)
+    for i, (th, al, pp) in enumerate(zip(theta.flat, alpha.flat, p.flat, strict=True)):
+        if th >= 0.5 * np.pi:
+            out.flat[i] = np.inf
+            continue
+        if th == 0.0:
+            out.flat[i] = 0.0
+            continue
+        tan, a = np.tan(th), 1.0 / np.tan(th)
+        hi = np.sqrt(a * a + 80.0 * al)
+        points = [a + c * al for c in (0.3, 1.0, 3.0, 10.0, 30.0)]
+        points += [np.sqrt(a * a + k * al) for k in (0.01, 0.1, 1.0, 4.0, 16.0)]
+        points = sorted(x for x in points if a < x < hi)
+        val, _ = integrate.quad(
+            lambda r, tan=tan, al=al, pp=pp: (r * tan - 1.0) * sgd_P2(r, al, pp),
+            a,
+            hi,
+            points=points,
+            epsabs=0.0,
+            epsrel=1e-11,
+            limit=400,
+        )
+        out.flat[i] = val
+    return out
