@@ -1,0 +1,50 @@
+"""Translate sections of the workflow configuration (``config/config.yaml``) into the
+arguments of library functions, so workflow scripts stay thin and the mapping is tested.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from sgdstat.synth import NoiseModel
+
+__all__ = ["noise_model", "channel_kwargs", "log_to_file"]
+
+
+def noise_model(synthetic: Mapping) -> NoiseModel:
+    """The :class:`~sgdstat.synth.NoiseModel` of a ``synthetic`` config section."""
+    corr = float(synthetic.get("corr_length", 0.0))
+    kind = synthetic.get("noise", "lognormal")
+    return NoiseModel(
+        kind=kind,
+        sigma=float(synthetic.get("sigma", 0.05)),
+        dof=float(synthetic["dof"]) if kind == "student-t" else None,
+        corr_length=corr if corr > 0 else None,
+        corr_sigma=float(synthetic.get("corr_sigma", 0.0)),
+        dropout=float(synthetic.get("dropout", 0.0)),
+    )
+
+
+def channel_kwargs(data: Mapping) -> dict:
+    """Keyword arguments of :meth:`sgdstat.dataset.Material.channel` from a ``data`` section.
+
+    A cut of 90 degrees (or more) means no cut.
+    """
+    grazing = float(data.get("grazing_cut_deg", 80.0))
+    theta_d = float(data.get("theta_d_cut_deg", 90.0))
+    return {
+        "grazing_cut_deg": grazing if grazing < 90.0 else None,
+        "theta_d_cut_deg": theta_d if theta_d < 90.0 else None,
+        "weights": data.get("weights", "uniform"),
+    }
+
+
+def log_to_file(path):
+    """Send this process's stderr (warnings, progress, tracebacks) to the rule's log file."""
+    import logging
+    import sys
+
+    handle = open(path, "w", buffering=1)  # noqa: SIM115 - lives as long as the job
+    sys.stderr = handle
+    logging.basicConfig(stream=handle, level=logging.INFO, force=True)
+    return handle
