@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from sgdstat.geometry import cos_theta_io
-from sgdstat.merl_io import bin_angles, bin_edges, read_merl
+from sgdstat.merl_io import angles_to_bins, bin_angles, bin_edges, read_merl
 from sgdstat.reference import CHANNELS
 
 __all__ = [
@@ -251,6 +251,24 @@ class Material:
             "dims": list(self.dims),
             "channels": channels,
         }
+
+    def lookup(self, theta_h, theta_d, phi_d) -> np.ndarray:
+        """Nearest-bin values at Rusinkiewicz angles, as MERL's ``BRDFRead.cpp`` looks up.
+
+        Parameters
+        ----------
+        theta_h, theta_d, phi_d : array_like, broadcastable shapes ``S``, radians
+            See :func:`sgdstat.merl_io.angles_to_bins` (``phi_d`` is folded to
+            ``[0, pi)``).
+
+        Returns
+        -------
+        ndarray, shape ``(3,) + S``, 1/sr
+            NaN where the bin is invalid.
+        """
+        i, j, k = angles_to_bins(theta_h, theta_d, phi_d, self.dims)
+        v = self.values[:, i, j, k]
+        return np.where(v >= 0, v, np.nan)
 
     def channel(
         self,

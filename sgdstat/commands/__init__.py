@@ -1,0 +1,36 @@
+"""Subcommands of the ``sgdstat`` console script, one module per subcommand.
+
+Every public module of this package (a name not starting with ``_``) is a subcommand;
+:func:`sgdstat.cli.main` discovers them, so adding a subcommand means adding a module.
+A command module defines
+
+* ``NAME`` - the subcommand name (``sgdstat NAME ...``);
+* ``HELP`` - a one-line summary shown by ``sgdstat --help``;
+* ``add_arguments(parser)`` - adds its options to an ``argparse.ArgumentParser``;
+* ``run(args) -> int`` - does the work and returns the exit status.
+
+The module docstring becomes the subcommand's ``--help`` description. Keep imports of
+heavy dependencies inside ``run`` so that ``sgdstat --help`` stays fast.
+
+For user mistakes (a bad file, an unknown material, inconsistent options) ``run`` raises
+:class:`UserError` (or lets :class:`~sgdstat.merl_io.MerlFormatError`,
+:class:`~sgdstat.dataset.DatasetError` or an ``OSError`` about a file through); the
+console script prints them as one line on stderr and exits with status 1. Anything else
+is a bug and keeps its traceback. Progress on long steps goes to stderr via
+:func:`progress`; results go to stdout or to files.
+"""
+
+from __future__ import annotations
+
+import sys
+
+__all__ = ["UserError", "progress"]
+
+
+class UserError(Exception):
+    """A mistake of the user; printed as ``sgdstat CMD: error: MESSAGE`` without traceback."""
+
+
+def progress(command: str, message: str) -> None:
+    """Print a progress line ``sgdstat COMMAND: MESSAGE`` on stderr (flushed)."""
+    print(f"sgdstat {command}: {message}", file=sys.stderr, flush=True)
