@@ -283,7 +283,7 @@ def test_lookup_is_nearest_lower_bin():
     m = _material(seed=2)
     th, td, pd = bin_angles(DIMS)
     # just above a bin's lower edge -> that bin; invalid bins -> NaN
-    got = m.lookup(th[5] + 1e-9, td[3] + 1e-9, pd[7] + np.pi)  # phi_d folded by pi
+    got = m.lookup(th[5] + 1e-9, td[3] + 1e-9, pd[7] + np.pi + 1e-9)  # phi_d folded
     np.testing.assert_array_equal(got, m.values[:, 5, 3, 7])
     assert np.isnan(m.lookup(th[-1], td[-1], 0.0)).all()
     assert m.lookup(np.zeros((2, 4)), 0.1, 0.2).shape == (3, 2, 4)
