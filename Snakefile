@@ -4,12 +4,14 @@
 #   snakemake --cores 2                      # embedded default (synthetic materials)
 #   snakemake --cores 2 --config source=merl merl_dir=/path/to/merl materials='[chrome]'
 #   snakemake --cores 2 sbc                  # simulation-based calibration
+import os
+
 from snakemake.utils import min_version
 
 min_version("8.20")
 
 
-configfile: "config/config.yaml"
+configfile: os.path.join(workflow.basedir, "config", "config.yaml")
 
 
 report: "workflow/report/workflow.rst"

@@ -90,3 +90,31 @@ def all_outputs():
         targets.append("results/tables/vs_published.csv")
     targets += expand("results/reports/{material}.html", material=MATERIALS)
     return targets
+
+
+def render_stats(materials):
+    """Delta E statistics of the renders (empty when rendering is disabled)."""
+    if not config["render"]["enabled"]:
+        return []
+    return expand("results/renders/{material}/delta_e.csv", material=materials)
+
+
+def table_inputs(wildcards):
+    return {
+        "fits": expand(
+            "results/fits/{model}/{material}.json", model=FIT_MODELS, material=MATERIALS
+        ),
+        "summaries": expand(
+            "results/posterior/{material}/{channel}/summary.csv",
+            material=MATERIALS,
+            channel=CHANNELS,
+        ),
+        "diagnostics": expand(
+            "results/posterior/{material}/{channel}/diagnostics.json",
+            material=MATERIALS,
+            channel=CHANNELS,
+        ),
+        "g1": expand("results/g1/{material}/{channel}.json", material=MATERIALS, channel=CHANNELS),
+        "metrics": expand("results/metrics/{material}.json", material=MATERIALS),
+        "renders": render_stats(MATERIALS),
+    }

@@ -11,6 +11,8 @@ rule synthesise:
     params:
         synthetic=config["synthetic"],
         seed=lambda wc: material_seed(config["synthetic"]["seed"], wc.material),
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=1500,
@@ -30,6 +32,8 @@ rule check_data:
         "results/benchmarks/check_data/{material}.tsv"
     params:
         data=config["data"],
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=1500,

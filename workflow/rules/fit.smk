@@ -14,6 +14,8 @@ rule fit:
     params:
         data=config["data"],
         fit=config["fit"],
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=4000,

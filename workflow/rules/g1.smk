@@ -14,6 +14,8 @@ rule g1_refit:
     params:
         g1=config["g1"],
         seed=lambda wc: material_seed(config["g1"]["seed"], f"{wc.material}/{wc.channel}"),
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=2000,
@@ -33,6 +35,8 @@ rule g1_vs_published:
         "logs/g1_vs_published.log",
     benchmark:
         "results/benchmarks/g1_vs_published.tsv"
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=2000,

@@ -20,6 +20,8 @@ rule posterior:
         posterior=config["posterior"],
         model=POSTERIOR_MODEL,
         seed=lambda wc: material_seed(config["posterior"]["seed"], f"{wc.material}/{wc.channel}"),
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=4000,

@@ -1,13 +1,6 @@
 # Sphere renders, per-material uncertainty reports and the index page.
 
 
-def render_stats(materials):
-    """Delta E statistics of the renders (empty when rendering is disabled)."""
-    if not config["render"]["enabled"]:
-        return []
-    return expand("results/renders/{material}/delta_e.csv", material=materials)
-
-
 rule render:
     input:
         data=measurement,
@@ -25,6 +18,8 @@ rule render:
     params:
         render=config["render"],
         models=FIT_MODELS,
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=3000,
@@ -63,6 +58,8 @@ rule report:
         models=FIT_MODELS,
         posterior_model=POSTERIOR_MODEL,
         source=config["source"],
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=3000,
@@ -82,6 +79,8 @@ rule index:
         "logs/index.log",
     params:
         materials=MATERIALS,
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=1000,

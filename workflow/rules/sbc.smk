@@ -17,6 +17,8 @@ rule sbc_variant:
         sbc=config["sbc"],
         posterior=config["posterior"],
         fit=config["fit"],
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=3000,
@@ -32,5 +34,7 @@ rule sbc:
         "results/sbc/report.html",
     log:
         "logs/sbc/report.log",
+    conda:
+        "../envs/sgdstat.yaml"
     script:
         "../scripts/sbc_report.py"

@@ -15,33 +15,14 @@ rule metrics:
         data=config["data"],
         fit=config["fit"],
         models=FIT_MODELS,
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=4000,
         runtime=20,
     script:
         "../scripts/metrics.py"
-
-
-def table_inputs(wildcards):
-    return {
-        "fits": expand(
-            "results/fits/{model}/{material}.json", model=FIT_MODELS, material=MATERIALS
-        ),
-        "summaries": expand(
-            "results/posterior/{material}/{channel}/summary.csv",
-            material=MATERIALS,
-            channel=CHANNELS,
-        ),
-        "diagnostics": expand(
-            "results/posterior/{material}/{channel}/diagnostics.json",
-            material=MATERIALS,
-            channel=CHANNELS,
-        ),
-        "g1": expand("results/g1/{material}/{channel}.json", material=MATERIALS, channel=CHANNELS),
-        "metrics": expand("results/metrics/{material}.json", material=MATERIALS),
-        "renders": render_stats(MATERIALS),
-    }
 
 
 rule tables:
@@ -65,6 +46,8 @@ rule tables:
         materials=MATERIALS,
         models=FIT_MODELS,
         posterior_model=POSTERIOR_MODEL,
+    conda:
+        "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=2000,
