@@ -53,12 +53,17 @@ def _median_time(fn, repeat: int) -> float:
     return statistics.median(times)
 
 
+# VmHWM (Linux) is the high-water mark of this process image; getrusage's ru_maxrss would
+# include the parent's RSS at fork time.
 _RSS_PROBE = """
-import resource, sys
+import sys
 from sgdstat.merl_io import read_merl
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def hwm():
+    with open("/proc/self/status") as fh:
+        return next(int(x.split()[1]) for x in fh if x.startswith("VmHWM:")) * 1024
+before = hwm()
 read_merl(sys.argv[1])
-print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024)  # Linux: KiB
+print(hwm() - before)
 """
 
 
