@@ -11,7 +11,15 @@ coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diag
 
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
 from sgdstat.posterior.priors import DEFAULT_PRIORS, Prior
-from sgdstat.posterior.sampler import EnsembleResult, LogPosterior, SamplerConfig, laplace_walkers, run_ensemble
+from sgdstat.posterior.sampler import (
+    EnsembleResult,
+    LogPosterior,
+    PosteriorResult,
+    SamplerConfig,
+    laplace_walkers,
+    run_ensemble,
+    sample_posterior,
+)
 from sgdstat.posterior.scale import ScaleCorrection, correlation_lengths, scale_correction
 from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table, to_inference_data
 
@@ -26,6 +34,8 @@ __all__ = [
     "SamplerConfig",
     "laplace_walkers",
     "run_ensemble",
+    "PosteriorResult",
+    "sample_posterior",
     "ScaleCorrection",
     "correlation_lengths",
     "scale_correction",

@@ -198,7 +198,9 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
         ("tail ESS", tail, ~(tail > criteria.ess_min)),
     ):
         if np.any(bad):
-            items = ", ".join(f"{n}={v:.3g}" for n, v, b in zip(names, values, bad, strict=True) if b)
+            items = ", ".join(
+                f"{n}={v:.3g}" for n, v, b in zip(names, values, bad, strict=True) if b
+            )
             failed.append(f"{label} {items}")
     lo, hi = criteria.acceptance_range
     acc = float(np.mean(acceptance))

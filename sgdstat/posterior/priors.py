@@ -86,7 +86,9 @@ class LogUniform:
 
     def __post_init__(self):
         if not (self.low > 0 and self.high > self.low):
-            raise ValueError(f"log-uniform prior needs 0 < low < high, got [{self.low}, {self.high}]")
+            raise ValueError(
+                f"log-uniform prior needs 0 < low < high, got [{self.low}, {self.high}]"
+            )
 
     def log_prob(self, x):
         """Log-density, ``array[...] -> array[...]``, ``-inf`` outside the support."""
@@ -123,7 +125,10 @@ class HalfNormal:
 
 @dataclass(frozen=True)
 class FresnelPolygon:
-    """Joint uniform density of ``(F0, F1)`` on ``0 <= F0 <= f0_max``, ``f_normal_min <= F0 - F1 <= 1``."""
+    """Joint uniform density of ``(F0, F1)``.
+
+    Support: ``0 <= F0 <= f0_max`` and ``f_normal_min <= F0 - F1 <= 1``.
+    """
 
     f0_max: float = 10.0
     f_normal_min: float = -0.1

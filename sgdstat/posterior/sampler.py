@@ -13,8 +13,8 @@ per call on all walkers inside the prior support.
 Runs proceed in chunks of ``chunk`` steps until the chain passes every criterion of
 :func:`sgdstat.posterior.diagnostics.diagnose` (at least ``min_tau_multiple * tau_max``
 long in emcee's integrated autocorrelation time, split R-hat, bulk/tail ESS,
-acceptance) or ``max_steps`` is reached. Chains go to an emcee HDF5 backend file (group ``mcmc``) when a path is given,
-written once per chunk. The file stores the generator state of its last step and emcee
+acceptance) or ``max_steps`` is reached. Chains go to an emcee HDF5 backend file
+(group ``mcmc``) when a path is given, written once per chunk. The file stores the generator state of its last step and emcee
 restores it when a sampler is created on an existing file, and the stopping rule is
 evaluated only at chunk boundaries from the stored chain, so an interrupted run resumed
 with the same arguments ends with the same chain as an uninterrupted one (tested).
@@ -31,7 +31,15 @@ import numpy as np
 
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
 
-__all__ = ["SamplerConfig", "LogPosterior", "laplace_walkers", "EnsembleResult", "run_ensemble"]
+__all__ = [
+    "SamplerConfig",
+    "LogPosterior",
+    "laplace_walkers",
+    "EnsembleResult",
+    "run_ensemble",
+    "PosteriorResult",
+    "sample_posterior",
+]
 
 
 @dataclass(frozen=True)
@@ -260,7 +268,12 @@ def _chunked_hdf_backend(path):
         def save_step(self, state, accepted):
             self._check(state, accepted)
             self._buffer.append(
-                (np.array(state.coords), np.array(state.log_prob), np.array(accepted), state.random_state)
+                (
+                    np.array(state.coords),
+                    np.array(state.log_prob),
+                    np.array(accepted),
+                    state.random_state,
+                )
             )
 
         def flush(self):
@@ -384,4 +397,155 @@ def run_ensemble(
         chain=chain,
         log_prob=backend.get_log_prob(),
         diagnostics=diagnose(chain, acceptance, names, config.criteria),
+    )
+
+
+@dataclass
+class PosteriorResult:
+    """Posterior of one channel (see :func:`sample_posterior`).
+
+    Attributes
+    ----------
+    model, kind : str
+    ensemble : EnsembleResult
+        Raw chain in unconstrained coordinates and its diagnostics.
+    draws : dict of str to array[nwalkers, ndraws]
+        Kept draws in natural units, plus derived quantities (``K`` for SGD).
+    table : pandas.DataFrame
+        :func:`sgdstat.posterior.summary.posterior_table` of ``draws``.
+    scale : ScaleCorrection
+        Likelihood scale correction applied (n, n_eff, temper).
+    n_sub : int
+        Samples in the likelihood the sampler used.
+    """
+
+    model: str
+    kind: str
+    ensemble: EnsembleResult
+    draws: dict
+    table: object
+    scale: object
+    n_sub: int
+
+    @property
+    def diagnostics(self) -> Diagnostics:
+        """Diagnostics of the chain."""
+        return self.ensemble.diagnostics
+
+    def report(self) -> dict:
+        """JSON-friendly summary: diagnostics, scale correction, sizes."""
+        return {
+            "model": self.model,
+            "kind": self.kind,
+            "converged": bool(self.diagnostics.converged),
+            "reason": self.diagnostics.reason,
+            "diagnostics": self.diagnostics.as_dict(),
+            "scale": self.scale.as_dict(),
+            "n_sub": int(self.n_sub),
+        }
+
+    def inference_data(self):
+        """ArviZ InferenceData of the natural draws, with ``lp`` and the report as attrs."""
+        import json
+
+        from sgdstat.posterior.summary import to_inference_data
+
+        d = self.ensemble.diagnostics
+        lp = self.ensemble.log_prob[d.burn :: d.thin].T
+        return to_inference_data(
+            self.draws, log_prob=lp, attrs={"sgdstat": json.dumps(self.report())}
+        )
+
+
+def sample_posterior(
+    data,
+    model: str,
+    kind: str,
+    fit_z,
+    fit_cov,
+    *,
+    prior_config: Mapping | None = None,
+    scale: str = "power",
+    n_sub_min: int = 5000,
+    n_sub_max: int = 20000,
+    subsample_factor: float = 10.0,
+    config: SamplerConfig | None = None,
+    seed: int = 0,
+    backend_path=None,
+) -> PosteriorResult:
+    """Posterior of one channel, started from its maximum-likelihood fit.
+
+    Steps: (1) maximum-likelihood residuals of every sample give the scale correction
+    (:func:`sgdstat.posterior.scale.scale_correction` on the grid indices ``i, j, k``);
+    (2) the sampler's likelihood uses a stratified subsample
+    (:func:`sgdstat.dataset.subsample`) of ``n_sub = clip(subsample_factor * n_eff,
+    n_sub_min, n_sub_max)`` samples (at most all), whose ``count`` keeps the total weight
+    equal to the full data's, so ``temper * loglike_sub`` estimates
+    ``temper * loglike_full`` (the subsampling error of the mode is about
+    ``sqrt(n_eff / n_sub)`` posterior standard deviations, see ``docs/posterior.md``);
+    (3) walkers start from ``N(fit_z, fit_cov / temper)`` inside the support;
+    (4) :func:`run_ensemble`; (5) natural draws, derived ``K`` and the summary table.
+
+    Parameters
+    ----------
+    data : sgdstat.dataset.ChannelData
+        All samples of the channel (native grid).
+    model : {"sgd", "beckmann", "ggx"}
+    kind : str
+        Likelihood kind of :class:`sgdstat.fit.likelihood.Likelihood`.
+    fit_z : array[d]
+        Maximum-likelihood point in unconstrained coordinates (``FitResult.z``).
+    fit_cov : array[d, d]
+        Laplace covariance there (``FitResult.covariance``), for the full data.
+    prior_config : mapping, optional
+        Prior overrides (:class:`sgdstat.posterior.priors.Prior`).
+    scale : {"power", "none"}
+    n_sub_min, n_sub_max : int
+    subsample_factor : float
+    config : SamplerConfig, optional
+    seed : int
+        Seeds the subsample, the initial walkers and emcee.
+    backend_path : str or Path, optional
+        HDF5 chain file (resumed when it holds a started run).
+
+    Returns
+    -------
+    PosteriorResult
+    """
+    from sgdstat.dataset import subsample
+    from sgdstat.fit.likelihood import Likelihood, sample_weights
+    from sgdstat.posterior.priors import Prior
+    from sgdstat.posterior.scale import scale_correction
+    from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
+
+    config = config or SamplerConfig()
+    fit_z = np.asarray(fit_z, dtype=float)
+    full = Likelihood(data, model, kind)
+    space = full.space
+    keep = sample_weights(data) > 0
+    indices = np.column_stack([data.i, data.j, data.k])[keep]
+    resid = full.residuals(space.to_natural(fit_z))
+    corr = scale_correction(scale, resid, indices, shape=tuple(data.dims))
+    n_sub = int(np.clip(np.ceil(subsample_factor * corr.n_eff), n_sub_min, n_sub_max))
+    sub = subsample(data, min(n_sub, len(data)), seed=seed)
+    like = Likelihood(sub, model, kind)
+    post = LogPosterior(like.loglike, space, Prior(space.names, prior_config), temper=corr.temper)
+    init = laplace_walkers(
+        fit_z,
+        np.asarray(fit_cov, dtype=float) / corr.temper,
+        config.nwalkers,
+        post,
+        seed,
+        max_tries=config.max_init_tries,
+    )
+    ens = run_ensemble(post, init, space.names, seed=seed, config=config, backend_path=backend_path)
+    draws = add_derived(natural_draws(space, ens.kept()), model)
+    return PosteriorResult(
+        model=model,
+        kind=kind,
+        ensemble=ens,
+        draws=draws,
+        table=posterior_table(draws),
+        scale=corr,
+        n_sub=len(sub),
     )

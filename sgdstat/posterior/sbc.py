@@ -174,8 +174,14 @@ class SBCResult:
         for name in self.names:
             chi2, p = rank_chi2(self.ranks[name].to_numpy(), self.L, nbins)
             cov = float(self.ranks[f"cover_{name}"].mean())
-            rows[name] = {"chi2": chi2, "pvalue": p, "coverage": cov, "coverage_low": lo,
-                          "coverage_high": hi, "nreps": n}
+            rows[name] = {
+                "chi2": chi2,
+                "pvalue": p,
+                "coverage": cov,
+                "coverage_low": lo,
+                "coverage_high": hi,
+                "nreps": n,
+            }
         out = pd.DataFrame.from_dict(rows, orient="index")
         out.index.name = "parameter"
         return out
@@ -228,7 +234,9 @@ def run_sbc(
         draws, info = replicate(truth, int(rep_seeds[r]))
         draws = np.asarray(draws, dtype=float)
         if draws.shape[0] < L or draws.shape[1] != len(names):
-            raise ValueError(f"replicate returned draws of shape {draws.shape}, need (>= {L}, {len(names)})")
+            raise ValueError(
+                f"replicate returned draws of shape {draws.shape}, need (>= {L}, {len(names)})"
+            )
         chosen = draws[np.sort(pick.choice(draws.shape[0], size=L, replace=False))]
         t = np.array([truth[n] for n in names])
         rank = sbc_rank(t, chosen)
@@ -299,8 +307,13 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
     if sim.kind not in ("gaussian_cbrt", "gaussian_log"):
         raise ValueError(f"SBC simulates Gaussian kinds only, got {sim.kind!r}")
     model_params = {k: v for k, v in truth.items() if k != "sigma"}
-    clean = synthesize(sim.model, model_params, dims=tuple(sim.dims), noise=NoiseModel(kind="none"),
-                       seed=int(rng.integers(2**31)))
+    clean = synthesize(
+        sim.model,
+        model_params,
+        dims=tuple(sim.dims),
+        noise=NoiseModel(kind="none"),
+        seed=int(rng.integers(2**31)),
+    )
     data = clean.channel(0, grazing_cut_deg=sim.grazing_cut_deg)
     noise = truth["sigma"] * rng.standard_normal(len(data))
     if sim.corr_sigma > 0:
@@ -346,16 +359,25 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable, sampler_seed_
         resid = like.residuals(space.to_natural(np.asarray(z_hat)))
         corr = scale_correction(sim.scale, resid, indices, shape=tuple(sim.dims))
         post = LogPosterior(like.loglike, space, prior, temper=corr.temper)
-        cfg = SamplerConfig(nwalkers=sim.nwalkers, chunk=sim.nsteps, max_steps=sim.nsteps,
-                            progress=False, criteria=ConvergenceCriteria(ess_min=0.0))
+        cfg = SamplerConfig(
+            nwalkers=sim.nwalkers,
+            chunk=sim.nsteps,
+            max_steps=sim.nsteps,
+            progress=False,
+            criteria=ConvergenceCriteria(ess_min=0.0),
+        )
         init = laplace_walkers(z_hat, np.asarray(cov) / corr.temper, sim.nwalkers, post, seed)
         res = run_ensemble(post, init, space.names, seed=seed + sampler_seed_offset, config=cfg)
         d = res.diagnostics
         kept = res.chain[sim.burn :: max(1, d.thin)]
         nat = space.to_natural(kept.reshape(-1, kept.shape[-1]))
         draws = np.column_stack([np.asarray(nat[n]) for n in prior.names])
-        info = {"temper": corr.temper, "acceptance": float(np.mean(d.acceptance)),
-                "tau_max": float(np.max(d.tau)), "rhat_max": float(np.max(d.rhat))}
+        info = {
+            "temper": corr.temper,
+            "acceptance": float(np.mean(d.acceptance)),
+            "tau_max": float(np.max(d.tau)),
+            "rhat_max": float(np.max(d.rhat)),
+        }
         return draws, info
 
     return replicate
@@ -387,8 +409,12 @@ def write_report(result: SBCResult, outdir, *, nbins: int, title: str = "SBC") -
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     summary = result.table(nbins)
-    paths = {"ranks": outdir / "ranks.csv", "summary": outdir / "summary.csv",
-             "markdown": outdir / "report.md", "plot": outdir / "ranks.png"}
+    paths = {
+        "ranks": outdir / "ranks.csv",
+        "summary": outdir / "summary.csv",
+        "markdown": outdir / "report.md",
+        "plot": outdir / "ranks.png",
+    }
     result.ranks.to_csv(paths["ranks"], index=False)
     summary.to_csv(paths["summary"])
 
@@ -404,22 +430,31 @@ def write_report(result: SBCResult, outdir, *, nbins: int, title: str = "SBC") -
         ax.axhline(expected, color="C0", lw=1)
         ax.set_title(f"{name}  p={summary.loc[name, 'pvalue']:.2f}", fontsize=9)
         ax.set_xlabel("rank")
-    for ax in list(axes.flat)[len(result.names):]:
+    for ax in list(axes.flat)[len(result.names) :]:
         ax.set_visible(False)
     fig.suptitle(f"{title}: {n} replications, L = {result.L} (band: 99% binomial)", fontsize=10)
     fig.tight_layout()
     fig.savefig(paths["plot"], dpi=110)
     plt.close(fig)
 
-    lines = [f"# {title}", "", f"{n} replications, L = {result.L} posterior draws per rank, "
-             f"{nbins} rank bins, nominal interval {result.level:.0%}.", ""]
+    lines = [
+        f"# {title}",
+        "",
+        f"{n} replications, L = {result.L} posterior draws per rank, "
+        f"{nbins} rank bins, nominal interval {result.level:.0%}.",
+        "",
+    ]
     if result.meta:
         lines += ["Settings: `" + json.dumps(result.meta, default=str) + "`", ""]
-    lines += ["| parameter | chi2 | p-value | coverage | 99% band (exact posterior) |",
-              "| --- | --- | --- | --- | --- |"]
+    lines += [
+        "| parameter | chi2 | p-value | coverage | 99% band (exact posterior) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for name, row in summary.iterrows():
-        lines.append(f"| {name} | {row.chi2:.2f} | {row.pvalue:.3f} | {row.coverage:.3f} | "
-                     f"[{row.coverage_low:.3f}, {row.coverage_high:.3f}] |")
+        lines.append(
+            f"| {name} | {row.chi2:.2f} | {row.pvalue:.3f} | {row.coverage:.3f} | "
+            f"[{row.coverage_low:.3f}, {row.coverage_high:.3f}] |"
+        )
     lines += ["", "![rank histograms](ranks.png)", ""]
     paths["markdown"].write_text("\n".join(lines))
     return {k: str(v) for k, v in paths.items()}

@@ -31,7 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["METHODS", "ScaleCorrection", "axis_autocorrelation", "correlation_lengths", "scale_correction"]
+__all__ = [
+    "METHODS",
+    "ScaleCorrection",
+    "axis_autocorrelation",
+    "correlation_lengths",
+    "scale_correction",
+]
 
 METHODS = ("none", "power")
 
@@ -81,13 +87,18 @@ def axis_autocorrelation(field, mask, axis: int, max_lag: int) -> np.ndarray:
     for lag in range(1, min(max_lag, n - 1) + 1):
         a = np.take(field, np.arange(0, n - lag), axis=axis)
         b = np.take(field, np.arange(lag, n), axis=axis)
-        pairs = np.sum(np.take(mask, np.arange(0, n - lag), axis=axis) * np.take(mask, np.arange(lag, n), axis=axis))
+        pairs = np.sum(
+            np.take(mask, np.arange(0, n - lag), axis=axis)
+            * np.take(mask, np.arange(lag, n), axis=axis)
+        )
         if pairs > 0:
             rho[lag] = np.sum(a * b) / pairs / var
     return rho
 
 
-def correlation_lengths(residuals, indices, *, shape=None, max_lag: int | None = None) -> np.ndarray:
+def correlation_lengths(
+    residuals, indices, *, shape=None, max_lag: int | None = None
+) -> np.ndarray:
     """Integrated correlation length of residuals along each grid axis.
 
     Parameters
@@ -148,11 +159,15 @@ class ScaleCorrection:
             "n": int(self.n),
             "n_eff": float(self.n_eff),
             "temper": float(self.temper),
-            "corr_length": None if self.corr_length is None else [float(t) for t in self.corr_length],
+            "corr_length": None
+            if self.corr_length is None
+            else [float(t) for t in self.corr_length],
         }
 
 
-def scale_correction(method: str, residuals, indices=None, *, shape=None, max_lag=None) -> ScaleCorrection:
+def scale_correction(
+    method: str, residuals, indices=None, *, shape=None, max_lag=None
+) -> ScaleCorrection:
     """Likelihood temper factor for the chosen method.
 
     Parameters

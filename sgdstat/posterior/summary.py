@@ -103,7 +103,9 @@ def posterior_table(draws: Mapping[str, np.ndarray], *, hdi_prob: float = 0.95) 
     return table
 
 
-def to_inference_data(draws: Mapping[str, np.ndarray], *, log_prob=None, attrs: Mapping | None = None):
+def to_inference_data(
+    draws: Mapping[str, np.ndarray], *, log_prob=None, attrs: Mapping | None = None
+):
     """Build ArviZ InferenceData from natural-parameter draws.
 
     Parameters

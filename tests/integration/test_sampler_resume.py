@@ -31,11 +31,15 @@ def interrupting_after(ncalls):
 def test_resume_gives_identical_result(tmp_path, ncalls):
     cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=800, progress=False)
     init = np.random.default_rng(5).standard_normal((16, 2))
-    ref = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg, backend_path=tmp_path / "ref.h5")
+    ref = run_ensemble(
+        target, init, ("a", "b"), seed=9, config=cfg, backend_path=tmp_path / "ref.h5"
+    )
 
     path = tmp_path / "run.h5"
     with pytest.raises(Interrupted):
-        run_ensemble(interrupting_after(ncalls), init, ("a", "b"), seed=9, config=cfg, backend_path=path)
+        run_ensemble(
+            interrupting_after(ncalls), init, ("a", "b"), seed=9, config=cfg, backend_path=path
+        )
     resumed = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg, backend_path=path)
 
     assert resumed.chain.shape == ref.chain.shape
@@ -49,5 +53,7 @@ def test_in_memory_and_hdf5_runs_agree(tmp_path):
     cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=400, progress=False)
     init = np.random.default_rng(5).standard_normal((16, 2))
     mem = run_ensemble(target, init, ("a", "b"), seed=3, config=cfg)
-    disk = run_ensemble(target, init, ("a", "b"), seed=3, config=cfg, backend_path=tmp_path / "c.h5")
+    disk = run_ensemble(
+        target, init, ("a", "b"), seed=3, config=cfg, backend_path=tmp_path / "c.h5"
+    )
     np.testing.assert_array_equal(mem.chain, disk.chain)

@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 from emcee.autocorr import integrated_time
 
-from sgdstat.posterior.diagnostics import ConvergenceCriteria, autocorr_times, burn_and_thin, diagnose
+from sgdstat.posterior.diagnostics import (
+    ConvergenceCriteria,
+    autocorr_times,
+    burn_and_thin,
+    diagnose,
+)
 
 
 def iid_chain(nsteps=2000, nwalkers=16, ndim=2, seed=0):

@@ -19,11 +19,17 @@ SGD_NAMES = ("rho_d", "rho_s", "alpha", "p", "F0", "F1", "sigma")
 
 @pytest.mark.parametrize(
     "dist, lo, hi",
-    [(Uniform(0.0, 4.0), 0.0, 4.0), (LogUniform(1e-6, 2.0), 1e-6, 2.0), (HalfNormal(2.0), 0.0, np.inf)],
+    [
+        (Uniform(0.0, 4.0), 0.0, 4.0),
+        (LogUniform(1e-6, 2.0), 1e-6, 2.0),
+        (HalfNormal(2.0), 0.0, np.inf),
+    ],
 )
 def test_marginal_densities_integrate_to_one(dist, lo, hi):
     if isinstance(dist, LogUniform):  # integrate in log x: density * x
-        total, _ = integrate.quad(lambda u: np.exp(dist.log_prob(np.exp(u)) + u), np.log(lo), np.log(hi))
+        total, _ = integrate.quad(
+            lambda u: np.exp(dist.log_prob(np.exp(u)) + u), np.log(lo), np.log(hi)
+        )
     else:
         total, _ = integrate.quad(lambda x: np.exp(dist.log_prob(x)), lo, hi)
     assert total == pytest.approx(1.0, abs=1e-8)
@@ -69,8 +75,12 @@ def test_prior_sums_marginals_and_follows_names():
     assert tuple(draws) == SGD_NAMES
     lp = prior.log_prob(draws)
     assert lp.shape == (10,)
-    expected = sum(make_marginal(DEFAULT_PRIORS[n]).log_prob(draws[n]) for n in SGD_NAMES if n[0] != "F")
-    expected = expected + FresnelPolygon(**DEFAULT_PRIORS["fresnel"]).log_prob(draws["F0"], draws["F1"])
+    expected = sum(
+        make_marginal(DEFAULT_PRIORS[n]).log_prob(draws[n]) for n in SGD_NAMES if n[0] != "F"
+    )
+    expected = expected + FresnelPolygon(**DEFAULT_PRIORS["fresnel"]).log_prob(
+        draws["F0"], draws["F1"]
+    )
     np.testing.assert_allclose(lp, expected, rtol=1e-14)
 
 

@@ -14,7 +14,11 @@ def std_normal(z):
 
 def test_config_from_mapping():
     cfg = SamplerConfig.from_config(
-        {"nwalkers": 24, "chunk": 100, "criteria": {"rhat_max": 1.02, "acceptance_range": [0.05, 0.95]}}
+        {
+            "nwalkers": 24,
+            "chunk": 100,
+            "criteria": {"rhat_max": 1.02, "acceptance_range": [0.05, 0.95]},
+        }
     )
     assert cfg.nwalkers == 24 and cfg.chunk == 100
     assert cfg.criteria.rhat_max == 1.02 and cfg.criteria.acceptance_range == (0.05, 0.95)

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sgdstat.posterior.sbc import SBCResult, binomial_band, interval_covers, rank_chi2, run_sbc, sbc_rank, write_report
+from sgdstat.posterior.sbc import (
+    SBCResult,
+    binomial_band,
+    interval_covers,
+    rank_chi2,
+    run_sbc,
+    sbc_rank,
+    write_report,
+)
 
 
 class NormalPrior:
