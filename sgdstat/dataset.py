@@ -112,7 +112,7 @@ _COLUMNS = ("theta_h", "theta_d", "phi_d", "cos_i", "cos_o", "value", "weight", 
 _INDICES = ("i", "j", "k")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ChannelData:
     """The samples of one channel a fit sees; all columns are 1-D arrays of length ``n``.
 
@@ -191,7 +191,7 @@ class ChannelData:
         return ChannelData(**kw)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Material:
     """One measured material: the three channel arrays of a MERL table.
 

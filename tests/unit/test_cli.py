@@ -123,10 +123,12 @@ def test_inspect_plot_writes_png(tmp_path, capsys):
     assert "plotting" in capsys.readouterr().err
 
 
-def test_incidence_plane_peaks_at_the_mirror_direction(tmp_path):
+def test_incidence_plane_peaks_at_the_mirror_direction():
+    # in-plane pairs have phi_d = 0 (mod pi): four phi_d bins are plenty
     m = synthesize(
         "beckmann",
         dict(rho_d=0.05, rho_s=1.0, m=0.03, F0=0.05, F1=0.0),
+        dims=(90, 90, 4),
         noise=NoiseModel(kind="none"),
     )
     theta_o, values = incidence_plane(m, theta_i_deg=(0.0, 30.0, 50.0))

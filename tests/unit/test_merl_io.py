@@ -7,6 +7,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
+from sgdstat.cli import main
 from sgdstat.merl_io import (
     HEADER_BYTES,
     INVALID_STORED,
@@ -126,7 +127,7 @@ MALFORMED = {
 
 
 @pytest.mark.parametrize("case", sorted(MALFORMED))
-def test_malformed_file_raises_naming_file_and_fault(tmp_path, case):
+def test_malformed_file_raises_naming_file_and_fault(tmp_path, capsys, case):
     make, fault = MALFORMED[case]
     path = tmp_path / f"bad-{case.replace(' ', '_')}.binary"
     make(path)
@@ -136,6 +137,12 @@ def test_malformed_file_raises_naming_file_and_fault(tmp_path, case):
     assert path.name in msg
     assert fault in msg
     assert "\n" not in msg
+    # the console script reports it as one line on stderr and exits non-zero
+    capsys.readouterr()
+    assert main(["inspect", str(path)]) == 1
+    out = capsys.readouterr()
+    assert out.out == ""
+    assert out.err == f"sgdstat inspect: error: {msg}\n"
 
 
 def test_nan_message_locates_first_bad_bin(tmp_path):
@@ -218,7 +225,15 @@ def test_nbrdf_file_reads_with_expected_valid_count(nbrdf_merl_dir):
     # the converter's own reader agrees with ours (values in 1/sr, invalid negative)
     ref, _ = nbrdf_merl_dir._tool.read_merl(str(path))
     valid = brdf >= 0
-    np.testing.assert_allclose(brdf[valid], ref[valid], rtol=0, atol=0)
+    np.testing.assert_array_equal(brdf[valid], ref[valid])
+
+
+def test_nbrdf_file_rewrites_byte_identical(nbrdf_merl_dir, tmp_path):
+    for dims in (None, (16, 12, 24)):
+        path = nbrdf_merl_dir("red-plastic", dims)
+        copy = tmp_path / "copy.binary"
+        write_merl(copy, read_merl(path, scaled=False), scaled=False)
+        assert copy.read_bytes() == path.read_bytes()
 
 
 def test_reading_uses_at_most_three_times_the_file_size(nbrdf_merl_dir):
