@@ -61,18 +61,16 @@ class MerlFormatError(ValueError):
     """A file is not a well-formed MERL ``.binary`` file (the message names file and fault)."""
 
 
-def _check_dims(path, dims) -> tuple[int, int, int]:
-    """Validate dims from a header or an array; return them as Python ints."""
+def _check_dims(path, dims, where: str) -> tuple[int, int, int]:
+    """Validate three dims (from ``where``); return them as Python ints."""
     dims = tuple(int(d) for d in dims)
-    if len(dims) != 3:
-        raise MerlFormatError(f"{path}: expected 3 dims, got {len(dims)}: {dims}")
     if min(dims) <= 0:
-        raise MerlFormatError(f"{path}: non-positive dims {dims} in the header")
+        raise MerlFormatError(f"{path}: non-positive dims {dims} in the {where}")
     n_bytes = HEADER_BYTES + 3 * dims[0] * dims[1] * dims[2] * _VALUE_DTYPE.itemsize
     if n_bytes > _MAX_BYTES:
         raise MerlFormatError(
-            f"{path}: dims {dims} overflow: the payload would need {n_bytes} bytes "
-            f"(more than int64 can address); not a MERL file?"
+            f"{path}: dims {dims} in the {where} overflow: the payload would need {n_bytes} "
+            f"bytes (more than int64 can address); not a MERL file?"
         )
     return dims  # type: ignore[return-value]
 
@@ -108,7 +106,7 @@ def read_merl_dims(path: str | os.PathLike) -> tuple[int, int, int]:
             f"not a MERL .binary file"
         )
     with open(path, "rb") as fh:
-        dims = _check_dims(path, np.frombuffer(fh.read(HEADER_BYTES), dtype=_DIM_DTYPE))
+        dims = _check_dims(path, np.frombuffer(fh.read(HEADER_BYTES), dtype=_DIM_DTYPE), "header")
     expected = HEADER_BYTES + 3 * dims[0] * dims[1] * dims[2] * _VALUE_DTYPE.itemsize
     if size != expected:
         what = "shorter" if size < expected else "longer"
@@ -188,12 +186,12 @@ def write_merl(path: str | os.PathLike, values: np.ndarray, *, scaled: bool = Tr
     Raises
     ------
     ValueError
-        If ``values`` has the wrong shape or contains NaN/inf.
+        If ``values`` has the wrong shape or an empty axis, or contains NaN/inf.
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 4 or values.shape[0] != 3:
         raise ValueError(f"values must have shape (3, nth, ntd, npd), got {values.shape}")
-    _check_dims(path, values.shape[1:])
+    _check_dims(path, values.shape[1:], "array to write")
     if not np.isfinite(values).all():
         raise ValueError(f"{path}: refusing to write NaN or inf values")
     if scaled:

@@ -161,6 +161,8 @@ def test_missing_file_is_file_not_found(tmp_path):
 def test_writer_rejects_bad_arrays(tmp_path):
     with pytest.raises(ValueError, match="shape"):
         write_merl(tmp_path / "x.binary", np.ones((2, 3, 3, 3)))
+    with pytest.raises(ValueError, match="non-positive dims"):
+        write_merl(tmp_path / "x.binary", np.ones((3, 2, 0, 2)))
     with pytest.raises(ValueError, match="NaN or inf"):
         write_merl(tmp_path / "x.binary", np.full((3, 2, 2, 2), np.nan))
     assert not (tmp_path / "x.binary").exists()
