@@ -44,8 +44,8 @@ __all__ = [
 GRAZING_CUT_DEG = 80.0
 """Default cut on theta_i and theta_o, degrees: MERL data are least reliable near grazing
 (few camera pixels per sample, large Fresnel and shadowing effects, and in the
-NBRDF-derived stand-ins large network errors); Ngan et al. (2005) discard theta > 80 deg
-for the same reason."""
+NBRDF-derived stand-ins large network errors), and a few grazing samples with huge values
+would otherwise dominate a least-squares fit."""
 
 HORIZON_EPS = 1e-10
 """A direction with ``cos theta <= HORIZON_EPS`` counts as at or below the horizon (the
