@@ -141,6 +141,11 @@ class SkyEnvironment:
         return self._lsun.copy()
 
     @property
+    def sun_unit_direction(self):
+        """Unit direction ``s`` towards the sun centre, shape (3,)."""
+        return self._s.copy()
+
+    @property
     def sun_solid_angle(self):
         """Solid angle of the sun disc, ``2 pi (1 - cos delta)`` in sr."""
         return 4.0 * np.pi * np.sin(0.5 * self.sun_radius) ** 2

@@ -83,8 +83,18 @@ class MerlTable:
         self.dims = tuple(int(d) for d in v.shape[1:])
         # grid-major, channel-last copy so that one gather returns the three channels
         rgb = np.moveaxis(v, 0, -1).reshape(-1, 3)
-        self._valid = rgb >= 0
-        self._values = np.where(self._valid, rgb, 0.0)
+        valid = rgb >= 0
+        self._values = np.where(valid, rgb, 0.0)
+        self._valid = valid.astype(float)
+        # cells (named by their lower corner) whose eight corners are valid in every channel
+        # take the plain trilinear path; the others renormalise over their valid corners
+        ok = valid.all(axis=1).reshape(self.dims)
+        nxt_h = np.minimum(np.arange(self.dims[0]) + 1, self.dims[0] - 1)
+        nxt_d = np.minimum(np.arange(self.dims[1]) + 1, self.dims[1] - 1)
+        ok = ok & ok[nxt_h]
+        ok = ok & ok[:, nxt_d]
+        ok = ok & np.roll(ok, -1, axis=2)
+        self._cell_ok = ok.reshape(-1)
 
     def lookup(self, theta_h, theta_d, phi_d):
         """Interpolated BRDF at Rusinkiewicz angles.
@@ -105,21 +115,36 @@ class MerlTable:
         i0 = np.minimum(np.floor(x_h).astype(np.int64), nth - 1)
         j0 = np.minimum(np.floor(x_d).astype(np.int64), ntd - 1)
         k0 = np.minimum(np.floor(x_p).astype(np.int64), npd - 1)
-        fh, fd, fp = x_h - i0, x_d - j0, x_p - k0
-        i1 = np.minimum(i0 + 1, nth - 1)
-        j1 = np.minimum(j0 + 1, ntd - 1)
-        k1 = (k0 + 1) % npd
-        acc = np.zeros(x_h.shape + (3,))
-        wsum = np.zeros(x_h.shape + (3,))
-        for ii, wh in ((i0, 1.0 - fh), (i1, fh)):
-            for jj, wd in ((j0, 1.0 - fd), (j1, fd)):
-                for kk, wp in ((k0, 1.0 - fp), (k1, fp)):
-                    flat = (ii * ntd + jj) * npd + kk
-                    w = (wh * wd * wp)[..., None] * self._valid[flat]
-                    acc += w * self._values[flat]
-                    wsum += w
-        ok = wsum > 0
-        return np.where(ok, acc / np.where(ok, wsum, 1.0), 0.0), ok
+        fh, fd, fp = (np.ravel(f) for f in (x_h - i0, x_d - j0, x_p - k0))
+        itype = np.int32 if nth * ntd * npd < 2**31 else np.int64
+        i0, j0, k0 = (np.ravel(a).astype(itype) for a in (i0, j0, k0))
+        base = (i0 * ntd + j0) * npd
+        step_h = (i0 < nth - 1) * itype(ntd * npd)
+        step_d = (j0 < ntd - 1) * itype(npd)
+        k1 = np.where(k0 < npd - 1, k0 + 1, 0)
+        rows = [base, base + step_d, base + step_h, base + step_h + step_d]
+        w_hd = [(1.0 - fh) * (1.0 - fd), (1.0 - fh) * fd, fh * (1.0 - fd), fh * fd]
+        corners = [
+            (row + kk, w * wp)
+            for row, w in zip(rows, w_hd)
+            for kk, wp in ((k0, 1.0 - fp), (k1, fp))
+        ]
+        f = np.zeros((base.size, 3))
+        for row, w in corners:
+            f += w[:, None] * np.take(self._values, row, axis=0)
+        ok = np.ones((base.size, 3), dtype=bool)
+        bad = np.flatnonzero(~np.take(self._cell_ok, base + k0))
+        if bad.size:
+            wsum = np.zeros((bad.size, 3))
+            acc = np.zeros((bad.size, 3))
+            for row, w in corners:
+                wv = w[bad, None] * np.take(self._valid, row[bad], axis=0)
+                acc += wv * np.take(self._values, row[bad], axis=0)
+                wsum += wv
+            ok[bad] = wsum > 0
+            f[bad] = np.where(ok[bad], acc / np.where(ok[bad], wsum, 1.0), 0.0)
+        shape = x_h.shape + (3,)
+        return f.reshape(shape), ok.reshape(shape)
 
     def __call__(self, wi, wo):
         """Interpolated BRDF of direction pairs in the local frame (normal ``(0, 0, 1)``).

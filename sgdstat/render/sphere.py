@@ -1,0 +1,415 @@
+"""Orthographic sphere renders of analytic and measured BRDFs.
+
+Camera and sphere
+-----------------
+A unit sphere seen by an orthographic camera along ``-z`` (world frame of
+:mod:`sgdstat.render.lighting`: ``x`` right, ``y`` up, ``z`` towards the camera). Pixel
+``(r, c)`` of an ``N x N`` image has its centre at ``x = (c + 1/2) 2/N - 1``,
+``y = 1 - (r + 1/2) 2/N``; it sees the sphere where ``x^2 + y^2 < 1``, at normal
+``n = (x, y, sqrt(1 - x^2 - y^2))``, and the outgoing (view) direction is ``v = (0, 0, 1)``
+for every pixel. Shading happens in a per-pixel local frame with normal ``(0, 0, 1)``
+(tangents from Duff et al. 2017), as the BRDF modules expect; isotropic BRDFs do not
+depend on the tangent choice. Pixels off the sphere are 0 (black).
+
+Estimators
+----------
+Point light: ``L_o = f(l, v) E cos(theta_l)`` exactly (no sampling).
+
+Sky environment: ``L_o = int f(w, v) L(w) cos(theta_w) dw`` with ``L = L_sky + L_sun``,
+estimated per pixel from ``n_b = spp`` directions drawn from the material's BRDF
+proposal (density ``p_b``) and ``n_s = sun_spp`` directions uniform on the sun disc
+(density ``p_s``, default ``n_s = spp / 8``: the disc is small and its samples cheap to
+use well):
+
+* sky part, BRDF samples only: ``(1/n_b) sum f L_sky cos / p_b``;
+* sun part, both sample sets combined by multiple importance sampling with the power
+  heuristic (exponent 2; Veach & Guibas 1995, multi-sample form):
+  ``sum f L_sun cos n_t p_t / ((n_b p_b)^2 + (n_s p_s)^2)`` over the samples of either
+  set ``t`` that fall in the disc. (The balance heuristic is unbiased too, but it gives
+  the rare BRDF samples of a diffuse surface that hit the disc a weight of order
+  ``1 / n_s`` of the sun term, a heavy right tail at small ``n_s``.) Pixels whose tangent plane the
+  disc cannot reach (``n . s <= -sin delta``) skip the disc samples.
+
+Both are unbiased for any proposal that covers the hemisphere, so the proposal changes
+the variance only. The proposal of an analytic material is the seed's importance
+sampling (Bagher et al. 2012 supplemental, via :mod:`sgdstat.models.sampling`); the
+measured data use the same proposal built from the SGD fit (see
+:class:`sgdstat.render.merl_lookup` and :func:`measured_material`). One proposal serves
+the three channels of a render (see :class:`SeedProposal`).
+
+Random numbers come from ``numpy.random.default_rng([seed, chunk])`` per chunk of
+``CHUNK_PIXELS`` pixels, so a render is a deterministic function of its seed, and renders
+that share a seed share their uniforms (common random numbers), which makes their
+per-pixel noise correlated and their differences less noisy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from sgdstat.geometry import half_diff_from_dirs
+from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.distributions import get_distribution
+from sgdstat.models.ggx import ggx_D
+from sgdstat.models.sampling import sample_cosine_hemisphere, sample_ggx_normals
+from sgdstat.render.lighting import PointLight, SkyEnvironment, _onb
+
+__all__ = [
+    "CHUNK_PIXELS",
+    "SphereView",
+    "Material",
+    "SeedProposal",
+    "AnalyticBRDF",
+    "analytic_material",
+    "render_sphere",
+]
+
+CHUNK_PIXELS = 2048
+"""Pixels shaded per vectorised batch (and per random-number stream)."""
+
+
+@dataclass(frozen=True)
+class SphereView:
+    """Pixel geometry of the orthographic unit-sphere image.
+
+    Parameters
+    ----------
+    resolution : int, optional
+        Image side ``N`` in pixels (default 256).
+
+    Attributes
+    ----------
+    mask : ndarray of bool, shape (N, N)
+        Pixels that see the sphere.
+    normals : ndarray, shape (P, 3)
+        World normals of the ``P`` sphere pixels, in row-major pixel order.
+    tangents, bitangents : ndarray, shape (P, 3)
+        Local-frame axes of those pixels (``x`` and ``y`` of the local frame).
+    view_local : ndarray, shape (P, 3)
+        The view direction ``(0, 0, 1)`` in each pixel's local frame.
+    """
+
+    resolution: int = 256
+
+    def __post_init__(self):
+        n_px = int(self.resolution)
+        if n_px < 1:
+            raise ValueError(f"resolution must be positive, got {self.resolution!r}")
+        c = (np.arange(n_px) + 0.5) * (2.0 / n_px) - 1.0
+        x, y = np.meshgrid(c, -c)
+        r2 = x * x + y * y
+        mask = r2 < 1.0
+        normals = np.stack([x[mask], y[mask], np.sqrt(1.0 - r2[mask])], axis=-1)
+        t, b = _onb(normals)
+        view = np.array([0.0, 0.0, 1.0])
+        set_ = object.__setattr__
+        set_(self, "mask", mask)
+        set_(self, "normals", normals)
+        set_(self, "tangents", t)
+        set_(self, "bitangents", b)
+        set_(self, "view_local", np.stack([t @ view, b @ view, normals @ view], axis=-1))
+
+    def to_local(self, w, sel=slice(None)):
+        """World directions ``w`` (shape (p, ..., 3)) into the local frames of pixels ``sel``."""
+        t, b, n = (a[sel].reshape(a[sel].shape[:1] + (1,) * (w.ndim - 2) + (3,)) for a in
+                   (self.tangents, self.bitangents, self.normals))
+        return np.stack([np.sum(w * t, -1), np.sum(w * b, -1), np.sum(w * n, -1)], axis=-1)
+
+    def to_world(self, w, sel=slice(None)):
+        """Local directions ``w`` (shape (p, ..., 3)) of pixels ``sel`` into the world frame."""
+        t, b, n = (a[sel].reshape(a[sel].shape[:1] + (1,) * (w.ndim - 2) + (3,)) for a in
+                   (self.tangents, self.bitangents, self.normals))
+        return w[..., 0:1] * t + w[..., 1:2] * b + w[..., 2:3] * n
+
+    def image(self, values):
+        """Scatter per-pixel values (shape (P, 3)) into an image (shape (N, N, 3)), 0 elsewhere."""
+        out = np.zeros(self.mask.shape + (3,))
+        out[self.mask] = values
+        return out
+
+
+class Material:
+    """A BRDF to render: evaluation in the local frame plus an importance-sampling proposal.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(wi, wo) -> f`` with unit local directions of shape (..., 3) and the
+        BRDF in 1/sr of shape (..., 3) (R, G, B), 0 below the horizon.
+    proposal : object
+        Has ``sample(wo, u) -> wi`` (``u`` uniforms of shape (..., 3), ``wi`` shape
+        (..., 3)) and ``pdf(wi, wo) -> p`` (solid-angle density in 1/sr, shape (...)).
+    name : str, optional
+        Label used in file names and tables.
+    """
+
+    def __init__(self, evaluate: Callable, proposal: Any, name: str = ""):
+        self.evaluate = evaluate
+        self.proposal = proposal
+        self.name = name
+
+
+class SeedProposal:
+    """The seed's importance sampling, one proposal for the three channels of a render.
+
+    Bagher et al. (2012), supplemental, "Importance sampling", as implemented by
+    :mod:`sgdstat.models.sampling`: with probability ``p_spec = rho_s / (rho_d + rho_s)``
+    a microfacet normal ``m`` from ``D_GGX(m) cos theta_m`` with the distribution's
+    roughness (:func:`~sgdstat.models.sampling.sample_ggx_normals`) mirrored about ``m``,
+    otherwise a cosine-weighted direction
+    (:func:`~sgdstat.models.sampling.sample_cosine_hemisphere`). The channels have
+    their own ``p_spec`` and roughness, so the proposal of a render is the equal mixture
+    of the three channels' proposals; its density is::
+
+        q(w) = sum_c (1/3) p_spec_c D_GGX(h; r_c) cos theta_h / (4 v.h) + p_diff cos theta_w / pi
+
+    with ``h = (v + w)/|v + w|`` and ``p_diff = 1 - sum_c p_spec_c / 3``. Normals with
+    ``v . m <= 0`` do not give a reflection; such samples are returned below the horizon
+    (they contribute 0) and ``q`` is the density of the others.
+
+    Parameters
+    ----------
+    model : str
+        ``"sgd"``, ``"beckmann"`` or ``"ggx"`` (gives the roughness parameter name).
+    params : sequence of 3 mappings
+        Per-channel parameters (``rho_d``, ``rho_s`` and the roughness are used).
+    diffuse_floor : float, optional
+        Lower bound on each channel's cosine-lobe probability ``1 - p_spec`` (a defensive
+        mixture, Hesterberg 1995). 0 (default) is the seed's recipe; the measured-data
+        render uses a positive floor because the data can reflect where the fitted lobe
+        does not.
+
+    Raises
+    ------
+    ValueError
+        If a channel has ``rho_d + rho_s <= 0``, a roughness is not positive where
+        ``p_spec > 0``, or ``diffuse_floor`` is outside ``[0, 1]``.
+    """
+
+    def __init__(self, model: str, params: Sequence[Mapping[str, float]], *, diffuse_floor: float = 0.0):
+        if len(params) != 3:
+            raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
+        if not 0.0 <= diffuse_floor <= 1.0:
+            raise ValueError(f"diffuse_floor must be in [0, 1], got {diffuse_floor!r}")
+        name = get_distribution(model).roughness_name
+        rho_d = np.array([float(p["rho_d"]) for p in params])
+        rho_s = np.array([float(p["rho_s"]) for p in params])
+        if np.any(rho_d + rho_s <= 0):
+            raise ValueError("rho_d + rho_s must be positive in every channel")
+        p_spec = np.minimum(rho_s / (rho_d + rho_s), 1.0 - diffuse_floor)
+        rough = np.array([float(p[name]) for p in params])
+        if np.any((p_spec > 0) & ~(rough > 0)):
+            raise ValueError(f"roughness {name!r} must be positive where rho_s > 0")
+        self.roughness = np.where(p_spec > 0, rough, 1.0)
+        self.p_channel = p_spec / 3.0
+        """Probability of the specular lobe of each channel, shape (3,)."""
+        self.p_diffuse = 1.0 - float(np.sum(self.p_channel))
+
+    def sample(self, v, u):
+        """Draw directions.
+
+        Parameters
+        ----------
+        v : array_like, shape (..., 3)
+            Unit view directions (upper hemisphere), broadcast against ``u``.
+        u : array_like, shape (..., 3)
+            Uniforms in ``[0, 1)``: two for the direction, one for the lobe choice.
+
+        Returns
+        -------
+        w : ndarray, shape (..., 3)
+            Unit directions; failed specular samples are ``(0, 0, -1)``.
+        """
+        u = np.asarray(u, dtype=float)
+        v = np.broadcast_to(np.asarray(v, dtype=float), u.shape)
+        edges = np.cumsum(self.p_channel)
+        lobe = np.searchsorted(edges, u[..., 2], side="right")  # 0..2 specular, 3 diffuse
+        spec = lobe < 3
+        m, _ = sample_ggx_normals(self.roughness[np.minimum(lobe, 2)], u[..., 0], u[..., 1])
+        vm = np.sum(v * m, axis=-1, keepdims=True)
+        w_spec = np.where(vm > 0, 2.0 * vm * m - v, np.array([0.0, 0.0, -1.0]))
+        return np.where(spec[..., None], w_spec, sample_cosine_hemisphere(u[..., 0], u[..., 1]))
+
+    def pdf(self, w, v):
+        """Solid-angle density of :meth:`sample` at ``w`` (1/sr), shape (...).
+
+        Parameters
+        ----------
+        w, v : array_like, shape (..., 3)
+            Unit directions (broadcastable); 0 where ``w`` is below the horizon.
+        """
+        w = np.asarray(w, dtype=float)
+        v = np.asarray(v, dtype=float)
+        hv = w + v
+        norm = np.linalg.norm(hv, axis=-1, keepdims=True)
+        h = hv / np.where(norm > 0, norm, 1.0)
+        vh = np.sum(v * h, axis=-1)
+        cos_h = h[..., 2]
+        ok = (w[..., 2] > 0) & (vh > 0) & (cos_h > 0)
+        theta_h = np.arctan2(np.hypot(h[..., 0], h[..., 1]), cos_h)
+        q_m = sum(pc * ggx_D(theta_h, r) for pc, r in zip(self.p_channel, self.roughness) if pc > 0)
+        q_spec = np.where(ok, q_m * cos_h / (4.0 * np.where(ok, vh, 1.0)), 0.0)
+        return np.where(w[..., 2] > 0, q_spec + self.p_diffuse * w[..., 2] / np.pi, 0.0)
+
+
+class AnalyticBRDF:
+    """Cook-Torrance BRDF of one fitted model, with per-channel parameters.
+
+    Parameters
+    ----------
+    model : str
+        ``"sgd"``, ``"beckmann"`` or ``"ggx"``.
+    params : sequence of 3 mappings
+        Parameter dictionaries of the red, green and blue channels (keys of the model, see
+        ``docs/ARCHITECTURE.md``), float values.
+
+    Notes
+    -----
+    Calling the object evaluates :func:`sgdstat.models.cook_torrance.brdf` on the
+    Rusinkiewicz angles of :func:`sgdstat.geometry.half_diff_from_dirs`, with the three
+    channels' parameters stacked on a last axis of size 3.
+    """
+
+    def __init__(self, model: str, params: Sequence[Mapping[str, float]]):
+        if len(params) != 3:
+            raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
+        self.model = model
+        self.params = [dict(p) for p in params]
+        keys = self.params[0].keys()
+        if any(p.keys() != keys for p in self.params):
+            raise ValueError("the three channels must have the same parameter names")
+        self._stacked = {k: np.array([float(p[k]) for p in self.params]) for k in keys}
+
+    def __call__(self, wi, wo):
+        """BRDF in 1/sr, shape (..., 3), of unit local direction pairs (shape (..., 3))."""
+        wi = np.asarray(wi, dtype=float)
+        wo = np.asarray(wo, dtype=float)
+        above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
+        up = np.array([0.0, 0.0, 1.0])
+        theta_h, theta_d, phi_d, _ = half_diff_from_dirs(
+            np.where(above[..., None], wi, up), np.where(above[..., None], wo, up)
+        )
+        f = brdf(self.model, self._stacked, theta_h[..., None], theta_d[..., None], phi_d[..., None])
+        return np.where(above[..., None], f, 0.0)
+
+
+def analytic_material(model: str, params: Sequence[Mapping[str, float]], name: str = "") -> Material:
+    """A fitted Cook-Torrance model with the seed's importance sampling as its proposal.
+
+    Parameters
+    ----------
+    model : str
+        ``"sgd"``, ``"beckmann"`` or ``"ggx"``.
+    params : sequence of 3 mappings
+        Per-channel parameter dictionaries (R, G, B).
+    name : str, optional
+        Label (default: ``model``).
+
+    Returns
+    -------
+    Material
+        ``AnalyticBRDF(model, params)`` with ``SeedProposal(model, params)``.
+    """
+    return Material(AnalyticBRDF(model, params), SeedProposal(model, params), name or model)
+
+
+def _shade_point(material, light, view, sel):
+    wl = view.to_local(np.broadcast_to(light.unit_direction, (len(view.normals[sel]), 3)), sel)
+    wo = view.view_local[sel]
+    cos_l = np.maximum(wl[..., 2], 0.0)
+    return material.evaluate(wl, wo) * (light.irradiance_rgb * cos_l[..., None])
+
+
+def _shade_sky(material, env, view, sel, spp, sun_spp, rng):
+    wo = view.view_local[sel][:, None, :]
+    n_pix = wo.shape[0]
+    u = rng.random((n_pix, spp, 3))
+    u_sun = rng.random((n_pix, sun_spp, 2))
+    # BRDF-proposal samples: sky by plain importance sampling, sun by the power heuristic
+    wi_b = material.proposal.sample(wo, u)
+    p_b = material.proposal.pdf(wi_b, wo)
+    ww_b = view.to_world(wi_b, sel)
+    cos_b = np.maximum(wi_b[..., 2], 0.0)
+    ok_b = (cos_b > 0) & (p_b > 0)
+    f_cos = material.evaluate(wi_b, wo) * np.where(ok_b, cos_b, 0.0)[..., None]
+    sky = f_cos * env.sky_radiance(ww_b) / np.where(ok_b, p_b, 1.0)[..., None]
+    in_sun = env.in_sun(ww_b) & ok_b
+    out = sky.mean(axis=1)
+    if np.any(in_sun):
+        nb = spp * p_b[in_sun]
+        mis = nb / (nb * nb + (sun_spp * env.sun_pdf(ww_b[in_sun])) ** 2)
+        hits = np.zeros(f_cos.shape)
+        hits[in_sun] = f_cos[in_sun] * (env.sun_radiance * mis[:, None])
+        out = out + hits.sum(axis=1)
+    # sun-disc samples, only for pixels whose tangent plane the disc reaches
+    vis = view.normals[sel] @ env.sun_unit_direction > -np.sin(env.sun_radius)
+    if sun_spp > 0 and np.any(vis):
+        idx = np.flatnonzero(vis)
+        ww_s, p_s = env.sample_sun(u_sun[idx, :, 0], u_sun[idx, :, 1])
+        sub = np.arange(sel.start, sel.stop)[idx]
+        wi_s = view.to_local(ww_s, sub)
+        wo_s = wo[idx]
+        cos_s = np.maximum(wi_s[..., 2], 0.0)
+        ok_s = cos_s > 0
+        p_bs = np.where(ok_s, material.proposal.pdf(np.where(ok_s[..., None], wi_s, wo_s), wo_s), 0.0)
+        ns = sun_spp * p_s
+        f_s = material.evaluate(wi_s, wo_s) * (cos_s * ns / ((spp * p_bs) ** 2 + ns * ns))[..., None]
+        out[idx] += np.sum(f_s, axis=1) * env.sun_radiance
+    return out
+
+
+def render_sphere(material: Material, lighting, *, resolution: int = 256, spp: int = 64, sun_spp=None,
+                  seed: int = 0):
+    """Render the unit sphere of a material under a lighting.
+
+    Parameters
+    ----------
+    material : Material
+        BRDF and proposal (see :class:`Material`).
+    lighting : SkyEnvironment or PointLight
+        The lighting (see :mod:`sgdstat.render.lighting`).
+    resolution : int, optional
+        Image side in pixels (default 256).
+    spp : int, optional
+        BRDF-proposal samples per pixel (sky only).
+    sun_spp : int, optional
+        Sun-disc samples per pixel (sky only; default ``max(1, spp // 8)``). Pixels whose
+        tangent plane the disc does not reach get none.
+    seed : int, optional
+        Seed of the random streams (sky only; the point light is deterministic).
+
+    Returns
+    -------
+    image : ndarray, shape (resolution, resolution, 3)
+        Linear RGB radiance, 0 off the sphere.
+    mask : ndarray of bool, shape (resolution, resolution)
+        Pixels on the sphere.
+
+    Raises
+    ------
+    TypeError
+        For an unknown lighting type.
+    ValueError
+        If ``spp < 1``.
+    """
+    if spp < 1:
+        raise ValueError(f"spp must be at least 1, got {spp!r}")
+    sun_spp = max(1, spp // 8) if sun_spp is None else int(sun_spp)
+    if sun_spp < 0:
+        raise ValueError(f"sun_spp must be non-negative, got {sun_spp!r}")
+    view = SphereView(resolution)
+    n_pix = len(view.normals)
+    out = np.empty((n_pix, 3))
+    for chunk, start in enumerate(range(0, n_pix, CHUNK_PIXELS)):
+        sel = slice(start, min(start + CHUNK_PIXELS, n_pix))
+        if isinstance(lighting, PointLight):
+            out[sel] = _shade_point(material, lighting, view, sel)
+        elif isinstance(lighting, SkyEnvironment):
+            rng = np.random.default_rng([seed, chunk])
+            out[sel] = _shade_sky(material, lighting, view, sel, spp, sun_spp, rng)
+        else:
+            raise TypeError(f"unknown lighting {type(lighting).__name__}")
+    return view.image(out), view.mask
