@@ -1,0 +1,27 @@
+"""Maximum-likelihood fitting: likelihoods, parameter transforms, IPOPT fits, Laplace.
+
+Modules: :mod:`~sgdstat.fit.transforms` (:class:`ParameterSpace`),
+:mod:`~sgdstat.fit.likelihood` (:class:`Likelihood`), :mod:`~sgdstat.fit.mle`
+(:func:`fit_channel`, :class:`FitResult`), :mod:`~sgdstat.fit.laplace`. The likelihood is
+documented in ``docs/likelihood.md``.
+"""
+
+from sgdstat.fit.laplace import LaplaceApproximation, laplace_approximation
+from sgdstat.fit.likelihood import KINDS, FitDataError, Likelihood
+from sgdstat.fit.mle import FitConvergenceWarning, FitResult, fit_channel, objective_at
+from sgdstat.fit.transforms import DEFAULT_BOUNDS, ParameterSpace, parameter_space
+
+__all__ = [
+    "KINDS",
+    "DEFAULT_BOUNDS",
+    "FitDataError",
+    "FitConvergenceWarning",
+    "FitResult",
+    "LaplaceApproximation",
+    "Likelihood",
+    "ParameterSpace",
+    "fit_channel",
+    "laplace_approximation",
+    "objective_at",
+    "parameter_space",
+]

@@ -1,0 +1,294 @@
+"""Likelihoods of measured BRDF samples given a Cook-Torrance model (one formula, two backends).
+
+For the samples ``i = 1..n`` of one channel (inside the grazing cut) with measured value
+``y_i`` (1/sr), model value ``f_i(theta)`` (1/sr) and weight ``w_i >= 0``, the weighted
+log-likelihood is::
+
+    loglike(theta, noise) = sum_i w_i log p(r_i | noise)
+
+with the residual ``r_i = T(y_i) - T(f_i(theta))`` of a variance-stabilising transform
+``T``. The kinds (see ``docs/likelihood.md`` for the reasoning):
+
+``"gaussian_cbrt"`` (default)
+    ``T(v) = cbrt(v)``; ``r_i ~ N(0, sigma^2)``.
+``"student_t_cbrt"``
+    ``T(v) = cbrt(v)``; ``r_i / sigma ~ t_nu`` (heavy tails for outliers near grazing).
+``"gaussian_log"``
+    ``T(v) = ln(1 + v cos theta_i)`` (Löw et al. 2012); ``r_i ~ N(0, sigma^2)``.
+
+Weights are ``w_i = count_i * weight_i`` from the data layer (:func:`sample_weights`):
+``w_i = 1`` over the valid samples inside the grazing cut for a full grid with uniform
+weights; for a stratified subsample each kept sample's ``count`` is the number of raw
+samples it represents, so ``sum_i w_i`` (``total_weight``)
+is the number of raw samples and ``loglike`` estimates the full-data log-likelihood. The
+data transform's Jacobian is not included (it does not depend on the parameters), so
+log-likelihoods of different kinds are not comparable.
+
+The *fit objective* (:meth:`Likelihood.objective`) is normalised per unit weight:
+
+* Gaussian kinds: ``S(theta) = sum_i w_i r_i^2 / (2 W)``, ``W = sum_i w_i``, which does
+  not involve ``sigma``; the maximum-likelihood ``sigma`` is then ``sqrt(2 S)``
+  (:meth:`Likelihood.profile_noise`), and ``-loglike / W = log(sigma) + 1/2 log(2 pi)
+  + S / sigma^2``.
+* Student-t: ``-loglike(theta, sigma, nu) / W`` (noise parameters optimised jointly).
+
+Everything is xp-generic: with ``xp=CASADI`` and CasADi scalar parameters the data
+columns stay numeric constants and the result is one vectorised expression (the
+per-iteration cost of a fit is linear in ``n``); with ``xp=NUMPY`` and parameters of
+shape (nw, 1) the result is batched over walkers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from sgdstat.backend import NUMPY
+from sgdstat.fit.transforms import NOISE_PARAMS, ParameterSpace, parameter_space
+from sgdstat.geometry import cos_theta_io
+
+__all__ = [
+    "KINDS",
+    "FitDataError",
+    "Likelihood",
+    "lgamma",
+    "sample_weights",
+]
+
+KINDS = tuple(NOISE_PARAMS)
+"""The likelihood kinds: ``("gaussian_cbrt", "student_t_cbrt", "gaussian_log")``."""
+
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+class FitDataError(ValueError):
+    """A channel cannot be fitted (no sample in the cut, all zero, non-finite values).
+
+    The message names the material and the channel.
+    """
+
+
+def lgamma(x, xp=NUMPY):
+    """``ln Gamma(x)`` for ``x > 0`` with the namespace's operations only.
+
+    Shifts the argument by 8 (``ln Gamma(x) = ln Gamma(x + 8) - ln prod_{k<8}(x + k)``) and
+    uses Stirling's series to the ``z^-7`` term; absolute error below ``1e-11`` for
+    ``x > 0`` (CasADi has no ``lgamma``). Used for the Student-t normalisation.
+
+    Parameters
+    ----------
+    x : float, array_like or CasADi symbol, ``x > 0``
+    xp : Namespace
+
+    Returns
+    -------
+    Same shape as ``x``.
+    """
+    prod = x
+    for k in range(1, 8):
+        prod = prod * (x + k)
+    z = x + 8.0
+    iz = 1.0 / z
+    iz2 = iz * iz
+    series = iz * (1.0 / 12 - iz2 * (1.0 / 360 - iz2 * (1.0 / 1260 - iz2 / 1680)))
+    return (z - 0.5) * xp.log(z) - z + 0.5 * _LOG_2PI + series - xp.log(prod)
+
+
+def _label(channel_data) -> str:
+    material = getattr(channel_data, "material", None) or "<unnamed material>"
+    channel = getattr(channel_data, "channel_name", None)
+    if channel is None:
+        channel = getattr(channel_data, "channel", None)
+    channel = "<unnamed channel>" if channel is None else channel
+    return f"material {material!r}, channel {channel!r}"
+
+
+def sample_weights(channel_data) -> np.ndarray:
+    """The per-sample weights ``w_i = count_i * weight_i`` the likelihood uses, shape (n,).
+
+    Follows :mod:`sgdstat.dataset`: ``count`` is the number of raw samples a sample stands
+    for and ``weight`` the weight of each of them, so ``sum_i w_i term_i`` estimates the sum
+    over the raw data. A missing column counts as ones.
+    """
+    n = np.asarray(channel_data.value).size
+    w = np.ones(n)
+    for attr in ("count", "weight"):
+        col = getattr(channel_data, attr, None)
+        if col is not None:
+            w = w * np.asarray(col, dtype=float).reshape(-1)
+    return w
+
+
+def _model_function(model: str):
+    """The Cook-Torrance evaluator ``brdf(model, params, theta_h, theta_d, phi_d, *, xp)``."""
+    from sgdstat.models.cook_torrance import brdf
+
+    return brdf
+
+
+class Likelihood:
+    """Weighted likelihood of one channel's samples under a Cook-Torrance model.
+
+    Parameters
+    ----------
+    channel_data : object
+        One channel's samples (``sgdstat.dataset.ChannelData``): 1-D arrays ``theta_h``,
+        ``theta_d``, ``phi_d`` (radians), ``value`` (1/sr), optional ``cos_i`` (computed
+        from the angles when absent) and ``weight``, ``count`` (see
+        :func:`sample_weights`); optional ``material`` and ``channel`` labels for messages.
+    model : {"sgd", "beckmann", "ggx"}
+    kind : {"gaussian_cbrt", "student_t_cbrt", "gaussian_log"}
+    space : ParameterSpace, optional
+        Default ``parameter_space(model, kind)``.
+
+    Raises
+    ------
+    FitDataError
+        No sample with positive weight, a non-finite value/angle/weight, a negative weight
+        or an all-zero channel; the message names the material and channel.
+    """
+
+    def __init__(self, channel_data, model, kind="gaussian_cbrt", *,
+                 space: ParameterSpace | None = None):
+        if kind not in KINDS:
+            raise ValueError(f"unknown likelihood kind {kind!r}; expected one of {KINDS}")
+        self.model = model.lower()
+        self.kind = kind
+        self.space = space if space is not None else parameter_space(self.model, kind)
+        if self.space.model != self.model or self.space.kind != kind:
+            raise ValueError("space was built for another model or likelihood kind")
+        self.label = _label(channel_data)
+        cols = {k: np.asarray(getattr(channel_data, k), dtype=float).reshape(-1)
+                for k in ("theta_h", "theta_d", "phi_d", "value")}
+        w = sample_weights(channel_data)
+        cos_i = getattr(channel_data, "cos_i", None)
+        if cos_i is None:
+            cos_i = cos_theta_io(cols["theta_h"], cols["theta_d"], cols["phi_d"])[0]
+        cols["cos_i"] = np.asarray(cos_i, dtype=float).reshape(-1)
+        n = cols["value"].size
+        if n == 0 or w.size != n or not np.all(np.isfinite(w)) or np.any(w < 0) \
+                or not w.sum() > 0:
+            if n == 0 or (w.size == n and np.all(np.isfinite(w)) and np.all(w >= 0)):
+                raise FitDataError(f"{self.label}: no valid sample inside the grazing cut")
+            raise FitDataError(f"{self.label}: weights must be {n} finite non-negative values")
+        for k, v in cols.items():
+            if v.size != n:
+                raise FitDataError(f"{self.label}: column {k} has {v.size} entries, expected {n}")
+            bad = ~np.isfinite(v)
+            if bad.any():
+                raise FitDataError(
+                    f"{self.label}: {int(bad.sum())} non-finite {k} value(s), first at sample "
+                    f"{int(np.flatnonzero(bad)[0])}")
+        keep = w > 0
+        if not keep.all():
+            cols = {k: v[keep] for k, v in cols.items()}
+            w = w[keep]
+        if not np.any(cols["value"] != 0):
+            raise FitDataError(f"{self.label}: every sample is zero (an all-zero channel)")
+        self.theta_h, self.theta_d, self.phi_d = cols["theta_h"], cols["theta_d"], cols["phi_d"]
+        self.value, self.cos_i = cols["value"], cols["cos_i"]
+        self.weight = w
+        self.total_weight = float(w.sum())
+        self.n = int(w.size)
+        self._brdf = _model_function(self.model)
+        self.target = self._transform(self.value, NUMPY)
+
+    # ---------------------------------------------------------------- pieces
+    def _transform(self, v, xp):
+        if self.kind == "gaussian_log":
+            cos_i = self.cos_i if xp is NUMPY else ca.DM(self.cos_i)
+            return xp.log1p(v * cos_i)
+        return xp.cbrt(v)
+
+    def model_values(self, natural: dict, *, xp=NUMPY):
+        """Model BRDF at the samples (1/sr): (n,) for floats, (nw, n) for (nw, 1) arrays,
+        (n, 1) expression for CasADi scalars."""
+        params = {k: natural[k] for k in self.space.model_names}
+        if xp is NUMPY:
+            params = {k: _as_column(v) for k, v in params.items()}
+        return self._brdf(self.model, params, self.theta_h, self.theta_d, self.phi_d, xp=xp)
+
+    def _residuals(self, natural, xp):
+        m = self.model_values(natural, xp=xp)
+        if xp is NUMPY:
+            return self.target - self._transform(m, xp)
+        return ca.DM(self.target) - self._transform(m, xp)
+
+    def residuals(self, natural: dict) -> np.ndarray:
+        """``T(y_i) - T(f_i)`` per sample (NumPy), shape (n,) (or (nw, n) for batched input)."""
+        return self._residuals(natural, NUMPY)
+
+    def _wsum(self, per_sample, xp):
+        """``sum_i w_i a_i``: (nw, n) -> (nw,), (n,) -> scalar, CasADi (n,1) -> scalar."""
+        if xp is NUMPY:
+            return per_sample @ self.weight
+        return ca.mtimes(ca.DM(self.weight).T, per_sample)
+
+    def weighted_sse(self, natural: dict, *, xp=NUMPY):
+        """``sum_i w_i r_i^2`` (the model part of every kind's log-likelihood)."""
+        r = self._residuals(natural, xp)
+        return self._wsum(r * r, xp)
+
+    # ----------------------------------------------------------- likelihoods
+    def loglike(self, natural: dict, *, xp=NUMPY):
+        """Weighted log-likelihood ``sum_i w_i log p(r_i | noise)``.
+
+        Parameters
+        ----------
+        natural : dict
+            Model and noise parameters (``space.names``): floats, NumPy arrays of shape
+            (nw, 1) or (nw,) (one row per walker), or CasADi scalar expressions.
+        xp : Namespace
+
+        Returns
+        -------
+        float, array of shape (nw,), or CasADi scalar
+        """
+        flat = _as_flat if xp is NUMPY else _identity
+        sigma = flat(natural["sigma"])
+        if self.kind == "student_t_cbrt":
+            nu = flat(natural["nu"])
+            r = self._residuals(natural, xp)
+            nu_col = _as_column(natural["nu"]) if xp is NUMPY else nu
+            sig_col = _as_column(natural["sigma"]) if xp is NUMPY else sigma
+            tail = self._wsum(xp.log1p(r * r / (nu_col * sig_col * sig_col)), xp)
+            const = (lgamma((nu + 1.0) / 2.0, xp) - lgamma(nu / 2.0, xp)
+                     - 0.5 * xp.log(nu * math.pi) - xp.log(sigma))
+            return self.total_weight * const - (nu + 1.0) / 2.0 * tail
+        sse = self.weighted_sse(natural, xp=xp)
+        return -0.5 * sse / (sigma * sigma) - self.total_weight * (
+            xp.log(sigma) + 0.5 * _LOG_2PI)
+
+    def objective(self, natural: dict, *, xp=NUMPY):
+        """Fit objective per unit weight (see the module docstring).
+
+        Gaussian kinds: ``sum_i w_i r_i^2 / (2 W)`` (noise parameters ignored).
+        Student-t: ``-loglike / W``.
+        """
+        if self.kind == "student_t_cbrt":
+            return -self.loglike(natural, xp=xp) / self.total_weight
+        return self.weighted_sse(natural, xp=xp) / (2.0 * self.total_weight)
+
+    def gaussian_sigma(self, natural: dict) -> float:
+        """Closed-form maximum-likelihood ``sigma = sqrt(sum w r^2 / W)`` (Gaussian kinds)."""
+        return float(np.sqrt(self.weighted_sse(natural) / self.total_weight))
+
+
+def _as_column(v):
+    """Floats stay floats; arrays of shape (nw,) or (nw, 1) become (nw, 1)."""
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return float(a)
+    return a.reshape(-1, 1)
+
+
+def _as_flat(v):
+    """Floats stay floats; arrays of shape (nw,) or (nw, 1) become (nw,)."""
+    a = np.asarray(v, dtype=float)
+    return float(a) if a.ndim == 0 else a.reshape(-1)
+
+
+def _identity(v):
+    return v

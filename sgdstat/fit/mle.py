@@ -1,0 +1,538 @@
+"""Maximum-likelihood fits of one channel with IPOPT (CasADi, exact derivatives).
+
+Procedure of :func:`fit_channel` (documented in ``docs/likelihood.md``):
+
+1. **Design of starts.** A deterministic grid over the lobe shape (:data:`START_GRID`:
+   ``log alpha x p`` for SGD, ``log m`` for Beckmann, ``log alpha`` for GGX). At each
+   shape the model is linear in ``(rho_d, rho_s, rho_s F0, rho_s F1)``; a bounded linear
+   least-squares solve (rows scaled by ``1 / (3 y^(2/3))``, the derivative of the cube
+   root, so it approximates the cube-root residual) gives ``rho_d, rho_s, F0, F1``, then
+   projected onto the constraints.
+2. **Multi-start** on a stratified subsample (:func:`sgdstat.dataset.subsample`, default
+   ``subsample=20000``; all data when smaller): IPOPT from every start; the best objective
+   wins and the starts summary counts the starts within ``1e-6`` relative of it.
+3. **Polish** the best start on all samples (skipped when the subsample is the data).
+4. **Noise parameters** (closed form for the Gaussian kinds, jointly optimised for
+   Student-t) and the **Laplace** covariance (:mod:`sgdstat.fit.laplace`).
+
+The NLP is posed in the box coordinates ``y`` of :class:`~sgdstat.fit.transforms.ParameterSpace`
+(``log alpha``, ``log m``; the rest linear), the bounds are IPOPT box constraints and
+``F0 - F1 <= 1`` one linear constraint. The objective is
+:meth:`~sgdstat.fit.likelihood.Likelihood.objective` divided by its value at the start (so
+IPOPT's tolerances are relative); derivatives and the Hessian are exact (CasADi AD of
+one vectorised MX expression whose data columns are numeric constants).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from sgdstat.backend import CASADI
+from sgdstat.fit.likelihood import Likelihood
+from sgdstat.fit.transforms import parameter_space
+
+__all__ = [
+    "START_GRID",
+    "RELATIVE_TIE",
+    "FitConvergenceWarning",
+    "FitResult",
+    "IpoptProblem",
+    "start_points",
+    "linear_start",
+    "fit_channel",
+    "objective_at",
+]
+
+START_GRID = {
+    "sgd": {"alpha": (3e-4, 3e-3, 3e-2, 0.3), "p": (0.2, 0.6, 1.0)},
+    "beckmann": {"m": (0.01, 0.04, 0.15, 0.5)},
+    "ggx": {"alpha": (0.01, 0.04, 0.15, 0.5)},
+}
+"""Deterministic multi-start design over the lobe parameters (natural units)."""
+
+RELATIVE_TIE = 1e-6
+"""Starts whose objective is within this relative distance of the best count as reaching it."""
+
+_POLISH_OPTIONS = {
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-9,
+    "bound_push": 1e-12,
+    "bound_frac": 1e-12,
+    "warm_start_bound_push": 1e-12,
+    "warm_start_bound_frac": 1e-12,
+    "warm_start_mult_bound_push": 1e-12,
+}
+"""IPOPT options of the full-data polish: start from the multi-start optimum and its
+multipliers with a small barrier parameter instead of re-centring it."""
+
+_IPOPT_DEFAULTS = {
+    "tol": 1e-10,
+    "acceptable_tol": 1e-7,
+    "max_iter": 300,
+    "mu_strategy": "adaptive",
+    "print_level": 0,
+    "sb": "yes",
+}
+
+
+class FitConvergenceWarning(RuntimeWarning):
+    """IPOPT did not report success; the result is returned with its status."""
+
+
+@dataclass
+class FitResult:
+    """Result of one channel's maximum-likelihood fit (JSON-serialisable via :meth:`to_dict`).
+
+    Attributes
+    ----------
+    material, channel : str
+        Labels of the data.
+    model, kind : str
+        Model and likelihood kind.
+    names : list of str
+        Natural parameter names (model then noise), the order of ``z`` and ``covariance``.
+    params : dict
+        Natural parameters at the optimum (model and noise).
+    objective : float
+        :meth:`Likelihood.objective` at the optimum (per unit weight).
+    loglike : float
+        Weighted log-likelihood at the optimum (``inf`` for an exact fit with ``sigma = 0``).
+    status : str
+        IPOPT's return status of the final solve.
+    success : bool
+        IPOPT reported success.
+    iterations : int
+        IPOPT iterations of the final solve (polish, or the best start without polish).
+    inf_du : float
+        IPOPT's final (scaled) dual infeasibility.
+    kkt_residual : float
+        ``max |grad f + lam_x + A^T lam_g|`` of the final solve, in objective units per
+        box coordinate (the optimality measure independent of IPOPT's scaling).
+    wall_time : float
+        Seconds for the whole fit (starts, polish, noise, Laplace).
+    n_samples : int
+        Samples in the likelihood (all data, not the subsample).
+    total_weight : float
+        ``sum_i w_i``.
+    n_subsample : int
+        Samples used for the multi-start.
+    starts : dict
+        ``n_starts``, ``n_success``, ``n_within_tol`` (within :data:`RELATIVE_TIE` of the
+        best subsample objective), ``tol``, ``objectives``.
+    active : list of str
+        Bounds/constraints active at the optimum (``"rho_s>=lo"``, ``"F0-F1<=c"`` ...).
+    z : list of float or None
+        Optimum in unconstrained coordinates (moved into the interior, see
+        :mod:`sgdstat.fit.transforms`).
+    covariance : list of list of float or None
+        Laplace covariance in ``z`` (``names`` order).
+    std_errors : dict or None
+        Delta-method standard errors in natural units.
+    hessian_pd : bool or None
+        Whether the negative log-likelihood Hessian in ``z`` was positive definite.
+    """
+
+    material: str
+    channel: str
+    model: str
+    kind: str
+    names: list
+    params: dict
+    objective: float
+    loglike: float
+    status: str
+    success: bool
+    iterations: int
+    inf_du: float
+    kkt_residual: float
+    wall_time: float
+    n_samples: int
+    total_weight: float
+    n_subsample: int
+    starts: dict
+    active: list
+    z: list | None = None
+    covariance: list | None = None
+    std_errors: dict | None = None
+    hessian_pd: bool | None = None
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """Plain-Python dict (non-finite floats as the strings ``"inf"``, ``"-inf"``, ``"nan"``)."""
+        return _jsonable(asdict(self))
+
+    def to_json(self, **kw) -> str:
+        """JSON text of :meth:`to_dict`."""
+        return json.dumps(self.to_dict(), **kw)
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if math.isfinite(f) else str(f)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    return v
+
+
+# ------------------------------------------------------------------------ NLP
+class IpoptProblem:
+    """IPOPT over the box coordinates of ``likelihood.space`` restricted to ``names``.
+
+    Parameters
+    ----------
+    likelihood : Likelihood
+    names : tuple of str
+        Coordinates optimised (the model parameters for Gaussian kinds, all for Student-t).
+    fixed : dict, optional
+        Natural values of the other coordinates (e.g. model parameters when profiling the
+        noise of Student-t).
+    ipopt : dict, optional
+        IPOPT options overriding the defaults.
+    """
+
+    def __init__(self, likelihood: Likelihood, names, *, fixed=None, ipopt=None):
+        self.likelihood = likelihood
+        space = likelihood.space
+        self.names = tuple(names)
+        self.index = [space.names.index(n) for n in self.names]
+        lo, hi = space.box_bounds()
+        self.lbx, self.ubx = lo[self.index], hi[self.index]
+        y = ca.MX.sym("y", len(self.names))
+        scale = ca.MX.sym("scale")
+        fixed_y = space.to_box({n: (fixed or {}).get(n, 1.0) for n in space.names})
+        parts = [y[self.names.index(n)] if n in self.names else fixed_y[j]
+                 for j, n in enumerate(space.names)]
+        nat = space.box_to_natural(ca.vertcat(*parts), xp=CASADI)
+        f = likelihood.objective(nat, xp=CASADI)
+        self._f = ca.Function("f", [y], [f])
+        self._grad = ca.Function("g", [y], [ca.gradient(f, y)])
+        lin = space.linear_constraint()
+        if lin is not None and "F0" in self.names:
+            row = np.array([lin[0][space.names.index(n)] for n in self.names])
+            g = ca.mtimes(ca.DM(row).T, y)
+            self.A = row.reshape(1, -1)
+            self.ubg, self.lbg = np.array([lin[1]]), np.array([-np.inf])
+        else:
+            g = ca.MX(0, 1)
+            self.A = np.zeros((0, len(self.names)))
+            self.ubg = self.lbg = np.zeros(0)
+        opts = {"ipopt": {**_IPOPT_DEFAULTS, **(ipopt or {})}, "print_time": False}
+        self.solver = ca.nlpsol("fit", "ipopt", {"x": y, "p": scale, "f": f / scale, "g": g}, opts)
+
+    def objective(self, y) -> float:
+        """Objective (unscaled) at box coordinates ``y``."""
+        return float(self._f(np.asarray(y, float)))
+
+    def solve(self, y0, *, scale: float | None = None, lam_x=None, lam_g=None) -> dict:
+        """Run IPOPT from ``y0``.
+
+        Parameters
+        ----------
+        y0 : array_like, shape (len(names),)
+            Start in box coordinates (clipped into the box).
+        scale : float, optional
+            IPOPT minimises ``objective / scale``; default the objective at ``y0`` (so the
+            tolerances are relative to the start). A polish passes the scale of the stage
+            before it, so that a start that is already optimal is not rescaled to 1.
+        lam_x, lam_g : array_like, optional
+            Multipliers (in objective units) for a warm start.
+
+        Returns
+        -------
+        dict
+            ``y``, ``objective``, ``status``, ``success``, ``iterations``, ``inf_du``,
+            ``kkt_residual``, ``lam_x``, ``lam_g``, ``scale``.
+        """
+        y0 = np.clip(np.asarray(y0, float), self.lbx, self.ubx)
+        if scale is None:
+            f0 = self.objective(y0)
+            scale = f0 if f0 > 0 and math.isfinite(f0) else 1.0
+        warm = {}
+        if lam_x is not None:
+            warm["lam_x0"] = np.asarray(lam_x, float) / scale
+        if lam_g is not None:
+            warm["lam_g0"] = np.asarray(lam_g, float) / scale
+        sol = self.solver(x0=y0, p=scale, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
+                          **warm)
+        st = self.solver.stats()
+        y = np.asarray(sol["x"]).reshape(-1)
+        lam_x = np.asarray(sol["lam_x"]).reshape(-1) * scale
+        lam_g = np.asarray(sol["lam_g"]).reshape(-1) * scale
+        grad = np.asarray(self._grad(y)).reshape(-1)
+        kkt = float(np.max(np.abs(grad + lam_x + self.A.T @ lam_g))) if grad.size else 0.0
+        it = st.get("iterations", {})
+        inf_du = float(it["inf_du"][-1]) if it and it.get("inf_du") else float("nan")
+        return {
+            "y": y,
+            "objective": float(sol["f"]) * scale,
+            "status": str(st["return_status"]),
+            "success": bool(st["success"]),
+            "iterations": int(st["iter_count"]),
+            "inf_du": inf_du,
+            "kkt_residual": kkt,
+            "lam_x": lam_x,
+            "lam_g": lam_g,
+            "scale": scale,
+        }
+
+
+# ---------------------------------------------------------------------- starts
+def _basis(likelihood: Likelihood, shape: dict):
+    """Columns of the model at fixed lobe ``shape``: ``f = A @ (rho_d, rho_s, rho_s F0, rho_s F1)``."""
+    from sgdstat.models.cook_torrance import diffuse, specular
+
+    L = likelihood
+    ang = (L.theta_h, L.theta_d, L.phi_d)
+
+    def spec(F0, F1):
+        return specular(L.model, {**shape, "rho_s": 1.0, "F0": F0, "F1": F1}, *ang)
+
+    b5 = spec(0.0, 0.0)                    # (1 - cos)^5 D G / (pi cos_i cos_o)
+    b_all = spec(1.0, 0.0)                 # D G / (pi cos_i cos_o)
+    b_cos = b5 - spec(0.0, 1.0)            # cos_d D G / (pi cos_i cos_o)
+    b_d = diffuse({"rho_d": 1.0}, *ang) * np.ones_like(b5)
+    return np.stack([b_d, b5, b_all - b5, -b_cos], axis=1)
+
+
+def linear_start(likelihood: Likelihood, shape: dict) -> dict:
+    """``rho_d, rho_s, F0, F1`` by bounded linear least squares at a fixed lobe ``shape``.
+
+    The model is ``A @ a`` with ``a = (rho_d, rho_s, rho_s F0, rho_s F1)``. Rows are scaled
+    by ``sqrt(w_i) T'(y_i)`` (``T`` the likelihood's transform), so the linear residual
+    approximates the transformed one. ``rho_d, rho_s, rho_s F0 >= 0``; then
+    ``F0 = a_2 / a_1``, ``F1 = a_3 / a_1`` (``F0 = 0.05, F1 = 0`` when ``rho_s = 0``) are
+    projected onto the constraints, and ``rho_d, rho_s`` re-solved at that Fresnel.
+
+    Returns
+    -------
+    dict
+        The natural model parameters (``shape`` included).
+    """
+    L = likelihood
+    A = _basis(L, shape)
+    y = L.value
+    if L.kind == "gaussian_log":
+        deriv = L.cos_i / (1.0 + np.maximum(y, 0.0) * L.cos_i)
+    else:
+        deriv = 1.0 / (3.0 * np.maximum(y, 1e-6 * np.max(y)) ** (2.0 / 3.0))
+    s = np.sqrt(L.weight) * deriv
+    As, ys = A * s[:, None], y * s
+    sol = lsq_linear(As, ys, bounds=([0, 0, 0, -np.inf], [np.inf] * 4), method="bvls")
+    a = sol.x
+    if a[1] > 1e-12:
+        F0, F1 = a[2] / a[1], a[3] / a[1]
+    else:
+        F0, F1 = 0.05, 0.0
+    space = L.space
+    trial = space.project({**shape, "rho_d": a[0], "rho_s": a[1], "F0": min(F0, 20.0), "F1": F1,
+                           **{n: 1.0 for n in space.noise_names}})
+    F0, F1 = float(trial["F0"]), float(trial["F1"])
+    cols = np.stack([A[:, 0], A[:, 1] + F0 * A[:, 2] + F1 * A[:, 3]], axis=1)
+    rho = lsq_linear(cols * s[:, None], ys, bounds=([0, 0], [np.inf, np.inf]), method="bvls").x
+    out = {**shape, "rho_d": float(rho[0]), "rho_s": float(rho[1]), "F0": F0, "F1": F1}
+    proj = space.project({**out, **{n: 1.0 for n in space.noise_names}})
+    return {n: float(proj[n]) for n in space.model_names}
+
+
+def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]:
+    """The deterministic multi-start design (natural values of all coordinates).
+
+    Parameters
+    ----------
+    likelihood : Likelihood
+        Data the linear solves use (usually the subsample).
+    grid : dict, optional
+        ``lobe name -> values``; default :data:`START_GRID` for the model.
+
+    Returns
+    -------
+    list of dict
+        One natural dict per grid point: model parameters from :func:`linear_start`,
+        ``sigma`` = the RMS transformed residual there, ``nu = 5`` (clipped to its bounds).
+    """
+    L = likelihood
+    grid = START_GRID[L.model] if grid is None else grid
+    keys = list(grid)
+    out = []
+    for combo in itertools.product(*(grid[k] for k in keys)):
+        shape = {k: float(np.clip(v, *L.space.bounds[k])) for k, v in zip(keys, combo)}
+        nat = linear_start(L, shape)
+        nat["sigma"] = max(L.gaussian_sigma(nat), 1e-12)
+        if "nu" in L.space.names:
+            nat["nu"] = float(np.clip(5.0, *L.space.bounds["nu"]))
+        out.append(nat)
+    return out
+
+
+# ------------------------------------------------------------------------ fit
+def _opt_names(likelihood: Likelihood):
+    space = likelihood.space
+    return space.names if likelihood.kind == "student_t_cbrt" else space.model_names
+
+
+def _natural_from(problem: IpoptProblem, y, fixed: dict) -> dict:
+    space = problem.likelihood.space
+    full = space.to_box({n: fixed.get(n, 1.0) for n in space.names})
+    full[problem.index] = y
+    nat = space.box_to_natural(full)
+    return {n: float(v) for n, v in space.project(nat).items()}
+
+
+def _active(space, nat: dict, rtol: float = 1e-7) -> list[str]:
+    out = []
+    for n in space.names:
+        lo, hi = space.bounds[n]
+        x = nat[n]
+        if math.isfinite(lo) and x - lo <= rtol * max(1.0, abs(lo)):
+            out.append(f"{n}>=lo")
+        if math.isfinite(hi) and hi - x <= rtol * max(1.0, abs(hi)):
+            out.append(f"{n}<=hi")
+    c = space.fresnel_max
+    if c is not None and c - (nat["F0"] - nat["F1"]) <= rtol * max(1.0, abs(c)):
+        out.append("F0-F1<=c")
+    return out
+
+
+def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None) -> tuple[float, dict]:
+    """Objective at given model parameters, noise parameters profiled out.
+
+    Gaussian kinds: the objective does not involve ``sigma``; its maximum-likelihood
+    value is closed form. Student-t: ``(sigma, nu)`` optimised by IPOPT.
+
+    Returns
+    -------
+    objective : float
+    noise : dict
+        The profiled noise parameters.
+    """
+    L = likelihood
+    nat = {n: float(model_params[n]) for n in L.space.model_names}
+    sigma = L.gaussian_sigma(nat)
+    if L.kind != "student_t_cbrt":
+        return float(L.objective(nat)), {"sigma": sigma}
+    start = {**nat, "sigma": max(sigma, 1e-12), "nu": float(np.clip(5.0, *L.space.bounds["nu"]))}
+    prob = IpoptProblem(L, L.space.noise_names, fixed=start, ipopt=ipopt)
+    res = prob.solve(L.space.to_box(start)[prob.index])
+    full = _natural_from(prob, res["y"], start)
+    return float(res["objective"]), {n: full[n] for n in L.space.noise_names}
+
+
+def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds=None,
+                subsample: int | None = 20000, seed: int = 0, grid: dict | None = None,
+                laplace: bool = True, ipopt: dict | None = None) -> FitResult:
+    """Maximum-likelihood fit of one channel (procedure in the module docstring).
+
+    Parameters
+    ----------
+    channel_data : ChannelData
+        One channel's samples (see :class:`~sgdstat.fit.likelihood.Likelihood`).
+    model : {"sgd", "beckmann", "ggx"}
+    kind : {"gaussian_cbrt", "student_t_cbrt", "gaussian_log"}
+    bounds : dict, optional
+        Bound overrides (:func:`~sgdstat.fit.transforms.parameter_space`).
+    subsample : int or None, optional
+        Samples of the stratified multi-start subsample (None or >= n: all samples).
+    seed : int, optional
+        Seed of the subsample.
+    grid : dict, optional
+        Multi-start design override (:data:`START_GRID`).
+    laplace : bool, optional
+        Compute the Laplace covariance and standard errors (default True).
+    ipopt : dict, optional
+        IPOPT option overrides (e.g. ``{"tol": 1e-12}``).
+
+    Returns
+    -------
+    FitResult
+        Also when IPOPT did not converge (``success`` False; a
+        :class:`FitConvergenceWarning` is issued).
+
+    Raises
+    ------
+    FitDataError
+        For unusable data (message names material and channel).
+    """
+    from sgdstat.dataset import subsample as stratified
+
+    t0 = time.perf_counter()
+    space = parameter_space(model, kind, bounds)
+    full = Likelihood(channel_data, model, kind, space=space)
+    if subsample is not None and subsample < full.n:
+        sub = Likelihood(stratified(channel_data, subsample, seed=seed), model, kind, space=space)
+    else:
+        sub = full
+    names = _opt_names(full)
+    starts = start_points(sub, grid)
+    prob = IpoptProblem(sub, names, ipopt=ipopt)
+    runs = [prob.solve(space.to_box(s)[prob.index]) for s in starts]
+    objs = np.array([r["objective"] if math.isfinite(r["objective"]) else np.inf for r in runs])
+    ib = int(np.argmin(objs))
+    best = runs[ib]
+    tie = RELATIVE_TIE * max(abs(objs[ib]), 1e-300)
+    summary = {
+        "n_starts": len(runs),
+        "n_success": int(sum(r["success"] for r in runs)),
+        "n_within_tol": int(np.sum(np.abs(objs - objs[ib]) <= tie)),
+        "tol": RELATIVE_TIE,
+        "objectives": objs.tolist(),
+        "best_start": {k: float(v) for k, v in starts[ib].items()},
+    }
+    final, final_prob = best, prob
+    if sub is not full:
+        final_prob = IpoptProblem(full, names, ipopt={**_POLISH_OPTIONS, **(ipopt or {})})
+        final = final_prob.solve(best["y"], scale=best["scale"], lam_x=best["lam_x"],
+                                 lam_g=best["lam_g"])
+    nat = _natural_from(final_prob, final["y"], starts[ib])
+    if kind != "student_t_cbrt":
+        nat["sigma"] = full.gaussian_sigma(nat)
+    objective = float(full.objective(nat))
+    loglike = float(full.loglike(nat)) if nat["sigma"] > 0 else math.inf
+    result = FitResult(
+        material=str(getattr(channel_data, "material", "") or ""),
+        channel=_channel_name(channel_data),
+        model=space.model, kind=kind, names=list(space.names), params=nat,
+        objective=objective, loglike=loglike, status=final["status"],
+        success=final["success"], iterations=final["iterations"], inf_du=final["inf_du"],
+        kkt_residual=final["kkt_residual"], wall_time=0.0, n_samples=full.n,
+        total_weight=full.total_weight, n_subsample=sub.n, starts=summary,
+        active=_active(space, nat),
+    )
+    if laplace:
+        from sgdstat.fit.laplace import laplace_approximation
+
+        lap = laplace_approximation(full, nat)
+        result.z = lap.z.tolist()
+        result.covariance = lap.covariance.tolist()
+        result.std_errors = dict(zip(space.names, lap.std_errors.tolist()))
+        result.hessian_pd = lap.positive_definite
+    result.wall_time = time.perf_counter() - t0
+    if not result.success:
+        warnings.warn(f"{full.label}: IPOPT did not converge ({result.status}); result returned "
+                      "with its status", FitConvergenceWarning, stacklevel=2)
+    return result
+
+
+def _channel_name(channel_data) -> str:
+    name = getattr(channel_data, "channel_name", None)
+    if name is not None:
+        return str(name)
+    ch = getattr(channel_data, "channel", "")
+    return "" if ch is None else str(ch)
