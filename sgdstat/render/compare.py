@@ -8,27 +8,50 @@ and 95th percentile over the sphere pixels summarise a model.
 
 Statistics are plain functions on arrays (:func:`delta_e_map`, :func:`delta_e_stats`);
 the PNG writers (:func:`save_image`, :func:`save_heatmap`) only consume arrays.
+:func:`render_comparison` runs the whole comparison of one material (the measured data
+and every fit rendered with the same lighting, resolution, samples and seed) and
+:func:`write_comparison` writes its PNGs and CSV; :func:`load_fit` and
+:func:`load_posterior_mean` read the workflow's fit JSON and posterior summary CSV files.
 """
 
 from __future__ import annotations
 
 import csv
+import json
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
+from sgdstat.models.distributions import get_distribution
 from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display
+from sgdstat.render.lighting import make_lighting
+from sgdstat.render.merl_lookup import MerlTable
+from sgdstat.render.sphere import Material, SeedProposal, analytic_material, render_sphere
 
 __all__ = [
+    "CHANNEL_NAMES",
+    "DATA_LABEL",
     "STATS_COLUMNS",
+    "Comparison",
     "delta_e_map",
     "delta_e_stats",
     "compare_renders",
     "save_image",
     "save_heatmap",
     "write_stats_csv",
+    "load_fit",
+    "load_posterior_mean",
+    "render_comparison",
+    "write_comparison",
 ]
+
+CHANNEL_NAMES = ("red", "green", "blue")
+"""Channel keys of the fit JSON files and posterior summaries, in RGB order."""
+
+DATA_LABEL = "data"
+"""Label of the measured-data render (the reference of every comparison)."""
 
 STATS_COLUMNS = ("model", "mean_delta_e", "p95_delta_e", "n_pixels")
 """Columns of a Delta E statistics row (see :func:`delta_e_stats`)."""
@@ -174,8 +197,7 @@ def save_heatmap(delta_e, path, *, vmax=None, title=None, cmap="jet"):
     if vmax is None:
         finite = d[np.isfinite(d)]
         vmax = max(1.0, float(np.percentile(finite, 99.0))) if finite.size else 1.0
-    cm = plt.get_cmap(cmap).copy()
-    cm.set_bad("black")
+    cm = plt.get_cmap(cmap).with_extremes(bad="black")
     fig, ax = plt.subplots(figsize=(4.2, 3.6), dpi=100)
     try:
         im = ax.imshow(np.ma.masked_invalid(d), cmap=cm, vmin=0.0, vmax=vmax, interpolation="nearest")
@@ -206,3 +228,184 @@ def write_stats_csv(rows, path, **extra):
         writer.writeheader()
         for row in rows:
             writer.writerow({**extra, **{k: row[k] for k in STATS_COLUMNS}})
+
+
+def load_fit(path):
+    """Per-channel parameters of a maximum-likelihood fit file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        JSON written by the ``fit`` rule (:func:`sgdstat.pipeline.fit_material`):
+        ``{"model": ..., "channels": {"red": {"params": {...}}, ...}}``.
+
+    Returns
+    -------
+    model : str
+        The model name.
+    params : list of 3 dict
+        The model's parameters (:attr:`Distribution.param_names`) of red, green, blue.
+
+    Raises
+    ------
+    KeyError
+        If a channel or parameter is missing.
+    """
+    with open(Path(path)) as fh:
+        fit = json.load(fh)
+    model = fit["model"]
+    names = get_distribution(model).param_names
+    return model, [{k: float(fit["channels"][c]["params"][k]) for k in names} for c in CHANNEL_NAMES]
+
+
+def load_posterior_mean(paths: Sequence, model: str):
+    """Posterior-mean parameters from the per-channel posterior summary tables.
+
+    Parameters
+    ----------
+    paths : sequence of 3 str or path-like
+        ``summary.csv`` of the red, green and blue channels
+        (:func:`sgdstat.posterior.summary.posterior_table`: index ``parameter``, column
+        ``mean``).
+    model : str
+        Model whose parameters are read.
+
+    Returns
+    -------
+    params : list of 3 dict
+    """
+    import pandas as pd
+
+    if len(paths) != 3:
+        raise ValueError(f"need 3 summary files (red, green, blue), got {len(paths)}")
+    names = get_distribution(model).param_names
+    out = []
+    for path in paths:
+        table = pd.read_csv(Path(path), index_col=0)
+        out.append({k: float(table.loc[k, "mean"]) for k in names})
+    return out
+
+
+@dataclass
+class Comparison:
+    """Renders of one material and their colour differences.
+
+    Attributes
+    ----------
+    renders : dict of str to ndarray, shape (N, N, 3)
+        Linear RGB renders: :data:`DATA_LABEL` first, then one per fit.
+    display : dict of str to ndarray, shape (N, N, 3)
+        Their sRGB-encoded tone-mapped images (one exposure for all).
+    maps : dict of str to ndarray, shape (N, N)
+        CIEDE2000 of each fit against the data (NaN off the sphere).
+    rows : list of dict
+        :func:`delta_e_stats` of each fit.
+    exposure : float
+        The common exposure.
+    mask : ndarray of bool, shape (N, N)
+        Sphere pixels.
+    """
+
+    renders: dict
+    display: dict
+    maps: dict
+    rows: list
+    exposure: float
+    mask: np.ndarray
+
+
+def _proposal_fit(fits, proposal):
+    if proposal in fits:
+        return fits[proposal]
+    for model, params in fits.values():
+        if get_distribution(model).name == "sgd":
+            return model, params
+    return next(iter(fits.values()))
+
+
+def render_comparison(measured, fits: Mapping[str, tuple], *, lighting="sky", resolution=256, spp=64,
+                      seed=0, proposal="sgd", diffuse_floor=0.1, operator="reinhard"):
+    """Render the measured data and every fit, and compare them.
+
+    Parameters
+    ----------
+    measured : ndarray, shape (3, n_theta_h, n_theta_d, n_phi_d)
+        MERL-format BRDF in 1/sr, negative = invalid (:func:`sgdstat.merl_io.read_merl`).
+    fits : mapping of str to (model, params)
+        Label to model name and the three channels' parameter dictionaries, e.g.
+        ``{"sgd": load_fit(...), "sgd_posterior_mean": ("sgd", [...]), ...}``.
+    lighting : str or lighting object, optional
+        ``"sky"``, ``"point"`` (:func:`sgdstat.render.lighting.make_lighting`) or a
+        :class:`SkyEnvironment` / :class:`PointLight`.
+    resolution, spp, seed : int, optional
+        Passed to :func:`sgdstat.render.sphere.render_sphere` for every render (so the
+        renders share their uniforms).
+    proposal : str, optional
+        Label of the fit whose seed importance sampling drives the data render (default
+        ``"sgd"``; without it the first SGD fit, else the first fit).
+    diffuse_floor : float, optional
+        Defensive cosine fraction of the data render's proposal (see
+        :class:`~sgdstat.render.sphere.SeedProposal`).
+    operator : {"reinhard", "clip"}, optional
+        Tone-mapping operator.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    ValueError
+        If ``fits`` is empty or uses the label :data:`DATA_LABEL`.
+    """
+    if not fits:
+        raise ValueError("need at least one fit to compare with the data")
+    if DATA_LABEL in fits:
+        raise ValueError(f"{DATA_LABEL!r} is the label of the data render")
+    light = make_lighting(lighting) if isinstance(lighting, str) else lighting
+    kw = dict(resolution=resolution, spp=spp, seed=seed)
+    model, params = _proposal_fit(fits, proposal)
+    data = Material(MerlTable(measured), SeedProposal(model, params, diffuse_floor=diffuse_floor), DATA_LABEL)
+    renders = {}
+    renders[DATA_LABEL], mask = render_sphere(data, light, **kw)
+    for label, (model, params) in fits.items():
+        renders[label] = render_sphere(analytic_material(model, params, label), light, **kw)[0]
+    display, maps, rows, exposure = compare_renders(renders, DATA_LABEL, mask, operator=operator)
+    return Comparison(renders, display, maps, rows, exposure, mask)
+
+
+def write_comparison(comparison: Comparison, images_dir, stats_csv, *, material=""):
+    """Write the PNGs and the Delta E table of a :class:`Comparison`.
+
+    Parameters
+    ----------
+    comparison : Comparison
+    images_dir : str or path-like
+        Folder (created) receiving ``<label>.png`` for every render and
+        ``<label>_delta_e.png`` heat maps for every fit, all maps on one colour scale (the
+        largest 99th percentile of the maps, at least 1).
+    stats_csv : str or path-like
+        CSV with columns ``material`` and :data:`STATS_COLUMNS`, one row per fit.
+    material : str, optional
+        Material name for the CSV and the heat-map titles.
+
+    Returns
+    -------
+    paths : list of Path
+        The files written.
+    """
+    out = Path(images_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for label, img in comparison.display.items():
+        paths.append(out / f"{label}.png")
+        save_image(img, paths[-1])
+    finite = [m[np.isfinite(m)] for m in comparison.maps.values()]
+    vmax = max([1.0] + [float(np.percentile(f, 99.0)) for f in finite if f.size])
+    for label, de in comparison.maps.items():
+        paths.append(out / f"{label}_delta_e.png")
+        title = f"{material} {label}".strip()
+        save_heatmap(de, paths[-1], vmax=vmax, title=title)
+    write_stats_csv(comparison.rows, stats_csv, material=material)
+    paths.append(Path(stats_csv))
+    return paths

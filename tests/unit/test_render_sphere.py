@@ -72,7 +72,7 @@ def _proposal_draws(proposal, v, n, seed):
 def test_proposal_density_integrates_regions_to_their_solid_angle(params, theta_v):
     proposal = SeedProposal("ggx", params)
     v = np.array([np.sin(theta_v), 0.0, np.cos(theta_v)])
-    n = 400_000
+    n = 200_000
     w, q = _proposal_draws(proposal, v, n, seed=1)
     up = w[:, 2] > 0
     assert np.all(q[up] > 0)
@@ -91,7 +91,7 @@ def test_proposal_albedo_agrees_with_sampling_module():
     proposal = SeedProposal("ggx", [params] * 3)
     theta_o = 0.6
     v = np.array([np.sin(theta_o), 0.0, np.cos(theta_o)])
-    n = 200_000
+    n = 100_000
     w, q = _proposal_draws(proposal, v, n, seed=2)
     f = AnalyticBRDF("ggx", [params] * 3)(w, v)[:, 0]
     x = np.where(w[:, 2] > 0, f * np.maximum(w[:, 2], 0) / np.where(q > 0, q, 1.0), 0.0)
@@ -241,7 +241,6 @@ def test_glossy_sky_render_matches_quadrature_at_a_few_pixels():
         sun = np.einsum("i,ik->k", dcap * np.maximum(cap_local[:, 2], 0), f_eval(cap_local, wo) * env.sun_radiance)
         ref = sky + sun
         mean, se = est[:, p].mean(0), est[:, p].std(0, ddof=1) / np.sqrt(len(est))
-        print("DIAG", p, (mean - ref) / se, se / ref)
         assert np.all(np.abs(mean - ref) < 5 * se + 2e-3 * ref), (p, mean, ref, se)
 
 

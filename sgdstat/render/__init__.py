@@ -1,0 +1,57 @@
+"""Sphere renders of measured and fitted BRDFs, and their CIEDE2000 comparison.
+
+Submodules (see ``docs/render.md``):
+
+* :mod:`~sgdstat.render.lighting` - procedural sky with a sun disc, distant point light;
+* :mod:`~sgdstat.render.sphere` - orthographic sphere, the seed importance-sampling
+  proposal, Monte Carlo (sky) and deterministic (point light) estimators;
+* :mod:`~sgdstat.render.merl_lookup` - trilinear lookup of MERL-format tables;
+* :mod:`~sgdstat.render.color` - exposure, tone mapping, sRGB, CIELAB, CIEDE2000;
+* :mod:`~sgdstat.render.compare` - Delta E maps and statistics, the per-material
+  comparison and its files.
+"""
+
+from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display, tonemap
+from sgdstat.render.compare import (
+    Comparison,
+    compare_renders,
+    delta_e_map,
+    delta_e_stats,
+    load_fit,
+    load_posterior_mean,
+    render_comparison,
+    save_heatmap,
+    save_image,
+    write_comparison,
+)
+from sgdstat.render.lighting import PointLight, SkyEnvironment, make_lighting
+from sgdstat.render.merl_lookup import MerlTable
+from sgdstat.render.sphere import AnalyticBRDF, Material, SeedProposal, SphereView, analytic_material, render_sphere
+
+__all__ = [
+    "AnalyticBRDF",
+    "Comparison",
+    "Material",
+    "MerlTable",
+    "PointLight",
+    "SeedProposal",
+    "SkyEnvironment",
+    "SphereView",
+    "analytic_material",
+    "compare_renders",
+    "delta_e_ciede2000",
+    "delta_e_map",
+    "delta_e_stats",
+    "load_fit",
+    "load_posterior_mean",
+    "make_lighting",
+    "reinhard_exposure",
+    "render_comparison",
+    "render_sphere",
+    "rgb_to_lab",
+    "save_heatmap",
+    "save_image",
+    "to_display",
+    "tonemap",
+    "write_comparison",
+]
