@@ -76,6 +76,10 @@ class Uniform:
         """``size`` independent draws, ``array[size]``."""
         return rng.uniform(self.low, self.high, size)
 
+    def clip(self, x):
+        """Nearest point of the support, ``array[...] -> array[...]``."""
+        return np.clip(_as_array(x), self.low, self.high)
+
 
 @dataclass(frozen=True)
 class LogUniform:
@@ -101,6 +105,10 @@ class LogUniform:
         """``size`` independent draws, ``array[size]``."""
         return np.exp(rng.uniform(np.log(self.low), np.log(self.high), size))
 
+    def clip(self, x):
+        """Nearest point of the support, ``array[...] -> array[...]``."""
+        return np.clip(_as_array(x), self.low, self.high)
+
 
 @dataclass(frozen=True)
 class HalfNormal:
@@ -121,6 +129,10 @@ class HalfNormal:
     def sample(self, rng: np.random.Generator, size: int):
         """``size`` independent draws, ``array[size]``."""
         return np.abs(rng.normal(0.0, self.scale, size))
+
+    def clip(self, x):
+        """Nearest point of the support, ``array[...] -> array[...]``."""
+        return np.maximum(_as_array(x), 0.0)
 
 
 @dataclass(frozen=True)
@@ -153,6 +165,12 @@ class FresnelPolygon:
         """``size`` joint draws ``(F0, F1)``, two ``array[size]``."""
         f0 = rng.uniform(0.0, self.f0_max, size)
         fn = rng.uniform(self.f_normal_min, 1.0, size)
+        return f0, f0 - fn
+
+    def clip(self, f0, f1):
+        """Point of the support: ``F0`` and ``F(0) = F0 - F1`` clipped to their ranges."""
+        f0 = np.clip(_as_array(f0), 0.0, self.f0_max)
+        fn = np.clip(f0 - _as_array(f1), self.f_normal_min, 1.0)
         return f0, f0 - fn
 
 
@@ -235,6 +253,25 @@ class Prior:
         if self.fresnel is not None:
             total = total + self.fresnel.log_prob(natural["F0"], natural["F1"])
         return np.asarray(total, dtype=float)
+
+    def clip(self, natural: Mapping) -> dict[str, np.ndarray]:
+        """Move values onto the support (each marginal clipped; ``F0``, ``F(0)`` clipped).
+
+        Parameters
+        ----------
+        natural : mapping of str to array[...]
+
+        Returns
+        -------
+        dict of str to array[...]
+            Unchanged where already inside (same keys as ``natural``).
+        """
+        out = {k: _as_array(v) for k, v in natural.items()}
+        for name, dist in self.marginals.items():
+            out[name] = dist.clip(out[name])
+        if self.fresnel is not None:
+            out["F0"], out["F1"] = self.fresnel.clip(out["F0"], out["F1"])
+        return out
 
     def sample(self, size: int, seed) -> dict[str, np.ndarray]:
         """Independent prior draws.

@@ -14,10 +14,11 @@ Runs proceed in chunks of ``chunk`` steps until the chain passes every criterion
 :func:`sgdstat.posterior.diagnostics.diagnose` (at least ``min_tau_multiple * tau_max``
 long in emcee's integrated autocorrelation time, split R-hat, bulk/tail ESS,
 acceptance) or ``max_steps`` is reached. Chains go to an emcee HDF5 backend file
-(group ``mcmc``) when a path is given, written once per chunk. The file stores the generator state of its last step and emcee
-restores it when a sampler is created on an existing file, and the stopping rule is
-evaluated only at chunk boundaries from the stored chain, so an interrupted run resumed
-with the same arguments ends with the same chain as an uninterrupted one (tested).
+(group ``mcmc``) when a path is given, written once per chunk. The file stores the
+generator state of its last step and emcee restores it when a sampler is created on an
+existing file, and the stopping rule is evaluated only at chunk boundaries from the
+stored chain, so an interrupted run resumed with the same arguments ends with the same
+chain as an uninterrupted one (tested).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diag
 __all__ = [
     "SamplerConfig",
     "LogPosterior",
+    "start_inside",
     "laplace_walkers",
     "EnsembleResult",
     "run_ensemble",
@@ -153,6 +155,31 @@ class LogPosterior:
             out[ok] = base[ok] + self.temper * ll
         out[~np.isfinite(out)] = -np.inf
         return out
+
+
+def start_inside(space, prior, z):
+    """Move a starting point onto the prior support.
+
+    A maximum-likelihood point can lie outside the prior (e.g. a fitted ``sigma`` above
+    the prior's upper end); its natural values are clipped with ``prior.clip`` and
+    mapped back.
+
+    Parameters
+    ----------
+    space : ParameterSpace
+    prior : Prior
+    z : array[d]
+
+    Returns
+    -------
+    array[d]
+        ``z`` itself when already inside.
+    """
+    z = np.asarray(z, dtype=float)
+    natural = space.to_natural(z[None, :])
+    if np.isfinite(prior.log_prob(natural)[0]):
+        return z
+    return np.asarray(space.to_unconstrained(prior.clip(natural)), dtype=float)[0]
 
 
 def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, max_tries: int = 100):
@@ -483,7 +510,8 @@ def sample_posterior(
     equal to the full data's, so ``temper * loglike_sub`` estimates
     ``temper * loglike_full`` (the subsampling error of the mode is about
     ``sqrt(n_eff / n_sub)`` posterior standard deviations, see ``docs/posterior.md``);
-    (3) walkers start from ``N(fit_z, fit_cov / temper)`` inside the support;
+    (3) walkers start from ``N(fit_z, fit_cov / temper)`` inside the support
+    (:func:`start_inside`, then :func:`laplace_walkers`);
     (4) :func:`run_ensemble`; (5) natural draws, derived ``K`` and the summary table.
 
     Parameters
@@ -531,7 +559,7 @@ def sample_posterior(
     like = Likelihood(sub, model, kind)
     post = LogPosterior(like.loglike, space, Prior(space.names, prior_config), temper=corr.temper)
     init = laplace_walkers(
-        fit_z,
+        start_inside(space, post.prior, fit_z),
         np.asarray(fit_cov, dtype=float) / corr.temper,
         config.nwalkers,
         post,

@@ -46,7 +46,11 @@ __all__ = [
     "binomial_band",
     "run_sbc",
     "BRDFSimulation",
+    "SBC_PRIORS",
+    "VARIANTS",
+    "mle_fit",
     "brdf_replication",
+    "run_variant",
     "write_report",
 ]
 
@@ -196,6 +200,7 @@ def run_sbc(
     level: float = 0.9,
     seed: int = 0,
     progress: bool = True,
+    reference: Mapping | None = None,
 ) -> SBCResult:
     """Run simulation-based calibration.
 
@@ -217,6 +222,9 @@ def run_sbc(
         Seed of the prior draws and of the per-replication seeds.
     progress : bool, optional
         Print one line per replication to stderr.
+    reference : mapping, optional
+        ``{name: info_key}``: rank and cover ``name`` against ``info[info_key]`` instead
+        of its prior draw (a pseudo-true value under a misspecified likelihood).
 
     Returns
     -------
@@ -238,13 +246,14 @@ def run_sbc(
                 f"replicate returned draws of shape {draws.shape}, need (>= {L}, {len(names)})"
             )
         chosen = draws[np.sort(pick.choice(draws.shape[0], size=L, replace=False))]
-        t = np.array([truth[n] for n in names])
+        ref = {n: info[k] for n, k in (reference or {}).items()}
+        t = np.array([ref.get(n, truth[n]) for n in names])
         rank = sbc_rank(t, chosen)
         cover = interval_covers(t, draws, level)
         row = {"rep": r, "seed": int(rep_seeds[r])}
         row.update({n: int(v) for n, v in zip(names, rank, strict=True)})
         row.update({f"cover_{n}": bool(c) for n, c in zip(names, cover, strict=True)})
-        row.update({f"true_{n}": truth[n] for n in names})
+        row.update({f"true_{n}": float(v) for n, v in zip(names, t, strict=True)})
         row.update(info)
         rows.append(row)
         if progress:
@@ -323,56 +332,91 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
     return data.take(np.arange(len(data)), value=value)
 
 
-def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable, sampler_seed_offset: int = 0):
+def mle_fit(sim: BRDFSimulation, *, ipopt: Mapping | None = None) -> Callable:
+    """Maximum-likelihood fit used by :func:`brdf_replication`.
+
+    Returns ``fit(data) -> (z, cov)`` calling :func:`sgdstat.fit.mle.fit_channel` on all
+    samples (no subsample) with its default multi-start design.
+
+    Parameters
+    ----------
+    sim : BRDFSimulation
+    ipopt : mapping, optional
+        IPOPT option overrides.
+    """
+    from sgdstat.fit.mle import fit_channel
+
+    def fit(data):
+        res = fit_channel(
+            data, sim.model, sim.kind, subsample=None, ipopt=None if ipopt is None else dict(ipopt)
+        )
+        return np.asarray(res.z, dtype=float), np.asarray(res.covariance, dtype=float)
+
+    return fit
+
+
+def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None) -> Callable:
     """Build the ``replicate`` callable of :func:`run_sbc` for a BRDF model.
 
     Parameters
     ----------
     sim : BRDFSimulation
     prior : Prior
-        Over ``parameter_space(sim.model, sim.kind).names``.
-    fit : callable
-        ``fit(likelihood) -> (z_hat array[d], cov array[d, d])``: maximum likelihood
-        and Laplace covariance in the unconstrained coordinates of
-        ``likelihood.space``.
-    sampler_seed_offset : int, optional
-        Added to each replication seed for the sampler.
+        Over ``parameter_space(sim.model, sim.kind).names``; the same prior generates
+        and analyses the data.
+    fit : callable, optional
+        ``fit(data) -> (z_hat array[d], cov array[d, d])``: maximum likelihood and
+        Laplace covariance in the unconstrained coordinates (default
+        :func:`mle_fit`).
 
     Returns
     -------
     callable
-        ``replicate(truth, seed) -> (draws array[m, d], info dict)``; ``info`` has
-        ``temper``, ``acceptance``, ``tau_max``, ``converged`` flags of the chain.
+        ``replicate(truth, seed) -> (draws array[m, d], info dict)``. With a correlated
+        component the noise parameter's reference value is the pseudo-true
+        ``sqrt(sigma**2 + corr_sigma**2)`` (the marginal sd the iid Gaussian likelihood
+        targets); ``info`` records it as ``sigma_ref`` and the run's ``temper``,
+        ``acceptance``, ``tau_max``, ``rhat_max``.
     """
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.posterior.diagnostics import ConvergenceCriteria
-    from sgdstat.posterior.sampler import LogPosterior, SamplerConfig, laplace_walkers, run_ensemble
+    from sgdstat.posterior.sampler import (
+        LogPosterior,
+        SamplerConfig,
+        laplace_walkers,
+        run_ensemble,
+        start_inside,
+    )
     from sgdstat.posterior.scale import scale_correction
+
+    fit = fit or mle_fit(sim)
+    cfg = SamplerConfig(
+        nwalkers=sim.nwalkers,
+        chunk=sim.nsteps,
+        max_steps=sim.nsteps,
+        progress=False,
+        criteria=ConvergenceCriteria(ess_min=0.0),
+    )
 
     def replicate(truth, seed):
         rng = np.random.default_rng(seed)
         data = _simulate_channel(sim, truth, rng)
         like = Likelihood(data, sim.model, sim.kind)
-        z_hat, cov = fit(like)
+        z_hat, cov = fit(data)
         space = like.space
         indices = np.column_stack([data.i, data.j, data.k])
-        resid = like.residuals(space.to_natural(np.asarray(z_hat)))
+        resid = like.residuals(space.to_natural(z_hat))
         corr = scale_correction(sim.scale, resid, indices, shape=tuple(sim.dims))
         post = LogPosterior(like.loglike, space, prior, temper=corr.temper)
-        cfg = SamplerConfig(
-            nwalkers=sim.nwalkers,
-            chunk=sim.nsteps,
-            max_steps=sim.nsteps,
-            progress=False,
-            criteria=ConvergenceCriteria(ess_min=0.0),
-        )
-        init = laplace_walkers(z_hat, np.asarray(cov) / corr.temper, sim.nwalkers, post, seed)
-        res = run_ensemble(post, init, space.names, seed=seed + sampler_seed_offset, config=cfg)
+        z0 = start_inside(space, prior, z_hat)
+        init = laplace_walkers(z0, cov / corr.temper, sim.nwalkers, post, seed)
+        res = run_ensemble(post, init, space.names, seed=seed, config=cfg)
         d = res.diagnostics
-        kept = res.chain[sim.burn :: max(1, d.thin)]
+        kept = res.chain[sim.burn :: d.thin]
         nat = space.to_natural(kept.reshape(-1, kept.shape[-1]))
         draws = np.column_stack([np.asarray(nat[n]) for n in prior.names])
         info = {
+            "sigma_ref": float(np.hypot(truth["sigma"], sim.corr_sigma)),
             "temper": corr.temper,
             "acceptance": float(np.mean(d.acceptance)),
             "tau_max": float(np.max(d.tau)),
@@ -381,6 +425,97 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable, sampler_seed_
         return draws, info
 
     return replicate
+
+
+SBC_PRIORS = {
+    "rho_d": {"dist": "uniform", "low": 0.02, "high": 0.5},
+    "rho_s": {"dist": "uniform", "low": 0.2, "high": 2.0},
+    "alpha": {"dist": "loguniform", "low": 0.05, "high": 0.5},
+    "m": {"dist": "loguniform", "low": 0.05, "high": 0.5},
+    "p": {"dist": "uniform", "low": 0.0, "high": 1.5},
+    "sigma": {"dist": "loguniform", "low": 0.005, "high": 0.05},
+    "fresnel": {"f0_max": 1.0, "f_normal_min": 0.0},
+}
+"""Prior of the SBC runs: narrower than :data:`~sgdstat.posterior.priors.DEFAULT_PRIORS`
+so that every simulated material has a visible, resolvable lobe on a reduced grid (SBC is
+valid for any proper prior as long as the same one simulates and analyses)."""
+
+VARIANTS = {
+    "iid": {"corr_sigma": 0.0, "scale": "none"},
+    "correlated_corrected": {"corr_sigma": 0.02, "scale": "power"},
+    "correlated_uncorrected": {"corr_sigma": 0.02, "scale": "none"},
+}
+"""The three SBC runs of the workflow: iid noise; spatially correlated noise (field sd
+0.02 in cube-root units, correlation length 3 bins) with and without the power-posterior
+correction."""
+
+
+def run_variant(
+    variant: str,
+    *,
+    replications: int,
+    grid,
+    seed: int,
+    model: str = "ggx",
+    kind: str = "gaussian_cbrt",
+    nsteps: int = 2000,
+    burn: int = 500,
+    L: int = 99,
+    progress: bool = True,
+    fit: Callable | None = None,
+) -> SBCResult:
+    """One SBC variant of :data:`VARIANTS` with :data:`SBC_PRIORS`.
+
+    Parameters
+    ----------
+    variant : str
+        Key of :data:`VARIANTS`.
+    replications : int
+    grid : sequence of 3 int
+        Reduced MERL grid.
+    seed : int
+    model, kind : str
+        Model and Gaussian likelihood kind (default GGX: its maximum-likelihood fit
+        takes about 0.5 s, the SGD fit about 10 s on a reduced grid).
+    nsteps, burn : int
+        Fixed chain length and burn-in per replication.
+    L : int
+        Draws per rank.
+    progress : bool
+    fit : callable, optional
+        Replaces :func:`mle_fit`.
+
+    Returns
+    -------
+    SBCResult
+        For correlated variants the rank and coverage of ``sigma`` use ``sigma_ref``.
+    """
+    from sgdstat.fit.transforms import parameter_space
+    from sgdstat.posterior.priors import Prior
+
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown SBC variant {variant!r}; expected one of {sorted(VARIANTS)}")
+    sim = BRDFSimulation(
+        model=model,
+        kind=kind,
+        dims=tuple(int(g) for g in grid),
+        nsteps=nsteps,
+        burn=burn,
+        **VARIANTS[variant],
+    )
+    prior = Prior(parameter_space(model, kind).names, SBC_PRIORS)
+    replicate = brdf_replication(sim, prior, fit=fit)
+    result = run_sbc(
+        replicate,
+        prior,
+        replications,
+        L=L,
+        seed=seed,
+        progress=progress,
+        reference={"sigma": "sigma_ref"} if sim.corr_sigma > 0 else None,
+    )
+    result.meta = {"variant": variant, **{k: getattr(sim, k) for k in sim.__dataclass_fields__}}
+    return result
 
 
 def write_report(result: SBCResult, outdir, *, nbins: int, title: str = "SBC") -> dict:
