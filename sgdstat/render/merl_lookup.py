@@ -82,10 +82,10 @@ class MerlTable:
             raise ValueError("values must be finite (invalid bins are negative)")
         self.dims = tuple(int(d) for d in v.shape[1:])
         # grid-major, channel-last copy so that one gather returns the three channels
-        rgb = np.moveaxis(v, 0, -1).reshape(-1, 3)
+        rgb = np.ascontiguousarray(np.moveaxis(v, 0, -1).reshape(-1, 3))
         valid = rgb >= 0
-        self._values = np.where(valid, rgb, 0.0)
-        self._valid = valid.astype(float)
+        self._values = np.ascontiguousarray(np.where(valid, rgb, 0.0))
+        self._valid = np.ascontiguousarray(valid, dtype=float)
         # cells (named by their lower corner) whose eight corners are valid in every channel
         # take the plain trilinear path; the others renormalise over their valid corners
         ok = valid.all(axis=1).reshape(self.dims)
