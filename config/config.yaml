@@ -43,7 +43,7 @@ data:
 # Maximum-likelihood fits (see docs/likelihood.md).
 fit:
   models: [sgd, beckmann, ggx]   # models fitted to every material and channel
-  likelihood: gaussian_cbrt      # gaussian_cbrt, student_t_cbrt or log (Loew et al. 2012)
+  likelihood: gaussian_cbrt      # gaussian_cbrt, student_t_cbrt or gaussian_log (ln(1 + rho cos theta_i), Loew et al. 2012)
   subsample: 50000               # samples used by the multi-start search (0: all); the best start is polished on all samples
   seed: 7                        # seed of the subsample
 
@@ -56,9 +56,12 @@ posterior:
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
   tau_factor: 50          # converged when the chain is at least this many tau_max long
   seed: 11
-  priors:
-    rho_scale: 1.0        # half-normal scale of rho_d and rho_s
-    F0_max: 10.0          # upper end of the uniform prior on F0
+  # Prior overrides, {name: {dist: ..., params}}; unset names keep the defaults of
+  # docs/posterior.md: rho_d ~ HalfNormal(1), rho_s ~ HalfNormal(2), alpha ~ LogUniform(1e-6, 2),
+  # m ~ LogUniform(1e-4, 2), p ~ Uniform(0, 4), sigma ~ LogUniform(1e-4, 10),
+  # nu ~ LogUniform(1, 100), (F0, F1) uniform on F0 in [0, 10], F0 - F1 in [-0.1, 1].
+  # Example: priors: {rho_s: {dist: halfnormal, scale: 5.0}}
+  priors: {}
 
 # Refit of the G1 approximation (lambda, c, k) over the posterior (see docs/g1fit.md).
 g1:

@@ -56,7 +56,7 @@ properties:
         minItems: 1
         uniqueItems: true
         default: [sgd, beckmann, ggx]
-      likelihood: {type: string, enum: [gaussian_cbrt, student_t_cbrt, log], default: gaussian_cbrt}
+      likelihood: {type: string, enum: [gaussian_cbrt, student_t_cbrt, gaussian_log], default: gaussian_cbrt}
       subsample: {type: integer, minimum: 0, default: 50000}
       seed: {type: integer, minimum: 0, default: 7}
   posterior:
@@ -72,12 +72,11 @@ properties:
       tau_factor: {type: number, minimum: 1, default: 50}
       seed: {type: integer, minimum: 0, default: 11}
       priors:
+        description: overrides of sgdstat.posterior.priors.DEFAULT_PRIORS, same layout
         type: object
-        additionalProperties: false
         default: {}
-        properties:
-          rho_scale: {type: number, exclusiveMinimum: 0, default: 1.0}
-          F0_max: {type: number, exclusiveMinimum: 0, default: 10.0}
+        additionalProperties:
+          type: object
   g1:
     type: object
     additionalProperties: false

@@ -1,0 +1,161 @@
+"""Per-material steps shared by the workflow scripts and the command line.
+
+Each function takes a :class:`~sgdstat.dataset.Material` (or a path) and plain settings
+(the sections of ``config/config.yaml``), calls the library and returns plain
+JSON-friendly results, so a Snakemake script only reads inputs and writes outputs.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from collections.abc import Iterable, Mapping
+
+from sgdstat.dataset import Material
+from sgdstat.reference import CHANNELS, published_materials, published_params
+from sgdstat.workflow_config import channel_kwargs
+
+__all__ = ["LIKELIHOOD_KINDS", "fit_material", "sample_channel", "sampler_config"]
+
+LIKELIHOOD_KINDS = ("gaussian_cbrt", "student_t_cbrt", "gaussian_log")
+"""Likelihood kinds of :class:`sgdstat.fit.likelihood.Likelihood` the workflow offers."""
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def fit_material(
+    material: Material,
+    model: str,
+    *,
+    data: Mapping | None = None,
+    kind: str = "gaussian_cbrt",
+    subsample: int = 50000,
+    seed: int = 0,
+    channels: Iterable[str] = CHANNELS,
+) -> dict:
+    """Maximum-likelihood fits of one model to the channels of one material.
+
+    Parameters
+    ----------
+    material : Material
+    model : {"sgd", "beckmann", "ggx"}
+    data : mapping, optional
+        The ``data`` config section (cuts, weights; :func:`channel_kwargs`).
+    kind : str
+        Likelihood kind (:data:`LIKELIHOOD_KINDS`).
+    subsample : int
+        Multi-start subsample size (0: all samples).
+    seed : int
+        Seed of the subsample.
+    channels : iterable of str
+        Channel names to fit.
+
+    Returns
+    -------
+    dict
+        ``{"material", "model", "kind", "channels": {name: FitResult.to_dict()}}``; for a
+        material of the published table each channel also holds
+        ``objective_at_published``, our objective at the published SGD parameters.
+    """
+    from sgdstat.fit import Likelihood, fit_channel, objective_at
+
+    if kind not in LIKELIHOOD_KINDS:
+        raise ValueError(f"likelihood must be one of {LIKELIHOOD_KINDS}, got {kind!r}")
+    kwargs = channel_kwargs(data or {})
+    published = material.name in published_materials()
+    out = {"material": material.name, "model": model, "kind": kind, "channels": {}}
+    for channel in channels:
+        cd = material.channel(channel, **kwargs)
+        _progress(f"{material.name} {channel}: fitting {model} to {len(cd)} samples")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = fit_channel(cd, model, kind, subsample=subsample or None, seed=seed)
+        entry = result.to_dict()
+        entry["warnings"] = [str(w.message) for w in caught]
+        for msg in entry["warnings"]:
+            _progress(f"{material.name} {channel}: warning: {msg}")
+        if published and model == "sgd":
+            obj, noise = objective_at(
+                Likelihood(cd, "sgd", kind), published_params(material.name, channel)
+            )
+            entry["objective_at_published"] = obj
+            entry["noise_at_published"] = noise
+        _progress(
+            f"{material.name} {channel}: {result.status}, objective {result.objective:.6g}, "
+            f"{result.wall_time:.1f} s"
+        )
+        out["channels"][channel] = entry
+    return out
+
+
+def sampler_config(posterior: Mapping):
+    """:class:`~sgdstat.posterior.sampler.SamplerConfig` of a ``posterior`` config section."""
+    from sgdstat.posterior.sampler import SamplerConfig
+
+    return SamplerConfig.from_config(
+        {
+            "nwalkers": int(posterior.get("nwalkers", 32)),
+            "max_steps": int(posterior.get("max_steps", 20000)),
+            "criteria": {"min_tau_multiple": float(posterior.get("tau_factor", 50.0))},
+        }
+    )
+
+
+def sample_channel(
+    material: Material,
+    fit: Mapping,
+    channel: str,
+    *,
+    data: Mapping | None = None,
+    posterior: Mapping | None = None,
+    seed: int = 0,
+    backend_path=None,
+):
+    """emcee posterior of one channel, started from its maximum-likelihood fit.
+
+    Parameters
+    ----------
+    material : Material
+    fit : mapping
+        Output of :func:`fit_material` for the posterior's model.
+    channel : str
+    data : mapping, optional
+        The ``data`` config section.
+    posterior : mapping, optional
+        The ``posterior`` config section (``subsample``, ``correction``, ``priors``,
+        sampler settings).
+    seed : int
+    backend_path : path, optional
+        emcee HDF5 chain file; an interrupted run resumes from it.
+
+    Returns
+    -------
+    sgdstat.posterior.sampler.PosteriorResult
+    """
+    from sgdstat.posterior.sampler import sample_posterior
+
+    posterior = dict(posterior or {})
+    entry = fit["channels"][channel]
+    if entry.get("z") is None or entry.get("covariance") is None:
+        raise ValueError(
+            f"material {material.name!r}, channel {channel}: the fit has no Laplace "
+            "covariance to start the sampler from"
+        )
+    cd = material.channel(channel, **channel_kwargs(data or {}))
+    n_max = int(posterior.get("subsample", 20000)) or len(cd)
+    return sample_posterior(
+        cd,
+        fit["model"],
+        fit["kind"],
+        entry["z"],
+        entry["covariance"],
+        prior_config=posterior.get("priors") or None,
+        scale=posterior.get("correction", "power"),
+        n_sub_min=min(5000, n_max),
+        n_sub_max=n_max,
+        config=sampler_config(posterior),
+        seed=seed,
+        backend_path=backend_path,
+    )
