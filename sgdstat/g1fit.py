@@ -1,0 +1,717 @@
+"""Refit of the seed's G1 approximation (lambda, c, k) to the exact SGD masking term.
+
+Bagher, Soler & Holzschuch (EGSR 2012), supplemental material, approximate the exact
+Smith masking ``G1(theta; alpha, p)`` of the SGD by (see :mod:`sgdstat.models.g1_approx`)::
+
+    G1 ~ 1                                           theta <= theta0
+    G1 ~ 1 + lambda (1 - exp(c (theta - theta0)**k))  theta0 < theta <= pi/2
+    theta0 = pi/2 - (ln(1 + 1/lambda) / c)**(1/k)
+
+This module fits ``(lambda, c, k)`` (``theta0`` derived) for given ``(alpha, p)``.
+
+Objective
+---------
+Minimax absolute error: minimise ``max_theta |G1_approx(theta) - G1(theta)|`` over the
+dense grid :func:`theta_grid` on ``[0, pi/2]`` (the goal is to beat the published
+approximation's maximum error). Local minimax fits are SLSQP on the epigraph form
+``min t  s.t.  -t <= r_i <= t``, with the constraints restricted to the neighbourhoods
+of the local extrema of ``|r|`` and exchanged until the maximum over the whole grid is
+attained on the active set (a Remez-style exchange). They start from L2 fits. Both the
+maximum and the RMS error are reported; the RMS is the continuous one,
+``sqrt(int_0^{pi/2} r**2 dtheta / (pi/2))`` by the trapezoid rule on the grid. A minimax
+fit trades some RMS for a lower maximum.
+
+Parametrisation and equivalent parameters
+-----------------------------------------
+With ``D = pi/2 - theta0``, ``s = (theta - theta0) / D`` and ``L = ln(1 + 1/lambda)``,
+the definition of ``theta0`` gives ``c D**k = L``, so the curve is exactly::
+
+    G1 ~ 1 - lambda * expm1(L s**k),   s in [0, 1] on [theta0, pi/2]
+
+It depends on ``(lambda, theta0, k)`` only; ``c = L / D**k`` is a derived scale. This is
+why the published ``log c`` spans 117 decades: ``log c = log L - k log D`` is ``k``
+times the log of an O(1) number, so moderate changes of ``theta0`` at large ``k`` move
+``c`` by many decades while the curve hardly changes. The optimiser works in
+``z = (ln lambda, ln b, ln k)`` with the grazing rate ``b = k / D``: with
+``w = pi/2 - theta``, ``s**k = (1 - w b / k)**k -> exp(-w b)`` as ``k -> inf``, so
+
+* for large ``k`` the curve depends on ``(lambda, b)`` only, up to ``O(w**2 b**2 / k)``;
+  pairs ``(k, theta0)`` with the same ``k / (pi/2 - theta0)`` are effectively equivalent
+  (for large ``k``, ``c`` matters only through ``theta0``, and ``theta0`` only through
+  ``b``), which keeps that valley axis-aligned in ``z``;
+* for ``lambda >> 1``, ``L = 1/lambda + O(lambda**-2)`` and the curve tends to
+  ``1 - s**k``: large ``lambda`` are equivalent up to ``O(1/lambda)``;
+* for ``lambda -> 0`` (``L -> inf``) and ``k -> inf`` together, the curve tends to
+  ``1 - exp(-L (1 - exp(-w b)))``, a two-parameter family; some minimax optima of the
+  exact SGD curves lie towards that corner, and so do published rows (``lambda`` down
+  to 5e-8, ``k`` up to 856).
+
+Because optima can sit at infinity along these directions, the fit is bounded:
+``lambda`` in :data:`LAMBDA_BOUNDS`, ``k`` in :data:`K_BOUNDS`, ``b`` in
+:data:`B_BOUNDS`, and ``|log10 c| <= ``:data:`LOG10_C_MAX` so that ``c`` is a finite,
+normal float64 (the reported ``(lambda, c, k)`` can be plugged into any float64
+implementation of the formula). ``theta0`` is not bounded: it is often negative, and
+below ``-pi/2`` where the curve is in its exponential (large ``k``) regime.
+
+Multi-start design
+------------------
+Deterministic: a 9 x 7 grid of ``(ln lambda, ln k)`` (``lambda`` from 8e-7 to 1.6e5,
+``k`` from 2 to 800), each completed by the ``b`` that puts the curve's half-value point
+``G1 = 1/2`` where the target has it. All 63 starts get a batched, bound-projected
+Levenberg-Marquardt L2 fit on about 128 grid points; the ``n_polish`` (3) best results by
+max error on the full grid, at least 0.5 apart in ``z``, are polished to minimax and the
+best is returned. The landscape has several basins (small ``k`` with ``theta0`` near
+``pi/2``, and large ``k`` with small ``lambda``), so one local fit is not enough. A warm
+start (:func:`propagate`) skips the design and polishes the given fit directly.
+
+Angles in radians. The exact target is :func:`sgdstat.models.sgd.sgd_G1`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import pandas as pd
+from scipy import integrate, optimize
+
+__all__ = [
+    "LAMBDA_BOUNDS",
+    "K_BOUNDS",
+    "B_BOUNDS",
+    "LOG10_C_MAX",
+    "COMPARISON_COLUMNS",
+    "G1Fit",
+    "G1Propagation",
+    "theta_grid",
+    "fit_g1_curve",
+    "fit_g1",
+    "propagate",
+    "compare_with_published",
+    "comparison_stats",
+    "comparison_summary",
+]
+
+LAMBDA_BOUNDS = (1e-9, 1e9)
+"""Bounds of lambda (dimensionless); the published values span 4.5e-8 .. 1.5e7."""
+K_BOUNDS = (1.0, 1000.0)
+"""Bounds of the exponent k; the published values span 5.6 .. 856."""
+B_BOUNDS = (1e-3, 1e8)
+"""Bounds of the grazing rate ``b = k / (pi/2 - theta0)``, 1/rad."""
+LOG10_C_MAX = 300.0
+"""Largest allowed ``|log10 c|``, so that ``c`` is a normal float64."""
+
+COMPARISON_COLUMNS = (
+    "material", "channel", "lambda", "c", "k", "theta0", "max_err", "rms_err",
+    "published_max_err", "published_rms_err",
+)
+"""Columns of :func:`compare_with_published` (and of its CSV)."""
+
+_HALF_PI = 0.5 * np.pi
+_LN10 = np.log(10.0)
+_LO = np.log([LAMBDA_BOUNDS[0], B_BOUNDS[0], K_BOUNDS[0]])
+_HI = np.log([LAMBDA_BOUNDS[1], B_BOUNDS[1], K_BOUNDS[1]])
+_DESIGN_LN_LAMBDA = np.linspace(-14.0, 12.0, 9)
+_DESIGN_LN_K = np.log([2.0, 5.0, 12.0, 30.0, 80.0, 250.0, 800.0])
+#: Steps of the batched L2 fit of the design.
+_L2_ITERATIONS = 20
+#: About this many grid points (every few of the grid) enter the batched L2 fit.
+_L2_POINTS = 128
+#: Minimal distance in z between two L2 results polished to minimax.
+_MIN_START_DISTANCE = 0.5
+#: Exchange rounds of the minimax polish; each adds the new extrema to the active set.
+_MAX_ROUNDS = 8
+#: Extrema of |r| above this fraction of the maximum enter the active set.
+_PEAK_FRACTION = 0.3
+#: Grid neighbours on each side of an extremum that enter the active set with it.
+_PEAK_HALO = 3
+
+
+@dataclass(frozen=True)
+class G1Fit:
+    """Fitted G1 approximation for one ``(alpha, p)``.
+
+    Attributes
+    ----------
+    lam : float
+        lambda (``lambda`` is a Python keyword; :meth:`to_dict` uses ``"lambda"``).
+    c : float
+        c, rad**-k (finite: ``|log10 c| <= LOG10_C_MAX``).
+    log10_c : float
+        log10 of c, computed without forming c.
+    k : float
+        Exponent k.
+    theta0 : float
+        Onset angle, radians (may be negative).
+    max_err : float
+        Maximum absolute error against the target over the grid.
+    rms_err : float
+        Continuous RMS error over ``[0, pi/2]`` (trapezoid rule on the grid).
+    n_starts : int
+        Number of local optimisations run.
+    status : str
+        ``"converged"`` when the minimax polish converged with the maximum over the whole
+        grid attained on its active set; otherwise a short reason, e.g.
+        ``"slsqp: Iteration limit reached"`` (the best point found is still returned).
+    """
+
+    lam: float
+    c: float
+    log10_c: float
+    k: float
+    theta0: float
+    max_err: float
+    rms_err: float
+    n_starts: int
+    status: str
+
+    def to_dict(self) -> dict:
+        """The fields as a dict with keys ``lambda, c, log10_c, k, theta0, max_err,
+        rms_err, n_starts, status``."""
+        return {
+            "lambda": self.lam,
+            "c": self.c,
+            "log10_c": self.log10_c,
+            "k": self.k,
+            "theta0": self.theta0,
+            "max_err": self.max_err,
+            "rms_err": self.rms_err,
+            "n_starts": self.n_starts,
+            "status": self.status,
+        }
+
+
+@dataclass(frozen=True)
+class G1Propagation:
+    """Fits of the G1 approximation over posterior draws of ``(alpha, p)``.
+
+    Attributes
+    ----------
+    draws : pandas.DataFrame
+        One row per draw: ``alpha, p, lambda, c, log10_c, k, theta0, max_err, rms_err,
+        status``.
+    summary : pandas.DataFrame
+        Index ``lambda, log10_c, k, theta0, max_err, rms_err``; columns ``median, lower,
+        upper`` (the equal-tailed interval of the requested level, 2.5% and 97.5% by
+        default).
+    reference : G1Fit
+        The multi-start fit at the posterior median of ``(alpha, p)``.
+    theta : ndarray, shape (m,)
+        Angles of the band, radians.
+    band_lower, band_median, band_upper : ndarray, shape (m,)
+        Pointwise quantiles over the draws of the fitted approximation ``G1(theta)``.
+    level : float
+        Probability of the intervals and of the band.
+    """
+
+    draws: pd.DataFrame
+    summary: pd.DataFrame
+    reference: G1Fit
+    theta: np.ndarray
+    band_lower: np.ndarray
+    band_median: np.ndarray
+    band_upper: np.ndarray
+    level: float
+
+
+def theta_grid(n_uniform: int = 513, n_log: int = 512, w_min: float = 1e-7) -> np.ndarray:
+    """The dense evaluation grid on ``[0, pi/2]``, ascending, radians.
+
+    The union of ``n_uniform`` equispaced angles and ``n_log`` angles whose distance to
+    grazing ``pi/2 - theta`` is geometric from ``w_min`` to ``pi/2``, plus ``pi/2``.
+    The geometric part resolves the drop of G1 near grazing, which for the smallest
+    published ``alpha`` (1.6e-5) happens within about 1e-3 rad of ``pi/2``.
+
+    Parameters
+    ----------
+    n_uniform : int
+        Number of equispaced angles (including both ends).
+    n_log : int
+        Number of angles geometric in ``pi/2 - theta``.
+    w_min : float
+        Smallest positive ``pi/2 - theta``, radians.
+
+    Returns
+    -------
+    theta : ndarray, shape (n,)
+        Unique sorted angles, ``theta[0] = 0``, ``theta[-1] = pi/2``.
+    """
+    w = np.concatenate(
+        [[0.0], np.geomspace(w_min, _HALF_PI, n_log), np.linspace(0.0, _HALF_PI, n_uniform)]
+    )
+    return np.unique(_HALF_PI - np.unique(w))
+
+
+@lru_cache(maxsize=1)
+def _default_theta() -> np.ndarray:
+    grid = theta_grid()
+    grid.setflags(write=False)
+    return grid
+
+
+def _shape(w, z, jac=True):
+    """The approximation and its Jacobian in ``z = (ln lambda, ln b, ln k)``.
+
+    ``w = pi/2 - theta``; ``g = 1 - lambda expm1(L t)``, ``t = s**k = (1 - w b/k)**k`` for
+    ``w < k/b`` (``theta > theta0``), ``g = 1`` otherwise. Returns ``g`` (shape of ``w``)
+    and, with ``jac``, ``J`` of shape ``w.shape + (3,)``.
+    """
+    lam, b, k = np.exp(z)
+    ell = np.log1p(1.0 / lam)
+    q = w * (b / k)
+    inside = q < 1.0
+    q = np.where(inside, q, 0.0)
+    ln_t = k * np.log1p(-q)
+    t = np.exp(ln_t)
+    em1 = np.expm1(ell * t)
+    g = np.where(inside, 1.0 - lam * em1, 1.0)
+    if not jac:
+        return g
+    e = em1 + 1.0
+    kq_s = k * q / (1.0 - q)
+    dg_dln_t = -lam * ell * e * t
+    jac_z = np.stack(
+        [
+            -lam * em1 + lam * e * t / (lam + 1.0),
+            -dg_dln_t * kq_s,
+            dg_dln_t * (ln_t + kq_s),
+        ],
+        axis=-1,
+    )
+    return g, np.where(inside[..., None], jac_z, 0.0)
+
+
+def _log_c(z):
+    """Natural log of c for ``z = (ln lambda, ln b, ln k)`` and its gradient."""
+    lam, b, k = np.exp(z)
+    ell = np.log1p(1.0 / lam)
+    ln_d = z[2] - z[1]
+    grad = np.array([-1.0 / ((lam + 1.0) * ell), k, -k * (ln_d + 1.0)])
+    return np.log(ell) - k * ln_d, grad
+
+
+def _z_from_params(lam, k, theta0):
+    return np.log([lam, k / (_HALF_PI - theta0), k])
+
+
+def _rms(theta, r):
+    return float(np.sqrt(integrate.trapezoid(r * r, theta) / (theta[-1] - theta[0])))
+
+
+def _check_curve(theta, target):
+    theta = np.asarray(theta, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if theta.ndim != 1 or theta.shape != target.shape or theta.size < 8:
+        raise ValueError("theta and target must be 1-D arrays of the same length (>= 8)")
+    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(target))):
+        raise ValueError("theta and target must be finite")
+    if np.any(np.diff(theta) <= 0) or theta[0] < 0 or theta[-1] > _HALF_PI:
+        raise ValueError("theta must be strictly increasing within [0, pi/2]")
+    return theta, target
+
+
+def _design(w, y):
+    """The screening design: ``(ln lambda, ln k)`` grid completed by the half-value ``b``."""
+    order = np.argsort(w)
+    w_half = np.interp(0.5, y[order], w[order])
+    if not w_half > 0:
+        raise ValueError("the target does not pass G1 = 1/2 inside (0, pi/2)")
+    ln_lam, ln_k = np.meshgrid(_DESIGN_LN_LAMBDA, _DESIGN_LN_K, indexing="ij")
+    lam, k = np.exp(ln_lam), np.exp(ln_k)
+    # G1_approx = 1/2 at t_half = ln(1 + 1/(2 lam)) / ln(1 + 1/lam); t = (1 - w b/k)**k.
+    ln_t_half = np.log(np.log1p(0.5 / lam) / np.log1p(1.0 / lam))
+    b = -k * np.expm1(ln_t_half / k) / w_half
+    z = np.stack([ln_lam.ravel(), np.log(b).ravel(), ln_k.ravel()], axis=-1)
+    return np.clip(z, _LO, _HI)
+
+
+def _l2_batch(w, y, z):
+    """Batched, bound-projected Levenberg-Marquardt L2 fits from the starts ``z``.
+
+    Parameters
+    ----------
+    w, y : ndarray, shape (n,)
+        Distance to grazing ``pi/2 - theta`` and target.
+    z : ndarray, shape (m, 3)
+        Starts in ``(ln lambda, ln b, ln k)``.
+
+    Returns
+    -------
+    ndarray, shape (m, 3)
+        The iterates after ``_L2_ITERATIONS`` steps (each start keeps its own damping).
+    """
+    z = np.clip(z, _LO, _HI)
+    mu = np.full(len(z), 1e-3)
+    g, jac = _shape(w[None, :], z.T[:, :, None])
+    r = g - y
+    cost = np.einsum("mn,mn->m", r, r)
+    eye = np.eye(3)
+    for _ in range(_L2_ITERATIONS):
+        a = np.einsum("mni,mnj->mij", jac, jac)
+        grad = np.einsum("mni,mn->mi", jac, r)
+        diag = np.einsum("mii->mi", a) + 1e-30
+        step = np.linalg.solve(a + mu[:, None, None] * diag[:, :, None] * eye, -grad[..., None])
+        z_new = np.clip(z + step[..., 0], _LO, _HI)
+        g_new, jac_new = _shape(w[None, :], z_new.T[:, :, None])
+        r_new = g_new - y
+        cost_new = np.einsum("mn,mn->m", r_new, r_new)
+        ok = cost_new < cost
+        z[ok], r[ok], jac[ok], cost[ok] = z_new[ok], r_new[ok], jac_new[ok], cost_new[ok]
+        mu = np.where(ok, mu / 3.0, mu * 4.0)
+    return z
+
+
+def _select(z, w, y, n_polish):
+    """The ``n_polish`` best rows of ``z`` by max error, at least ``_MIN_START_DISTANCE``
+    apart."""
+    err = np.abs(_shape(w[None, :], z.T[:, :, None], jac=False) - y).max(axis=1)
+    chosen = []
+    for i in np.argsort(err):
+        if all(np.linalg.norm(z[i] - z[j]) >= _MIN_START_DISTANCE for j in chosen):
+            chosen.append(i)
+        if len(chosen) == n_polish:
+            break
+    return z[chosen]
+
+
+def _peaks(r):
+    """Indices of the local maxima of ``|r|`` above ``_PEAK_FRACTION`` of the maximum,
+    with ``_PEAK_HALO`` neighbours on each side."""
+    a = np.abs(r)
+    pad = np.concatenate([[-1.0], a, [-1.0]])
+    is_peak = (a >= pad[:-2]) & (a >= pad[2:]) & (a >= _PEAK_FRACTION * a.max())
+    idx = np.flatnonzero(is_peak)
+    sel = (idx[:, None] + np.arange(-_PEAK_HALO, _PEAK_HALO + 1)).ravel()
+    return np.unique(np.clip(sel, 0, a.size - 1))
+
+
+def _feasible(z, rtol=1e-9):
+    """Whether ``z`` meets ``|log10 c| <= LOG10_C_MAX``."""
+    return abs(_log_c(z)[0]) <= LOG10_C_MAX * _LN10 * (1 + rtol)
+
+
+def _minimax(w, y, z0):
+    """Minimax polish of ``z0`` by SLSQP with constraint exchange.
+
+    Returns ``(z, max_abs_residual, status)`` for the best iterate by max error among
+    those that satisfy the bounds and the ``|log10 c|`` constraint (``z0`` clipped to
+    the bounds when none does).
+    """
+    log_c_max = LOG10_C_MAX * _LN10
+    z = np.clip(z0, _LO, _HI)
+    r = _shape(w, z, jac=False) - y
+    scale = np.abs(r).max()
+    if scale == 0.0:
+        return z, 0.0, "converged"
+    best = (z, scale) if _feasible(z) else None
+    active = _peaks(r)
+    bounds = list(zip(_LO, _HI, strict=True)) + [(0.0, None)]
+    status = "exchange: round limit reached"
+    for _ in range(_MAX_ROUNDS):
+        wa, ya = w[active], y[active]
+        ones = np.ones((wa.size, 1))
+
+        def fun(v, wa=wa, ya=ya):
+            ra = (_shape(wa, v[:3], jac=False) - ya) / scale
+            lc = _log_c(v[:3])[0]
+            return np.concatenate([v[3] - ra, v[3] + ra, [log_c_max - lc, log_c_max + lc]])
+
+        def jac(v, wa=wa, ya=ya, ones=ones):
+            ja = _shape(wa, v[:3])[1] / scale
+            glc = np.append(_log_c(v[:3])[1], 0.0)
+            return np.vstack([np.hstack([-ja, ones]), np.hstack([ja, ones]), -glc, glc])
+
+        t0 = np.abs(_shape(wa, z, jac=False) - ya).max() / scale
+        res = optimize.minimize(
+            lambda v: v[3],
+            np.append(z, t0),
+            jac=lambda v: np.array([0.0, 0.0, 0.0, 1.0]),
+            bounds=bounds,
+            constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
+            method="SLSQP",
+            options={"maxiter": 200, "ftol": 1e-12},
+        )
+        z = np.clip(res.x[:3], _LO, _HI)
+        r = _shape(w, z, jac=False) - y
+        err = np.abs(r).max()
+        if _feasible(z) and (best is None or err < best[1]):
+            best = (z, err)
+        if not res.success:
+            status = f"slsqp: {res.message}"
+            break
+        if err <= res.x[3] * scale * (1 + 1e-6):
+            status = "converged"
+            break
+        active = np.union1d(active, _peaks(r))
+    if best is None:
+        return np.clip(z0, _LO, _HI), float("nan"), "infeasible: |log10 c| above LOG10_C_MAX"
+    return best[0], float(best[1]), status
+
+
+def _result(theta, y, z, n_starts, status):
+    lam, b, k = np.exp(z)
+    theta0 = _HALF_PI - k / b
+    r = _shape(_HALF_PI - theta, z, jac=False) - y
+    log10_c = _log_c(z)[0] / _LN10
+    return G1Fit(
+        lam=float(lam),
+        c=float(np.power(10.0, log10_c)),
+        log10_c=float(log10_c),
+        k=float(k),
+        theta0=float(theta0),
+        max_err=float(np.abs(r).max()),
+        rms_err=_rms(theta, r),
+        n_starts=int(n_starts),
+        status=status,
+    )
+
+
+def fit_g1_curve(theta, target, *, n_polish: int = 3, start: G1Fit | None = None) -> G1Fit:
+    """Minimax fit of the G1 approximation to a given curve.
+
+    Parameters
+    ----------
+    theta : array_like, shape (n,)
+        Strictly increasing angles in ``[0, pi/2]``, radians (e.g. :func:`theta_grid`).
+    target : array_like, shape (n,)
+        The curve to approximate, e.g. the exact ``G1(theta)``; it must pass ``1/2``
+        inside ``(0, pi/2)`` unless ``start`` is given.
+    n_polish : int
+        Number of design L2 fits polished to minimax (module docstring).
+    start : G1Fit, optional
+        Warm start (e.g. the fit of a nearby ``(alpha, p)``): a single minimax polish
+        from it, no design.
+
+    Returns
+    -------
+    G1Fit
+        The best polished result by max error on ``theta``; ``n_starts`` is the number
+        of starts fitted (the design size, or 1 with ``start``).
+
+    Raises
+    ------
+    ValueError
+        If the arrays are malformed or ``n_polish < 1``.
+    """
+    theta, y = _check_curve(theta, target)
+    w = _HALF_PI - theta
+    if start is not None:
+        starts = [_z_from_params(start.lam, start.k, start.theta0)]
+        n_fitted = 1
+    elif n_polish < 1:
+        raise ValueError("n_polish must be >= 1")
+    else:
+        design = _design(w, y)
+        stride = max(1, w.size // _L2_POINTS)
+        starts = _select(_l2_batch(w[::stride], y[::stride], design), w, y, n_polish)
+        n_fitted = len(design)
+    best = None
+    for z0 in starts:
+        z, err, status = _minimax(w, y, z0)
+        if best is None or err < best[1] or np.isnan(best[1]):
+            best = (z, err, status)
+    return _result(theta, y, best[0], n_fitted, best[2])
+
+
+def _exact_g1(theta, alpha, p):
+    from sgdstat.models.sgd import sgd_G1
+
+    return sgd_G1(theta, alpha, p)
+
+
+def fit_g1(alpha: float, p: float, *, theta=None, n_polish: int = 3,
+           start: G1Fit | None = None) -> G1Fit:
+    """Fit the G1 approximation to the exact SGD ``G1(theta; alpha, p)``.
+
+    Parameters
+    ----------
+    alpha, p : float
+        SGD parameters (``alpha > 0``, ``p >= 0``).
+    theta : array_like, optional
+        Fit and evaluation grid, radians; default :func:`theta_grid`.
+    n_polish, start
+        As in :func:`fit_g1_curve`.
+
+    Returns
+    -------
+    G1Fit
+    """
+    theta = _default_theta() if theta is None else np.asarray(theta, dtype=float)
+    return fit_g1_curve(theta, _exact_g1(theta, alpha, p), n_polish=n_polish, start=start)
+
+
+def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float = 0.95,
+              n_polish: int = 3) -> G1Propagation:
+    """Fit the G1 approximation for each posterior draw of ``(alpha, p)``.
+
+    The draw nearest the posterior median (in ``(ln alpha, p)`` scaled by their spreads)
+    is fitted after a multi-start fit at the median itself; every other draw, in order of
+    distance from the median, is warm-started from the nearest draw already fitted. A
+    draw whose max error exceeds 1.25 times that of its warm start is refitted from the
+    full design and the better result kept.
+
+    Parameters
+    ----------
+    alpha_draws, p_draws : array_like, shape (n,)
+        Posterior draws (``alpha > 0``, ``p >= 0``).
+    theta : array_like, optional
+        Fit grid, radians; default :func:`theta_grid`.
+    band_theta : array_like, optional
+        Angles of the pointwise band, radians; default ``theta``.
+    level : float
+        Probability of the equal-tailed intervals and of the pointwise band.
+    n_polish : int
+        Minimax polishes of each multi-start fit (see :func:`fit_g1_curve`).
+
+    Returns
+    -------
+    G1Propagation
+
+    Raises
+    ------
+    ValueError
+        If the draws are not 1-D of equal length >= 2, or ``level`` is not in (0, 1).
+    """
+    from sgdstat.models.g1_approx import g1_approx
+
+    alpha = np.asarray(alpha_draws, dtype=float)
+    p = np.asarray(p_draws, dtype=float)
+    if alpha.ndim != 1 or alpha.shape != p.shape or alpha.size < 2:
+        raise ValueError("alpha_draws and p_draws must be 1-D of the same length (>= 2)")
+    if not 0.0 < level < 1.0:
+        raise ValueError("level must be in (0, 1)")
+    theta = _default_theta() if theta is None else np.asarray(theta, dtype=float)
+    band_theta = theta if band_theta is None else np.asarray(band_theta, dtype=float)
+
+    reference = fit_g1(float(np.median(alpha)), float(np.median(p)), theta=theta,
+                       n_polish=n_polish)
+    targets = _exact_g1(theta[None, :], alpha[:, None], p[:, None])
+    x = np.stack([np.log(alpha), p], axis=-1)
+    spread = x.std(axis=0)
+    x = (x - np.median(x, axis=0)) / np.where(spread > 0, spread, 1.0)
+    order = np.argsort(np.linalg.norm(x, axis=1))
+    fits: list[G1Fit | None] = [None] * alpha.size
+    done: list[int] = []
+    for i in order:
+        if done:
+            j = done[int(np.argmin(np.linalg.norm(x[done] - x[i], axis=1)))]
+            donor = fits[j]
+        else:
+            donor = reference
+        fit = fit_g1_curve(theta, targets[i], start=donor)
+        if fit.max_err > 1.25 * donor.max_err:
+            cold = fit_g1_curve(theta, targets[i], n_polish=n_polish)
+            fit = cold if cold.max_err < fit.max_err else fit
+        fits[i] = fit
+        done.append(i)
+
+    draws = pd.DataFrame([f.to_dict() for f in fits]).drop(columns="n_starts")
+    draws.insert(0, "p", p)
+    draws.insert(0, "alpha", alpha)
+    tail = 0.5 * (1.0 - level)
+    names = ["lambda", "log10_c", "k", "theta0", "max_err", "rms_err"]
+    quant = draws[names].quantile([0.5, tail, 1.0 - tail]).T
+    quant.columns = ["median", "lower", "upper"]
+    curves = g1_approx(
+        band_theta[None, :],
+        draws["lambda"].to_numpy()[:, None],
+        k=draws["k"].to_numpy()[:, None],
+        log_c=draws["log10_c"].to_numpy()[:, None] * _LN10,
+    )
+    lower, median, upper = np.quantile(curves, [tail, 0.5, 1.0 - tail], axis=0)
+    return G1Propagation(
+        draws=draws,
+        summary=quant,
+        reference=reference,
+        theta=band_theta,
+        band_lower=lower,
+        band_median=median,
+        band_upper=upper,
+        level=level,
+    )
+
+
+def compare_with_published(*, rows=None, theta=None, n_polish: int = 3) -> pd.DataFrame:
+    """Refit the approximation for the published ``(alpha, p)`` and compare errors.
+
+    For each row of :func:`sgdstat.reference.published_sgd` the exact ``G1`` is
+    evaluated on ``theta``; our minimax fit and the published ``(lambda, c, k)`` of
+    :func:`sgdstat.reference.published_g1` are measured against it on the same grid.
+
+    Parameters
+    ----------
+    rows : sequence of int, optional
+        Row positions (0..299) to compare; default all 300.
+    theta : array_like, optional
+        Grid, radians; default :func:`theta_grid`.
+    n_polish : int
+        Minimax polishes per row (see :func:`fit_g1_curve`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``material, channel, lambda, c, k, theta0, max_err, rms_err,
+        published_max_err, published_rms_err``, one row per compared row, in table
+        order (index = row position).
+    """
+    from sgdstat.models.g1_approx import g1_approx
+    from sgdstat.reference import published_g1, published_sgd
+
+    sgd, g1 = published_sgd(), published_g1()
+    if not (sgd[["material", "channel"]].equals(g1[["material", "channel"]])):
+        raise RuntimeError("published SGD and G1 tables are not aligned")
+    theta = _default_theta() if theta is None else np.asarray(theta, dtype=float)
+    rows = range(len(sgd)) if rows is None else rows
+    out = []
+    for i in rows:
+        y = _exact_g1(theta, sgd["alpha"].iloc[i], sgd["p"].iloc[i])
+        fit = fit_g1_curve(theta, y, n_polish=n_polish)
+        pub = g1_approx(theta, g1["lambda"].iloc[i], g1["c"].iloc[i], g1["k"].iloc[i]) - y
+        out.append({
+            "material": sgd["material"].iloc[i],
+            "channel": sgd["channel"].iloc[i],
+            "lambda": fit.lam,
+            "c": fit.c,
+            "k": fit.k,
+            "theta0": fit.theta0,
+            "max_err": fit.max_err,
+            "rms_err": fit.rms_err,
+            "published_max_err": float(np.abs(pub).max()),
+            "published_rms_err": _rms(theta, pub),
+        })
+    return pd.DataFrame(out, index=list(rows), columns=list(COMPARISON_COLUMNS))
+
+
+def comparison_stats(table: pd.DataFrame) -> dict:
+    """Share of rows where our max error is not above the published one, and the
+    median ratio ours / published.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Output of :func:`compare_with_published` (or that CSV read back).
+
+    Returns
+    -------
+    dict
+        ``n_rows``, ``share_not_worse`` (in [0, 1]), ``median_ratio`` (of max errors),
+        ``median_rms_ratio``.
+    """
+    ratio = table["max_err"] / table["published_max_err"]
+    return {
+        "n_rows": int(len(table)),
+        "share_not_worse": float((table["max_err"] <= table["published_max_err"]).mean()),
+        "median_ratio": float(ratio.median()),
+        "median_rms_ratio": float((table["rms_err"] / table["published_rms_err"]).median()),
+    }
+
+
+def comparison_summary(table: pd.DataFrame) -> str:
+    """One-line summary of :func:`comparison_stats`."""
+    s = comparison_stats(table)
+    return (
+        f"g1fit vs published: max error <= published on {100 * s['share_not_worse']:.1f}% "
+        f"of {s['n_rows']} rows; median ratio ours/published {s['median_ratio']:.3f} "
+        f"(max error), {s['median_rms_ratio']:.3f} (RMS)"
+    )
