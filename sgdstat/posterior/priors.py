@@ -76,9 +76,10 @@ class Uniform:
         """``size`` independent draws, ``array[size]``."""
         return rng.uniform(self.low, self.high, size)
 
-    def clip(self, x):
-        """Nearest point of the support, ``array[...] -> array[...]``."""
-        return np.clip(_as_array(x), self.low, self.high)
+    def clip(self, x, margin: float = 0.0):
+        """Nearest point of the support shrunk by ``margin * (high - low)`` per end."""
+        pad = margin * (self.high - self.low)
+        return np.clip(_as_array(x), self.low + pad, self.high - pad)
 
 
 @dataclass(frozen=True)
@@ -105,9 +106,10 @@ class LogUniform:
         """``size`` independent draws, ``array[size]``."""
         return np.exp(rng.uniform(np.log(self.low), np.log(self.high), size))
 
-    def clip(self, x):
-        """Nearest point of the support, ``array[...] -> array[...]``."""
-        return np.clip(_as_array(x), self.low, self.high)
+    def clip(self, x, margin: float = 0.0):
+        """Nearest point of the support shrunk by ``margin`` (relative, in log x) per end."""
+        pad = margin * np.log(self.high / self.low)
+        return np.clip(_as_array(x), self.low * np.exp(pad), self.high * np.exp(-pad))
 
 
 @dataclass(frozen=True)
@@ -130,9 +132,9 @@ class HalfNormal:
         """``size`` independent draws, ``array[size]``."""
         return np.abs(rng.normal(0.0, self.scale, size))
 
-    def clip(self, x):
-        """Nearest point of the support, ``array[...] -> array[...]``."""
-        return np.maximum(_as_array(x), 0.0)
+    def clip(self, x, margin: float = 0.0):
+        """Nearest point of ``[margin * scale, inf)``."""
+        return np.maximum(_as_array(x), margin * self.scale)
 
 
 @dataclass(frozen=True)
@@ -167,10 +169,11 @@ class FresnelPolygon:
         fn = rng.uniform(self.f_normal_min, 1.0, size)
         return f0, f0 - fn
 
-    def clip(self, f0, f1):
-        """Point of the support: ``F0`` and ``F(0) = F0 - F1`` clipped to their ranges."""
-        f0 = np.clip(_as_array(f0), 0.0, self.f0_max)
-        fn = np.clip(f0 - _as_array(f1), self.f_normal_min, 1.0)
+    def clip(self, f0, f1, margin: float = 0.0):
+        """``F0`` and ``F(0) = F0 - F1`` clipped to their ranges, shrunk by ``margin``."""
+        p0, pn = margin * self.f0_max, margin * (1.0 - self.f_normal_min)
+        f0 = np.clip(_as_array(f0), p0, self.f0_max - p0)
+        fn = np.clip(f0 - _as_array(f1), self.f_normal_min + pn, 1.0 - pn)
         return f0, f0 - fn
 
 
@@ -254,12 +257,14 @@ class Prior:
             total = total + self.fresnel.log_prob(natural["F0"], natural["F1"])
         return np.asarray(total, dtype=float)
 
-    def clip(self, natural: Mapping) -> dict[str, np.ndarray]:
+    def clip(self, natural: Mapping, margin: float = 0.0) -> dict[str, np.ndarray]:
         """Move values onto the support (each marginal clipped; ``F0``, ``F(0)`` clipped).
 
         Parameters
         ----------
         natural : mapping of str to array[...]
+        margin : float, optional
+            Relative distance kept from each bound (default 0: the closed support).
 
         Returns
         -------
@@ -268,9 +273,9 @@ class Prior:
         """
         out = {k: _as_array(v) for k, v in natural.items()}
         for name, dist in self.marginals.items():
-            out[name] = dist.clip(out[name])
+            out[name] = dist.clip(out[name], margin)
         if self.fresnel is not None:
-            out["F0"], out["F1"] = self.fresnel.clip(out["F0"], out["F1"])
+            out["F0"], out["F1"] = self.fresnel.clip(out["F0"], out["F1"], margin)
         return out
 
     def sample(self, size: int, seed) -> dict[str, np.ndarray]:

@@ -161,8 +161,9 @@ def start_inside(space, prior, z):
     """Move a starting point onto the prior support.
 
     A maximum-likelihood point can lie outside the prior (e.g. a fitted ``sigma`` above
-    the prior's upper end); its natural values are clipped with ``prior.clip`` and
-    mapped back.
+    the prior's upper end); its natural values are clipped with ``prior.clip`` to
+    ``1e-6`` (relative) inside the bounds, so that the round trip through the
+    unconstrained coordinates stays inside, and mapped back.
 
     Parameters
     ----------
@@ -179,7 +180,7 @@ def start_inside(space, prior, z):
     natural = space.to_natural(z[None, :])
     if np.isfinite(prior.log_prob(natural)[0]):
         return z
-    return np.asarray(space.to_unconstrained(prior.clip(natural)), dtype=float)[0]
+    return np.asarray(space.to_unconstrained(prior.clip(natural, 1e-6)), dtype=float)[0]
 
 
 def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, max_tries: int = 100):

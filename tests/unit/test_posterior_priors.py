@@ -103,3 +103,22 @@ def test_config_overrides_and_errors():
         Uniform(1.0, 1.0)
     with pytest.raises(ValueError):
         LogUniform(0.0, 1.0)
+
+
+def test_clip_moves_values_onto_the_support_only_when_outside():
+    prior = Prior(SGD_NAMES, {"sigma": {"dist": "loguniform", "low": 1e-3, "high": 0.05}})
+    inside = prior.sample(3, seed=4)
+    clipped = prior.clip(inside)
+    for n in SGD_NAMES:
+        np.testing.assert_array_equal(clipped[n], inside[n])
+    outside = {
+        **{n: v[:1] for n, v in inside.items()},
+        "sigma": np.array([0.2]),
+        "rho_s": np.array([-0.1]),
+        "F0": np.array([12.0]),
+        "F1": np.array([0.0]),
+    }
+    fixed = prior.clip(outside)
+    assert np.isfinite(prior.log_prob(fixed)[0])
+    assert fixed["sigma"][0] == 0.05 and fixed["rho_s"][0] == 0.0 and fixed["F0"][0] == 10.0
+    assert fixed["F0"][0] - fixed["F1"][0] == 1.0  # F(0) clipped to its upper end

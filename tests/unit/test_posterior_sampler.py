@@ -5,7 +5,13 @@ import pytest
 
 from sgdstat.fit.transforms import parameter_space
 from sgdstat.posterior.priors import Prior
-from sgdstat.posterior.sampler import LogPosterior, SamplerConfig, laplace_walkers, run_ensemble
+from sgdstat.posterior.sampler import (
+    LogPosterior,
+    SamplerConfig,
+    laplace_walkers,
+    run_ensemble,
+    start_inside,
+)
 
 
 def std_normal(z):
@@ -95,3 +101,16 @@ def test_max_steps_stops_unconverged_run():
     assert res.chain.shape == (60, 8, 2) and res.log_prob.shape == (60, 8)
     assert not res.diagnostics.converged
     assert res.flat().shape[1] == 2
+
+
+def test_start_inside_projects_a_mode_outside_the_prior():
+    space = parameter_space("ggx", "gaussian_cbrt")
+    prior = Prior(space.names, {"sigma": {"dist": "loguniform", "low": 1e-3, "high": 0.05}})
+    nat = {k: v[0] for k, v in prior.sample(1, seed=0).items()}
+    z_in = space.to_unconstrained(nat)
+    np.testing.assert_array_equal(start_inside(space, prior, z_in), z_in)
+    z_out = space.to_unconstrained({**nat, "sigma": 0.3})
+    z_new = start_inside(space, prior, z_out)
+    assert np.isfinite(prior.log_prob(space.to_natural(z_new[None]))[0])
+    assert space.to_natural(z_new)["sigma"] == pytest.approx(0.05, rel=1e-5)
+    np.testing.assert_allclose(np.delete(z_new, -1), np.delete(z_out, -1), rtol=1e-12)
