@@ -442,11 +442,11 @@ valid for any proper prior as long as the same one simulates and analyses)."""
 
 VARIANTS = {
     "iid": {"corr_sigma": 0.0, "scale": "none"},
-    "correlated_corrected": {"corr_sigma": 0.02, "scale": "power"},
-    "correlated_uncorrected": {"corr_sigma": 0.02, "scale": "none"},
+    "correlated_corrected": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "power"},
+    "correlated_uncorrected": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "none"},
 }
 """The three SBC runs of the workflow: iid noise; spatially correlated noise (field sd
-0.02 in cube-root units, correlation length 3 bins) with and without the power-posterior
+0.02 in cube-root units, correlation length 2 bins) with and without the power-posterior
 correction."""
 
 
