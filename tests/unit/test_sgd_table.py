@@ -246,27 +246,30 @@ def _jac_hess(tab, theta, sym):
 
 @pytest.mark.parametrize("sym", [ca.SX, ca.MX])
 def test_casadi_gradient_and_hessian_match_finite_differences(table, sym):
+    """AD Jacobian of G1 vs central differences of the NumPy path (steps 1e-6: truncation
+    and rounding both ~1e-10 relative), and the AD Hessian of sum(G1) vs central
+    differences of the AD gradient (steps 1e-5; the points avoid knots, where the third
+    derivative of the cubic spline jumps)."""
     theta = np.arctan(np.exp(-np.linspace(-14.0, 2.0, 300)))
     jh = _jac_hess(table, theta, sym)
-    for alpha, p in [(3e-5, 0.4), (2e-3, 1.2), (0.3, 2.5)]:
+
+    def grad(al, pp):
+        return np.asarray(jh(al, pp)[0]).sum(axis=0)
+
+    for alpha, p in [(3.3e-5, 0.437), (2.2e-3, 1.234), (0.31, 2.517)]:  # off the knots
         jac, hess = (np.asarray(v) for v in jh(alpha, p))
         ha, hp = 1e-6 * alpha, 1e-6
         fd_a = (table.g1(theta, alpha + ha, p) - table.g1(theta, alpha - ha, p)) / (2 * ha)
         fd_p = (table.g1(theta, alpha, p + hp) - table.g1(theta, alpha, p - hp)) / (2 * hp)
-        np.testing.assert_allclose(jac[:, 0], fd_a, rtol=0, atol=1e-6 * np.abs(fd_a).max())
-        np.testing.assert_allclose(jac[:, 1], fd_p, rtol=0, atol=1e-6 * np.abs(fd_p).max())
-
-        # Hessian of sum(G1) against differences of the AD gradient
-        def grad(al, pp):
-            return np.asarray(jh(al, pp)[0]).sum(axis=0)
-
+        np.testing.assert_allclose(jac[:, 0], fd_a, rtol=0, atol=1e-7 * np.abs(fd_a).max())
+        np.testing.assert_allclose(jac[:, 1], fd_p, rtol=0, atol=1e-7 * np.abs(fd_p).max())
         fd_h = np.column_stack(
             [
-                (grad(alpha + 1e3 * ha, p) - grad(alpha - 1e3 * ha, p)) / (2e3 * ha),
-                (grad(alpha, p + 1e3 * hp) - grad(alpha, p - 1e3 * hp)) / (2e3 * hp),
+                (grad(alpha + 10 * ha, p) - grad(alpha - 10 * ha, p)) / (20 * ha),
+                (grad(alpha, p + 10 * hp) - grad(alpha, p - 10 * hp)) / (20 * hp),
             ]
         )
-        np.testing.assert_allclose(hess, fd_h, rtol=2e-5, atol=1e-6 * np.abs(fd_h).max())
+        np.testing.assert_allclose(hess, fd_h, rtol=1e-6, atol=0)
         np.testing.assert_allclose(hess, hess.T, rtol=1e-12)
 
 
