@@ -1,0 +1,115 @@
+"""The Snakemake workflow run for real on tiny synthetic data, in temporary folders.
+
+Every run uses ``snakemake -s <repo>/Snakefile -d <tmp>`` so results land in the test's
+folder, never in the checkout.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sgdstat.merl_io import write_merl
+from sgdstat.synth import NoiseModel, synthesize
+
+REPO = Path(__file__).resolve().parents[2]
+SNAKEMAKE = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]
+GRID = (10, 10, 20)
+
+
+def run(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    """Run snakemake in ``workdir``; return the finished process (stdout+stderr merged)."""
+    proc = subprocess.run(
+        [*SNAKEMAKE, "-d", str(workdir), "--cores", "2", *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"snakemake failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+def write_config(path: Path, **overrides) -> Path:
+    config = {
+        "source": "synthetic",
+        "materials": ["green-plastic"],
+        "synthetic": {"grid": list(GRID)},
+        "fit": {"models": ["beckmann"], "subsample": 0},
+    }
+    config.update(overrides)
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def merl_folder(root: Path) -> Path:
+    """A folder with two good tiny MERL files and one corrupt one."""
+    folder = root / "merl"
+    folder.mkdir()
+    for i, name in enumerate(["green-plastic", "red-fabric"]):
+        m = synthesize("sgd", name, dims=GRID, noise=NoiseModel(sigma=0.05), seed=i)
+        write_merl(folder / f"{name}.binary", m.values)
+    good = (folder / "green-plastic.binary").read_bytes()
+    (folder / "broken.binary").write_bytes(good[: len(good) // 2])
+    return folder
+
+
+def test_bad_config_key_is_named(tmp_path):
+    cfg = write_config(tmp_path / "c.yaml", bogus_key=1)
+    proc = run(tmp_path, "--configfile", str(cfg), "-n", check=False)
+    assert proc.returncode != 0
+    assert "bogus_key" in proc.stdout + proc.stderr
+
+
+def test_bad_config_value_is_named(tmp_path):
+    cfg = write_config(tmp_path / "c.yaml", fit={"likelihood": "laplace"})
+    proc = run(tmp_path, "--configfile", str(cfg), "-n", check=False)
+    assert proc.returncode != 0
+    assert "laplace" in proc.stdout + proc.stderr
+
+
+def test_missing_merl_material_is_named(tmp_path):
+    folder = tmp_path / "empty"
+    folder.mkdir()
+    cfg = write_config(tmp_path / "c.yaml", source="merl", merl_dir=str(folder), materials=["chrome"])
+    proc = run(tmp_path, "--configfile", str(cfg), "-n", check=False)
+    assert proc.returncode != 0
+    assert "chrome" in proc.stdout + proc.stderr
+
+
+def test_slurm_profile_dry_run(tmp_path):
+    cfg = write_config(tmp_path / "c.yaml")
+    proc = run(
+        tmp_path, "--configfile", str(cfg), "--profile", str(REPO / "workflow/profiles/slurm"), "-n"
+    )
+    assert "posterior" in proc.stdout and "fit" in proc.stdout
+
+
+def test_corrupt_file_fails_only_its_material(tmp_path):
+    folder = merl_folder(tmp_path)
+    cfg = write_config(tmp_path / "c.yaml", source="merl", merl_dir=str(folder), materials="all")
+    targets = [f"results/fits/beckmann/{m}.json" for m in ("broken", "green-plastic", "red-fabric")]
+    proc = run(tmp_path, *targets, "--keep-going", "--configfile", str(cfg), check=False)
+    assert proc.returncode != 0
+    assert not (tmp_path / targets[0]).exists()
+    for target in targets[1:]:
+        fit = json.loads((tmp_path / target).read_text())
+        assert set(fit["channels"]) == {"red", "green", "blue"}
+    log = (tmp_path / "logs/check_data/broken.log").read_text()
+    assert "MerlFormatError" in log and "broken.binary" in log
+
+
+def test_rerun_redoes_only_unfinished_jobs(tmp_path):
+    folder = merl_folder(tmp_path)
+    (folder / "broken.binary").unlink()
+    cfg = write_config(tmp_path / "c.yaml", source="merl", merl_dir=str(folder), materials="all")
+    targets = [f"results/fits/beckmann/{m}.json" for m in ("green-plastic", "red-fabric")]
+    run(tmp_path, *targets, "--configfile", str(cfg))
+    (tmp_path / targets[1]).unlink()  # as if the run had been interrupted before this job
+    dry = run(tmp_path, *targets, "-n", "--configfile", str(cfg)).stdout
+    assert "material=red-fabric" in dry and "material=green-plastic" not in dry
