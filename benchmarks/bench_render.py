@@ -98,7 +98,9 @@ def run(values, fits, *, resolution=256, spp=64, repeat=1, seed=0):
     )
     materials = {"data": data, **{k: analytic_material(m, p, k) for k, (m, p) in fits.items()}}
     for label, mat in materials.items():
-        out[label] = _timed(lambda: render_sphere(mat, sky, resolution=resolution, spp=spp, seed=seed), repeat)
+        out[label] = _timed(
+            lambda m=mat: render_sphere(m, sky, resolution=resolution, spp=spp, seed=seed), repeat
+        )
     out["total"] = tuple(sum(out[k][i] for k in materials) for i in range(2))
     out["ratio"] = tuple(out["total"][i] / out["baseline_point_light"][i] for i in range(2))
     out["target_s"] = TARGET_S
@@ -122,14 +124,17 @@ def main(argv=None):
         print(json.dumps(res))
         return
     base = res["baseline_point_light"]
-    print(f"{args.material}: {args.resolution} x {args.resolution}, {args.spp} samples per pixel, sky")
+    print(
+        f"{args.material}: {args.resolution} x {args.resolution}, {args.spp} samples per pixel, sky"
+    )
     print(f"  {'':>9}  {'wall s':>8} {'cpu s':>8} {'x baseline (cpu)':>17}")
     print(f"  {'baseline':>9}  {base[0]:8.2f} {base[1]:8.2f}   (point light, deterministic)")
     for k in ("data", "sgd", "beckmann", "ggx"):
         print(f"  {k:>9}  {res[k][0]:8.2f} {res[k][1]:8.2f} {res[k][1] / base[1]:17.1f}")
     total = res["total"]
     print(f"  {'total':>9}  {total[0]:8.2f} {total[1]:8.2f} {res['ratio'][1]:17.1f}")
-    print(f"  target {TARGET_S:.0f} s on one core (cpu): {'met' if total[1] <= TARGET_S else 'NOT met'}")
+    verdict = "met" if total[1] <= TARGET_S else "NOT met"
+    print(f"  target {TARGET_S:.0f} s on one core (cpu): {verdict}")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,13 @@ Submodules (see ``docs/render.md``):
   comparison and its files.
 """
 
-from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display, tonemap
+from sgdstat.render.color import (
+    delta_e_ciede2000,
+    reinhard_exposure,
+    rgb_to_lab,
+    to_display,
+    tonemap,
+)
 from sgdstat.render.compare import (
     Comparison,
     compare_renders,
@@ -26,7 +32,14 @@ from sgdstat.render.compare import (
 )
 from sgdstat.render.lighting import PointLight, SkyEnvironment, make_lighting
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import AnalyticBRDF, Material, SeedProposal, SphereView, analytic_material, render_sphere
+from sgdstat.render.sphere import (
+    AnalyticBRDF,
+    Material,
+    SeedProposal,
+    SphereView,
+    analytic_material,
+    render_sphere,
+)
 
 __all__ = [
     "AnalyticBRDF",

@@ -80,7 +80,9 @@ def delta_e_map(reference, test, mask=None):
     reference = np.asarray(reference, dtype=float)
     test = np.asarray(test, dtype=float)
     if reference.shape != test.shape or reference.shape[-1] != 3:
-        raise ValueError(f"images must have the same (H, W, 3) shape, got {reference.shape}, {test.shape}")
+        raise ValueError(
+            f"images must have the same (H, W, 3) shape, got {reference.shape}, {test.shape}"
+        )
     de = delta_e_ciede2000(rgb_to_lab(reference), rgb_to_lab(test))
     if mask is None:
         return de
@@ -120,8 +122,9 @@ def delta_e_stats(delta_e, model=""):
     }
 
 
-def compare_renders(renders: Mapping[str, np.ndarray], reference: str, mask, *, exposure=None,
-                    operator="reinhard"):
+def compare_renders(
+    renders: Mapping[str, np.ndarray], reference: str, mask, *, exposure=None, operator="reinhard"
+):
     """Tone map a set of linear renders alike and compare each with the reference.
 
     Parameters
@@ -159,7 +162,9 @@ def compare_renders(renders: Mapping[str, np.ndarray], reference: str, mask, *, 
     if exposure is None:
         exposure = reinhard_exposure(renders[reference], mask)
     display = {k: to_display(v, exposure, operator=operator) for k, v in renders.items()}
-    maps = {k: delta_e_map(display[reference], v, mask) for k, v in display.items() if k != reference}
+    maps = {
+        k: delta_e_map(display[reference], v, mask) for k, v in display.items() if k != reference
+    }
     rows = [delta_e_stats(m, model=k) for k, m in maps.items()]
     return display, maps, rows, float(exposure)
 
@@ -200,7 +205,9 @@ def save_heatmap(delta_e, path, *, vmax=None, title=None, cmap="jet"):
     cm = plt.get_cmap(cmap).with_extremes(bad="black")
     fig, ax = plt.subplots(figsize=(4.2, 3.6), dpi=100)
     try:
-        im = ax.imshow(np.ma.masked_invalid(d), cmap=cm, vmin=0.0, vmax=vmax, interpolation="nearest")
+        im = ax.imshow(
+            np.ma.masked_invalid(d), cmap=cm, vmin=0.0, vmax=vmax, interpolation="nearest"
+        )
         ax.set_axis_off()
         if title:
             ax.set_title(title)
@@ -255,7 +262,9 @@ def load_fit(path):
         fit = json.load(fh)
     model = fit["model"]
     names = get_distribution(model).param_names
-    return model, [{k: float(fit["channels"][c]["params"][k]) for k in names} for c in CHANNEL_NAMES]
+    return model, [
+        {k: float(fit["channels"][c]["params"][k]) for k in names} for c in CHANNEL_NAMES
+    ]
 
 
 def load_posterior_mean(paths: Sequence, model: str):
@@ -323,8 +332,18 @@ def _proposal_fit(fits, proposal):
     return next(iter(fits.values()))
 
 
-def render_comparison(measured, fits: Mapping[str, tuple], *, lighting="sky", resolution=256, spp=64,
-                      seed=0, proposal="sgd", diffuse_floor=0.1, operator="reinhard"):
+def render_comparison(
+    measured,
+    fits: Mapping[str, tuple],
+    *,
+    lighting="sky",
+    resolution=256,
+    spp=64,
+    seed=0,
+    proposal="sgd",
+    diffuse_floor=0.1,
+    operator="reinhard",
+):
     """Render the measured data and every fit, and compare them.
 
     Parameters
@@ -365,7 +384,9 @@ def render_comparison(measured, fits: Mapping[str, tuple], *, lighting="sky", re
     light = make_lighting(lighting) if isinstance(lighting, str) else lighting
     kw = dict(resolution=resolution, spp=spp, seed=seed)
     model, params = _proposal_fit(fits, proposal)
-    data = Material(MerlTable(measured), SeedProposal(model, params, diffuse_floor=diffuse_floor), DATA_LABEL)
+    data = Material(
+        MerlTable(measured), SeedProposal(model, params, diffuse_floor=diffuse_floor), DATA_LABEL
+    )
     renders = {}
     renders[DATA_LABEL], mask = render_sphere(data, light, **kw)
     for label, (model, params) in fits.items():

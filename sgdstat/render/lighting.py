@@ -227,7 +227,9 @@ class SkyEnvironment:
         n = np.asarray(n, dtype=float)
         cos_s = n @ self._s
         e_sky = np.pi * self._c0 + (2.0 * np.pi / 3.0) * self._c1 * (n @ self._u)[..., None]
-        e_sun = np.pi * np.sin(self.sun_radius) ** 2 * self._lsun * np.maximum(cos_s, 0.0)[..., None]
+        e_sun = (
+            np.pi * np.sin(self.sun_radius) ** 2 * self._lsun * np.maximum(cos_s, 0.0)[..., None]
+        )
         straddle = np.abs(cos_s) < np.sin(self.sun_radius)
         return np.where(straddle[..., None], np.nan, e_sky + e_sun)
 

@@ -6,7 +6,9 @@ The table is what :func:`sgdstat.merl_io.read_merl` returns: shape
 ``phi_d = k pi / n_phi`` (see :mod:`sgdstat.merl_io`), so the continuous *bin
 coordinates* of an angle triple are the standard MERL index maps before their floor::
 
-    x_h = sqrt(theta_h / (pi/2)) n_h,   x_d = theta_d / (pi/2) n_d,   x_phi = (phi_d mod pi) / pi n_phi
+    x_h = sqrt(theta_h / (pi/2)) n_h
+    x_d = theta_d / (pi/2) n_d
+    x_phi = (phi_d mod pi) / pi n_phi
 
 The lookup is trilinear in ``(x_h, x_d, x_phi)``: the eight bins around the point are
 weighted by the products of ``1 - frac`` / ``frac``. ``x_h`` and ``x_d`` are clamped to
@@ -126,7 +128,7 @@ class MerlTable:
         w_hd = [(1.0 - fh) * (1.0 - fd), (1.0 - fh) * fd, fh * (1.0 - fd), fh * fd]
         corners = [
             (row + kk, w * wp)
-            for row, w in zip(rows, w_hd)
+            for row, w in zip(rows, w_hd, strict=True)
             for kk, wp in ((k0, 1.0 - fp), (k1, fp))
         ]
         f = np.zeros((base.size, 3))

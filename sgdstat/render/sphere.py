@@ -114,14 +114,18 @@ class SphereView:
 
     def to_local(self, w, sel=slice(None)):
         """World directions ``w`` (shape (p, ..., 3)) into the local frames of pixels ``sel``."""
-        t, b, n = (a[sel].reshape(a[sel].shape[:1] + (1,) * (w.ndim - 2) + (3,)) for a in
-                   (self.tangents, self.bitangents, self.normals))
+        t, b, n = (
+            a[sel].reshape(a[sel].shape[:1] + (1,) * (w.ndim - 2) + (3,))
+            for a in (self.tangents, self.bitangents, self.normals)
+        )
         return np.stack([np.sum(w * t, -1), np.sum(w * b, -1), np.sum(w * n, -1)], axis=-1)
 
     def to_world(self, w, sel=slice(None)):
         """Local directions ``w`` (shape (p, ..., 3)) of pixels ``sel`` into the world frame."""
-        t, b, n = (a[sel].reshape(a[sel].shape[:1] + (1,) * (w.ndim - 2) + (3,)) for a in
-                   (self.tangents, self.bitangents, self.normals))
+        t, b, n = (
+            a[sel].reshape(a[sel].shape[:1] + (1,) * (w.ndim - 2) + (3,))
+            for a in (self.tangents, self.bitangents, self.normals)
+        )
         return w[..., 0:1] * t + w[..., 1:2] * b + w[..., 2:3] * n
 
     def image(self, values):
@@ -189,7 +193,9 @@ class SeedProposal:
         ``p_spec > 0``, or ``diffuse_floor`` is outside ``[0, 1]``.
     """
 
-    def __init__(self, model: str, params: Sequence[Mapping[str, float]], *, diffuse_floor: float = 0.0):
+    def __init__(
+        self, model: str, params: Sequence[Mapping[str, float]], *, diffuse_floor: float = 0.0
+    ):
         if len(params) != 3:
             raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
         if not 0.0 <= diffuse_floor <= 1.0:
@@ -250,7 +256,11 @@ class SeedProposal:
         cos_h = h[..., 2]
         ok = (w[..., 2] > 0) & (vh > 0) & (cos_h > 0)
         theta_h = np.arctan2(np.hypot(h[..., 0], h[..., 1]), cos_h)
-        q_m = sum(pc * ggx_D(theta_h, r) for pc, r in zip(self.p_channel, self.roughness) if pc > 0)
+        q_m = sum(
+            pc * ggx_D(theta_h, r)
+            for pc, r in zip(self.p_channel, self.roughness, strict=True)
+            if pc > 0
+        )
         q_spec = np.where(ok, q_m * cos_h / (4.0 * np.where(ok, vh, 1.0)), 0.0)
         return np.where(w[..., 2] > 0, q_spec + self.p_diffuse * w[..., 2] / np.pi, 0.0)
 
@@ -292,11 +302,15 @@ class AnalyticBRDF:
         theta_h, theta_d, phi_d, _ = half_diff_from_dirs(
             np.where(above[..., None], wi, up), np.where(above[..., None], wo, up)
         )
-        f = brdf(self.model, self._stacked, theta_h[..., None], theta_d[..., None], phi_d[..., None])
+        f = brdf(
+            self.model, self._stacked, theta_h[..., None], theta_d[..., None], phi_d[..., None]
+        )
         return np.where(above[..., None], f, 0.0)
 
 
-def analytic_material(model: str, params: Sequence[Mapping[str, float]], name: str = "") -> Material:
+def analytic_material(
+    model: str, params: Sequence[Mapping[str, float]], name: str = ""
+) -> Material:
     """A fitted Cook-Torrance model with the seed's importance sampling as its proposal.
 
     Parameters
@@ -354,15 +368,26 @@ def _shade_sky(material, env, view, sel, spp, sun_spp, rng):
         wo_s = wo[idx]
         cos_s = np.maximum(wi_s[..., 2], 0.0)
         ok_s = cos_s > 0
-        p_bs = np.where(ok_s, material.proposal.pdf(np.where(ok_s[..., None], wi_s, wo_s), wo_s), 0.0)
+        p_bs = np.where(
+            ok_s, material.proposal.pdf(np.where(ok_s[..., None], wi_s, wo_s), wo_s), 0.0
+        )
         ns = sun_spp * p_s
-        f_s = material.evaluate(wi_s, wo_s) * (cos_s * ns / ((spp * p_bs) ** 2 + ns * ns))[..., None]
+        f_s = (
+            material.evaluate(wi_s, wo_s) * (cos_s * ns / ((spp * p_bs) ** 2 + ns * ns))[..., None]
+        )
         out[idx] += np.sum(f_s, axis=1) * env.sun_radiance
     return out
 
 
-def render_sphere(material: Material, lighting, *, resolution: int = 256, spp: int = 64, sun_spp=None,
-                  seed: int = 0):
+def render_sphere(
+    material: Material,
+    lighting,
+    *,
+    resolution: int = 256,
+    spp: int = 64,
+    sun_spp=None,
+    seed: int = 0,
+):
     """Render the unit sphere of a material under a lighting.
 
     Parameters

@@ -37,7 +37,6 @@ SHARMA_PAIRS = np.array(
 )
 
 
-
 def _rgb_to_xyz_from_primaries():
     """Linear sRGB -> XYZ from the sRGB primaries (IEC 61966-2-1) and the D65 white point.
 

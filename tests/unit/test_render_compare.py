@@ -82,14 +82,24 @@ def test_heatmap_and_csv_files(tmp_path):
 
 
 def test_load_fit_and_posterior_mean(tmp_path):
-    fit = {"model": "ggx", "channels": {c: {"params": dict(p, extra=1.0)} for c, p in zip(("red", "green", "blue"), GGX)}}
+    fit = {
+        "model": "ggx",
+        "channels": {
+            c: {"params": dict(p, extra=1.0)}
+            for c, p in zip(("red", "green", "blue"), GGX, strict=True)
+        },
+    }
     (tmp_path / "f.json").write_text(json.dumps(fit))
     model, params = load_fit(tmp_path / "f.json")
     assert model == "ggx" and params == GGX
     paths = []
     for c, p in enumerate(GGX):
         path = tmp_path / f"summary_{c}.csv"
-        lines = ["parameter,median,mean,sd"] + [f"{k},0,{v},0" for k, v in p.items()] + ["sigma,0,0.1,0"]
+        lines = (
+            ["parameter,median,mean,sd"]
+            + [f"{k},0,{v},0" for k, v in p.items()]
+            + ["sigma,0,0.1,0"]
+        )
         path.write_text("\n".join(lines) + "\n")
         paths.append(path)
     assert load_posterior_mean(paths, "ggx") == GGX
@@ -101,14 +111,26 @@ def test_point_light_comparison_of_a_tabulated_model_is_close_to_zero(tmp_path):
     # the data are the GGX model itself on a MERL grid: only interpolation separates them
     table = _tabulate("ggx", GGX)
     wrong = [dict(p, alpha=0.5) for p in GGX]
-    comp = render_comparison(table, {"ggx": ("ggx", GGX), "wrong": ("ggx", wrong)}, lighting=PointLight(),
-                             resolution=48, spp=4)
+    comp = render_comparison(
+        table,
+        {"ggx": ("ggx", GGX), "wrong": ("ggx", wrong)},
+        lighting=PointLight(),
+        resolution=48,
+        spp=4,
+    )
     stats = {r["model"]: r for r in comp.rows}
     assert stats["ggx"]["mean_delta_e"] < 0.5
     assert stats["wrong"]["mean_delta_e"] > 3 * stats["ggx"]["mean_delta_e"]
     paths = write_comparison(comp, tmp_path / "img", tmp_path / "stats.csv", material="synthetic")
     names = {p.name for p in paths}
-    assert {f"{DATA_LABEL}.png", "ggx.png", "wrong.png", "ggx_delta_e.png", "wrong_delta_e.png", "stats.csv"} <= names
+    assert {
+        f"{DATA_LABEL}.png",
+        "ggx.png",
+        "wrong.png",
+        "ggx_delta_e.png",
+        "wrong_delta_e.png",
+        "stats.csv",
+    } <= names
     assert mpimg.imread(tmp_path / "img" / "ggx.png").shape[:2] == (48, 48)
 
 

@@ -30,7 +30,11 @@ def _cap_quadrature(s, delta, n_t=64, n_phi=64):
     a = np.array([1.0, 0, 0]) if abs(s[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = normalize(np.cross(s, a))
     e2 = np.cross(s, e1)
-    w = (np.sin(tt) * np.cos(pp))[..., None] * e1 + (np.sin(tt) * np.sin(pp))[..., None] * e2 + np.cos(tt)[..., None] * s
+    w = (
+        (np.sin(tt) * np.cos(pp))[..., None] * e1
+        + (np.sin(tt) * np.sin(pp))[..., None] * e2
+        + np.cos(tt)[..., None] * s
+    )
     dw = (wt[:, None] * np.sin(tt)) * (2 * np.pi / n_phi)
     return w, dw
 
@@ -73,7 +77,8 @@ def test_sun_samples_are_uniform_on_the_disc():
 
 
 @pytest.mark.parametrize(
-    "normal", [(0.0, 0.0, 1.0), (0.3, 0.5, 0.81), (-0.6, 0.1, 0.79), (0.2, -0.9, 0.39), (0.9, 0.1, -0.42)]
+    "normal",
+    [(0.0, 0.0, 1.0), (0.3, 0.5, 0.81), (-0.6, 0.1, 0.79), (0.2, -0.9, 0.39), (0.9, 0.1, -0.42)],
 )
 def test_analytic_irradiance_matches_quadrature(normal):
     env = SkyEnvironment()

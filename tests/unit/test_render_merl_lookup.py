@@ -45,7 +45,9 @@ def test_phi_d_is_periodic_and_folded_by_reciprocity():
     v = _random_table(2)
     table = MerlTable(v)
     th, td, pd = _random_angles(200, seed=3)
-    np.testing.assert_allclose(table.lookup(th, td, pd)[0], table.lookup(th, td, pd + np.pi)[0], rtol=1e-12)
+    np.testing.assert_allclose(
+        table.lookup(th, td, pd)[0], table.lookup(th, td, pd + np.pi)[0], rtol=1e-12
+    )
     # between the last bin and pi (== bin 0) the lookup blends bin n-1 and bin 0
     n = DIMS[2]
     frac = 0.3
@@ -80,7 +82,9 @@ def test_cells_with_no_valid_bin_give_zero_and_a_flag():
     th, td, pd = bin_angles(DIMS)
     x = 0.5  # the middle of the cell in bin coordinates
     f, ok = MerlTable(v).lookup(
-        ((3 + x) / DIMS[0]) ** 2 * np.pi / 2, (2 + x) * np.pi / (2 * DIMS[1]), (5 + x) * np.pi / DIMS[2]
+        ((3 + x) / DIMS[0]) ** 2 * np.pi / 2,
+        (2 + x) * np.pi / (2 * DIMS[1]),
+        (5 + x) * np.pi / DIMS[2],
     )
     assert f[2] == 0.0 and not ok[2]
     assert ok[0] and ok[1] and f[0] > 0

@@ -31,7 +31,9 @@ def _lambert_exact(env, view):
 
 
 def _repeats(material, env, resolution, spp, seeds):
-    return np.stack([render_sphere(material, env, resolution=resolution, spp=spp, seed=s)[0] for s in seeds])
+    return np.stack(
+        [render_sphere(material, env, resolution=resolution, spp=spp, seed=s)[0] for s in seeds]
+    )
 
 
 # --- geometry -------------------------------------------------------------------------
@@ -43,7 +45,9 @@ def test_sphere_view_geometry():
     assert abs(view.mask.sum() - np.pi * 32**2) < 2 * np.pi * 32
     np.testing.assert_allclose(np.linalg.norm(view.normals, axis=-1), 1.0, rtol=0, atol=1e-12)
     frame = np.stack([view.tangents, view.bitangents, view.normals], axis=1)
-    np.testing.assert_allclose(frame @ frame.transpose(0, 2, 1), np.broadcast_to(np.eye(3), frame.shape), atol=1e-12)
+    np.testing.assert_allclose(
+        frame @ frame.transpose(0, 2, 1), np.broadcast_to(np.eye(3), frame.shape), atol=1e-12
+    )
     np.testing.assert_allclose(view.view_local[:, 2], view.normals[:, 2], rtol=0, atol=1e-15)
     # top-left sphere pixel faces up and left, as the image is displayed
     r, c = np.argwhere(view.mask)[0]
@@ -55,7 +59,11 @@ def test_local_world_round_trip():
     rng = np.random.default_rng(0)
     w = normalize(rng.normal(size=(len(view.normals), 5, 3)))
     np.testing.assert_allclose(view.to_local(view.to_world(w)), w, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(view.to_world(view.view_local[:, None, :])[:, 0], np.tile([0, 0, 1.0], (len(w), 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        view.to_world(view.view_local[:, None, :])[:, 0],
+        np.tile([0, 0, 1.0], (len(w), 1)),
+        atol=1e-12,
+    )
 
 
 # --- seed proposal --------------------------------------------------------------------
@@ -67,7 +75,9 @@ def _proposal_draws(proposal, v, n, seed):
     return w, proposal.pdf(w, v)
 
 
-@pytest.mark.parametrize("params", [GLOSSY, [dict(p, rho_d=0.0) for p in GLOSSY]], ids=["mixed", "specular"])
+@pytest.mark.parametrize(
+    "params", [GLOSSY, [dict(p, rho_d=0.0) for p in GLOSSY]], ids=["mixed", "specular"]
+)
 @pytest.mark.parametrize("theta_v", [0.2, 1.0, 1.4])
 def test_proposal_density_integrates_regions_to_their_solid_angle(params, theta_v):
     proposal = SeedProposal("ggx", params)
@@ -77,7 +87,9 @@ def test_proposal_density_integrates_regions_to_their_solid_angle(params, theta_
     up = w[:, 2] > 0
     assert np.all(q[up] > 0)
     mirror = np.array([-v[0], 0.0, v[2]])
-    radius = min(0.3, 0.9 * (np.pi / 2 - theta_v))  # a cap around the mirror direction, above the horizon
+    radius = min(
+        0.3, 0.9 * (np.pi / 2 - theta_v)
+    )  # a cap around the mirror direction, above the horizon
     for region, omega in (
         (up, 2 * np.pi),
         (up & (w @ mirror > np.cos(radius)), 2 * np.pi * (1 - np.cos(radius))),
@@ -111,8 +123,12 @@ def test_proposal_is_cosine_when_rho_s_is_zero_and_floor_bounds_p_spec():
 
 @pytest.mark.parametrize(
     "params, kwargs",
-    [(LAMBERT[:2], {}), ([dict(p, rho_d=0.0) for p in LAMBERT], {}), (GLOSSY, dict(diffuse_floor=1.5)),
-     ([dict(p, alpha=0.0) for p in GLOSSY], {})],
+    [
+        (LAMBERT[:2], {}),
+        ([dict(p, rho_d=0.0) for p in LAMBERT], {}),
+        (GLOSSY, dict(diffuse_floor=1.5)),
+        ([dict(p, alpha=0.0) for p in GLOSSY], {}),
+    ],
 )
 def test_proposal_rejects_bad_parameters(params, kwargs):
     with pytest.raises(ValueError):
@@ -126,7 +142,12 @@ def test_point_light_lambertian_is_exact():
     light = PointLight()
     img, mask = render_sphere(analytic_material("ggx", LAMBERT), light, resolution=32)
     n = SphereView(32).normals
-    exact = np.asarray(RHO_D) / np.pi * light.irradiance_rgb * np.maximum(n @ light.unit_direction, 0)[:, None]
+    exact = (
+        np.asarray(RHO_D)
+        / np.pi
+        * light.irradiance_rgb
+        * np.maximum(n @ light.unit_direction, 0)[:, None]
+    )
     np.testing.assert_allclose(img[mask], exact, rtol=1e-12, atol=1e-15)
     assert np.all(img[~mask] == 0)
 
@@ -135,10 +156,10 @@ def test_point_light_glossy_matches_brdf_of_world_angles():
     light = PointLight(direction=(0.4, 0.3, 0.8))
     img, mask = render_sphere(analytic_material("ggx", GLOSSY), light, resolution=24)
     n = SphereView(24).normals
-    l = light.unit_direction
+    to_light = light.unit_direction
     v = np.array([0.0, 0.0, 1.0])
-    h = normalize(l + v)
-    cos_i, cos_h, cos_d = n @ l, n @ h, np.full(len(n), l @ h)
+    h = normalize(to_light + v)
+    cos_i, cos_h, cos_d = n @ to_light, n @ h, np.full(len(n), to_light @ h)
     th, td = np.arccos(np.clip(cos_h, -1, 1)), np.arccos(np.clip(cos_d, -1, 1))
     # cos theta_i = cos_d cos_h - sin_d cos(phi_d) sin_h  (Rusinkiewicz)
     cos_phi = (cos_d * cos_h - cos_i) / np.maximum(np.sin(td) * np.sin(th), 1e-300)
@@ -179,7 +200,9 @@ def test_lambertian_sphere_matches_analytic_irradiance_under_sky():
 def test_measured_lambertian_table_with_glossy_proposal_is_unbiased():
     env = SkyEnvironment()
     res = 20
-    table = MerlTable(np.broadcast_to((np.asarray(RHO_D) / np.pi)[:, None, None, None], (3, 4, 4, 8)))
+    table = MerlTable(
+        np.broadcast_to((np.asarray(RHO_D) / np.pi)[:, None, None, None], (3, 4, 4, 8))
+    )
     material = Material(table, SeedProposal("sgd", SGD_LIKE, diffuse_floor=0.1))
     view = SphereView(res)
     exact = _lambert_exact(env, view)
@@ -215,30 +238,45 @@ def test_glossy_sky_render_matches_quadrature_at_a_few_pixels():
     # pixels: the sun's highlight, facing the sun, the bottom edge, facing away from the sun
     s = normalize(env.sun_direction)
     n = view.normals
-    picks = [int(np.argmax(n @ normalize(s + [0, 0, 1.0]))), int(np.argmax(n @ s)), int(np.argmin(n[:, 1])),
-             int(np.argmin(n @ s))]
+    picks = [
+        int(np.argmax(n @ normalize(s + [0, 0, 1.0]))),
+        int(np.argmax(n @ s)),
+        int(np.argmin(n[:, 1])),
+        int(np.argmin(n @ s)),
+    ]
     assert len(set(picks)) == 4
     n_t, n_p = 300, 600
     theta = (np.arange(n_t) + 0.5) * (np.pi / 2 / n_t)
     phi = (np.arange(n_p) + 0.5) * (2 * np.pi / n_p)
     th, ph = np.meshgrid(theta, phi, indexing="ij")
-    local = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
+    local = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(
+        -1, 3
+    )
     dw = (np.sin(th) * (np.pi / 2 / n_t) * (2 * np.pi / n_p)).reshape(-1)
     x, wx = np.polynomial.legendre.leggauss(48)
     t = 0.5 * env.sun_radius * (x + 1)
     tt, pp = np.meshgrid(t, phi[::6], indexing="ij")
     e1 = normalize(np.cross(s, [1.0, 0, 0]))
     e2 = np.cross(s, e1)
-    cap = ((np.sin(tt) * np.cos(pp))[..., None] * e1 + (np.sin(tt) * np.sin(pp))[..., None] * e2
-           + np.cos(tt)[..., None] * s).reshape(-1, 3)
-    dcap = ((0.5 * env.sun_radius * wx)[:, None] * np.sin(tt) * (2 * np.pi / len(phi[::6]))).reshape(-1)
+    cap = (
+        (np.sin(tt) * np.cos(pp))[..., None] * e1
+        + (np.sin(tt) * np.sin(pp))[..., None] * e2
+        + np.cos(tt)[..., None] * s
+    ).reshape(-1, 3)
+    dcap = (
+        (0.5 * env.sun_radius * wx)[:, None] * np.sin(tt) * (2 * np.pi / len(phi[::6]))
+    ).reshape(-1)
     for p in picks:
         sel = slice(p, p + 1)
         wo = view.view_local[p]
         world = view.to_world(local[None], sel)[0]
         sky = np.einsum("i,ik->k", dw * local[:, 2], f_eval(local, wo) * env.sky_radiance(world))
         cap_local = view.to_local(cap[None], sel)[0]
-        sun = np.einsum("i,ik->k", dcap * np.maximum(cap_local[:, 2], 0), f_eval(cap_local, wo) * env.sun_radiance)
+        sun = np.einsum(
+            "i,ik->k",
+            dcap * np.maximum(cap_local[:, 2], 0),
+            f_eval(cap_local, wo) * env.sun_radiance,
+        )
         ref = sky + sun
         mean, se = est[:, p].mean(0), est[:, p].std(0, ddof=1) / np.sqrt(len(est))
         assert np.all(np.abs(mean - ref) < 5 * se + 2e-3 * ref), (p, mean, ref, se)

@@ -37,13 +37,19 @@ Log: ``log[0]`` receives stderr (progress and warnings).
 import sys
 
 from sgdstat.merl_io import read_merl
-from sgdstat.render.compare import load_fit, load_posterior_mean, render_comparison, write_comparison
+from sgdstat.render.compare import (
+    load_fit,
+    load_posterior_mean,
+    render_comparison,
+    write_comparison,
+)
 from sgdstat.workflow_config import log_to_file
 
 log_to_file(snakemake.log[0])  # noqa: F821
 cfg = snakemake.params.render  # noqa: F821
 material = snakemake.wildcards.material  # noqa: F821
-posterior_model = getattr(snakemake.params, "posterior_model", None) or snakemake.config["posterior"]["model"]  # noqa: F821
+posterior_model = getattr(snakemake.params, "posterior_model", None)  # noqa: F821
+posterior_model = posterior_model or snakemake.config["posterior"]["model"]  # noqa: F821
 
 fits = dict(load_fit(path) for path in snakemake.input.fits)  # noqa: F821
 fits = {model: (model, params) for model, params in fits.items()}
@@ -61,5 +67,8 @@ comparison = render_comparison(
 )
 write_comparison(comparison, snakemake.output.images, snakemake.output.stats, material=material)  # noqa: F821
 for row in comparison.rows:
-    print(f"{material} {row['model']}: mean Delta E {row['mean_delta_e']:.3f}, "
-          f"95th percentile {row['p95_delta_e']:.3f}", file=sys.stderr)
+    print(
+        f"{material} {row['model']}: mean Delta E {row['mean_delta_e']:.3f}, "
+        f"95th percentile {row['p95_delta_e']:.3f}",
+        file=sys.stderr,
+    )
