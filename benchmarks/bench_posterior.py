@@ -1,0 +1,123 @@
+"""Benchmarks of the posterior sampler (not a test: numbers are printed, nothing asserted).
+
+1. Log-posterior throughput, walker evaluations per second, of the batched
+   ``LogPosterior`` (one call for all walkers) against a per-walker NumPy loop (one call
+   per walker), in the same run, on an SGD channel of ``--n-sub`` samples. Goal: >= 10x.
+2. Wall time of a converged SGD posterior for one channel at default settings
+   (:func:`sgdstat.posterior.sampler.sample_posterior`, power correction), on synthetic
+   data from the published parameters of ``--material`` on ``--grid``. The start is the
+   maximum-likelihood fit (``--start mle``, timed separately) or the Laplace
+   approximation at the true parameters (``--start truth``, isolates the sampler).
+   Goal: <= 60 s on one core (run with ``OMP_NUM_THREADS=1``).
+
+Usage::
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_posterior.py [--grid 90 90 180] [--start mle]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+
+import numpy as np
+
+
+def synthetic_channel(material: str, grid, seed: int):
+    from sgdstat.reference import published_params
+    from sgdstat.synth import NoiseModel, synthesize
+
+    truth = published_params(material, "red")
+    mat = synthesize("sgd", truth, dims=tuple(grid), noise=NoiseModel(sigma=0.05), seed=seed)
+    return mat.channel(0), {k: float(truth[k]) for k in ("rho_d", "rho_s", "alpha", "p", "F0", "F1")}
+
+
+def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict:
+    from sgdstat.dataset import subsample
+    from sgdstat.fit.likelihood import Likelihood
+    from sgdstat.posterior.priors import Prior
+    from sgdstat.posterior.sampler import LogPosterior
+
+    like = Likelihood(subsample(data, n_sub, seed=seed), "sgd", "gaussian_cbrt")
+    space = like.space
+    prior = Prior(space.names)
+    post = LogPosterior(like.loglike, space, prior)
+    draws = prior.sample(nwalkers, seed=seed)
+    draws["sigma"] = np.full(nwalkers, 0.05)
+    z = space.to_unconstrained(draws)
+    post(z)  # warm-up (G1 table load)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        batched = post(z)
+    t_batch = (time.perf_counter() - t0) / repeats
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        looped = np.array([post(z[i : i + 1])[0] for i in range(nwalkers)])
+    t_loop = (time.perf_counter() - t0) / repeats
+    np.testing.assert_allclose(batched, looped, rtol=1e-10)
+    return {
+        "n_sub": len(like.weight),
+        "nwalkers": nwalkers,
+        "batched_walker_evals_per_s": nwalkers / t_batch,
+        "loop_walker_evals_per_s": nwalkers / t_loop,
+        "speedup": t_loop / t_batch,
+    }
+
+
+def converged_posterior(data, truth, start: str, seed: int) -> dict:
+    from sgdstat.fit.laplace import laplace_approximation
+    from sgdstat.fit.likelihood import Likelihood
+    from sgdstat.fit.mle import fit_channel
+    from sgdstat.posterior.sampler import sample_posterior
+
+    out = {"n_samples": len(data)}
+    t0 = time.perf_counter()
+    if start == "mle":
+        fit = fit_channel(data, "sgd", "gaussian_cbrt", seed=seed)
+        z, cov = np.asarray(fit.z), np.asarray(fit.covariance)
+    else:
+        like = Likelihood(data, "sgd", "gaussian_cbrt")
+        nat = {**truth, "sigma": like.gaussian_sigma(truth)}
+        lap = laplace_approximation(like, nat)
+        z, cov = lap.z, lap.covariance
+    out[f"start_{start}_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = sample_posterior(data, "sgd", "gaussian_cbrt", z, cov, seed=seed)
+    out["posterior_s"] = time.perf_counter() - t0
+    rep = res.report()
+    out.update(
+        converged=rep["converged"],
+        reason=rep["reason"],
+        nsteps=rep["diagnostics"]["nsteps"],
+        tau_max=max(rep["diagnostics"]["tau"].values()),
+        scale=rep["scale"],
+        n_sub=rep["n_sub"],
+    )
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--material", default="red-plastic")
+    ap.add_argument("--grid", type=int, nargs=3, default=[90, 90, 180])
+    ap.add_argument("--n-sub", type=int, default=5000)
+    ap.add_argument("--nwalkers", type=int, default=32)
+    ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--start", choices=["mle", "truth"], default="truth")
+    ap.add_argument("--skip-posterior", action="store_true")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore", FutureWarning)
+    data, truth = synthetic_channel(args.material, args.grid, args.seed)
+    result = {"grid": args.grid, "material": args.material}
+    result["throughput"] = throughput(data, args.n_sub, args.nwalkers, args.repeats, args.seed)
+    print(json.dumps(result, indent=1), flush=True)
+    if not args.skip_posterior:
+        result["posterior"] = converged_posterior(data, truth, args.start, args.seed)
+        print(json.dumps(result["posterior"], indent=1))
+
+
+if __name__ == "__main__":
+    main()
