@@ -30,7 +30,8 @@ def synthetic_channel(material: str, grid, seed: int):
     from sgdstat.synth import NoiseModel, synthesize
 
     truth = published_params(material, "red")
-    mat = synthesize("sgd", truth, dims=tuple(grid), noise=NoiseModel(sigma=0.05), seed=seed)
+    noise = NoiseModel(sigma=0.05)
+    mat = synthesize("sgd", truth, dims=tuple(grid), noise=noise, seed=seed)
     return mat.channel(0), {k: float(truth[k]) for k in ("rho_d", "rho_s", "alpha", "p", "F0", "F1")}
 
 
