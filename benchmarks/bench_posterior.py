@@ -32,7 +32,8 @@ def synthetic_channel(material: str, grid, seed: int):
     truth = published_params(material, "red")
     noise = NoiseModel(sigma=0.05)
     mat = synthesize("sgd", truth, dims=tuple(grid), noise=noise, seed=seed)
-    return mat.channel(0), {k: float(truth[k]) for k in ("rho_d", "rho_s", "alpha", "p", "F0", "F1")}
+    names = ("rho_d", "rho_s", "alpha", "p", "F0", "F1")
+    return mat.channel(0), {k: float(truth[k]) for k in names}
 
 
 def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict:
