@@ -129,6 +129,6 @@ def to_inference_data(
     idata = az.from_dict(
         posterior={k: np.asarray(v, dtype=float) for k, v in draws.items()},
         sample_stats=sample_stats,
-        attrs=dict(attrs or {}),
     )
+    idata.posterior.attrs.update(dict(attrs or {}))
     return idata
