@@ -120,6 +120,8 @@ _L2_ITERATIONS = 20
 _L2_POINTS = 128
 #: Minimal distance in z between two L2 results polished to minimax.
 _MIN_START_DISTANCE = 0.5
+#: A max error this small is exact up to rounding (G1 is in [0, 1]).
+_EXACT = 1e-13
 #: Exchange rounds of the minimax polish; each adds the new extrema to the active set.
 _MAX_ROUNDS = 8
 #: Extrema of |r| above this fraction of the maximum enter the active set.
@@ -152,7 +154,8 @@ class G1Fit:
         Number of local optimisations run.
     status : str
         ``"converged"`` when the minimax polish converged with the maximum over the whole
-        grid attained on its active set; otherwise a short reason, e.g.
+        grid attained on its active set (or the max error is at rounding level, below
+        1e-13); otherwise a short reason, e.g.
         ``"slsqp: Iteration limit reached"`` (the best point found is still returned).
     """
 
@@ -215,7 +218,7 @@ class G1Propagation:
     level: float
 
 
-def theta_grid(n_uniform: int = 513, n_log: int = 512, w_min: float = 1e-7) -> np.ndarray:
+def theta_grid(n_uniform: int = 1025, n_log: int = 1024, w_min: float = 1e-7) -> np.ndarray:
     """The dense evaluation grid on ``[0, pi/2]``, ascending, radians.
 
     The union of ``n_uniform`` equispaced angles and ``n_log`` angles whose distance to
@@ -402,8 +405,8 @@ def _minimax(w, y, z0):
     z = np.clip(z0, _LO, _HI)
     r = _shape(w, z, jac=False) - y
     scale = np.abs(r).max()
-    if scale == 0.0:
-        return z, 0.0, "converged"
+    if scale <= _EXACT:
+        return z, float(scale), "converged"
     best = (z, scale) if _feasible(z) else None
     active = _peaks(r)
     bounds = list(zip(_LO, _HI, strict=True)) + [(0.0, None)]
@@ -438,7 +441,8 @@ def _minimax(w, y, z0):
         if _feasible(z) and (best is None or err < best[1]):
             best = (z, err)
         if not res.success:
-            status = f"slsqp: {res.message}"
+            status = "converged" if best is not None and best[1] <= _EXACT else (
+                f"slsqp: {res.message}")
             break
         if err <= res.x[3] * scale * (1 + 1e-6):
             status = "converged"
