@@ -198,33 +198,9 @@ def _version_key(spec: TableSpec, exact: Callable | None) -> str:
 def _u_of_theta(theta: np.ndarray) -> np.ndarray:
     """``log(cot theta)``: ``+inf`` for ``theta <= 0``, ``-inf`` for ``theta >= pi/2``, NaN kept."""
     inside = (theta > 0) & (theta < _HALF_PI)
-    t = np.where(inside, theta, 0.25 * math.pi)
-    u = np.log(np.cos(t)) - np.log(np.sin(t))
+    u = -np.log(np.tan(np.where(inside, theta, 0.25 * math.pi)))
     outside = np.where(theta <= 0, np.inf, np.where(theta >= _HALF_PI, -np.inf, np.nan))
     return np.where(inside, u, outside)
-
-
-def _local_basis(x: np.ndarray, t: np.ndarray, n: int):
-    """Start index and the 4 non-zero cubic B-spline values at each ``x``.
-
-    Parameters
-    ----------
-    x : ndarray, shape (m,)
-        Points inside ``[t[3], t[n]]``.
-    t : ndarray, shape (n + 4,)
-        Clamped knot vector.
-    n : int
-        Number of basis functions.
-
-    Returns
-    -------
-    start : ndarray of int, shape (m,)
-    w : ndarray, shape (m, 4)
-        ``B_{start + r}(x)`` for ``r = 0..3``.
-    """
-    dm = BSpline.design_matrix(x, t, _DEGREE)
-    cols = dm.indices.reshape(-1, _ORDER)
-    return cols[:, 0], dm.data.reshape(-1, _ORDER)
 
 
 def _clip_inside(x, lo, hi, xp):
@@ -241,14 +217,15 @@ def _log_alpha(alpha, xp):
     return xp.log(xp.maximum(alpha, _TINY))
 
 
-class _XpLocalBasis:
-    """The 4 active cubic B-splines along one axis, written with the ``xp`` whitelist.
+class _LocalBasis:
+    """The 4 active cubic B-splines along one axis.
 
     On knot interval ``J`` (of ``n_int`` distinct ones) the active basis functions
     ``start_J .. start_J + 3`` are cubics in ``s = (x - t_J) / h_J`` whose coefficients
-    are precomputed with ``PPoly.from_spline``. For a scalar ``x`` the one-hot interval
-    indicator ``e`` (a column built with ``xp.where``) selects them:
-    ``w = sum_m s**m (C_m @ e)`` and ``start = start_row @ e``.
+    are precomputed with ``PPoly.from_spline``. :meth:`numpy` finds ``J`` by
+    ``searchsorted`` (arrays); :meth:`xp` is written with the ``xp`` whitelist for a
+    scalar (symbolic) ``x``: a one-hot interval indicator ``e`` built with ``xp.where``
+    selects ``w = sum_m s**m (C_m @ e)`` and ``start = start_row @ e``.
     """
 
     def __init__(self, t: np.ndarray, n: int):
@@ -272,8 +249,32 @@ class _XpLocalBasis:
         self.inv_h_row = (1.0 / h).reshape(1, -1)
         self.start_row = start.astype(float).reshape(1, -1)
         self.local = [local[m] for m in range(_ORDER)]
+        self._lo, self._inv_h, self._start = lo, 1.0 / h, start
+        self._local_rows = [np.ascontiguousarray(local[m].T) for m in range(_ORDER)]
 
-    def __call__(self, x, xp):
+    def numpy(self, x: np.ndarray):
+        """Start indices and active basis values at each point of ``x`` (clipped).
+
+        Parameters
+        ----------
+        x : ndarray, shape (m,)
+
+        Returns
+        -------
+        start : ndarray of int, shape (m,)
+        w : ndarray, shape (m, 4)
+            Values of basis functions ``start + r``, ``r = 0..3`` (NaN where ``x`` is).
+        """
+        x = np.clip(x, self.lo_val, self.hi_val)
+        j = np.searchsorted(self._lo, x, side="right") - 1
+        j = np.clip(j, 0, self._lo.size - 1)
+        s = ((x - self._lo[j]) * self._inv_h[j])[:, None]
+        w = self._local_rows[_DEGREE][j]
+        for m in range(_DEGREE - 1, -1, -1):  # Horner
+            w = w * s + self._local_rows[m][j]
+        return self._start[j], w
+
+    def xp(self, x, xp):
         """Start index and active basis values at a scalar ``x`` (clipped to the knots).
 
         Returns
@@ -328,8 +329,9 @@ class G1Table:
         self.alpha_max = math.exp(self.knots[1][self.n_la])
         self.p_min, self.p_max = float(self.knots[2][_DEGREE]), float(self.knots[2][self.n_p])
         self._extrap = self._low_end_extrapolation()
-        self._xp_la = _XpLocalBasis(self.knots[1], self.n_la)
-        self._xp_p = _XpLocalBasis(self.knots[2], self.n_p)
+        self._basis_u = _LocalBasis(self.knots[0], self.n_u)
+        self._basis_la = _LocalBasis(self.knots[1], self.n_la)
+        self._basis_p = _LocalBasis(self.knots[2], self.n_p)
         self._design_cache: OrderedDict = OrderedDict()
         self._ca_fn: ca.Function | None = None
         self._lock = threading.Lock()
@@ -357,21 +359,17 @@ class G1Table:
     def _u_weights(self, theta: np.ndarray):
         """Start column and 4 weights of each design row, ``theta`` shape (m,)."""
         u = _u_of_theta(theta)
-        m = u.size
-        start = np.zeros(m, dtype=np.int64)
-        w = np.zeros((m, _ORDER))
-        mid = (u >= self.u_min) & (u < self.u_max)
-        if mid.any():
-            start[mid], w[mid] = _local_basis(u[mid], self.knots[0], self.n_u)
+        start, w = self._basis_u.numpy(u)
+        high = u >= self.u_max
+        if high.any():
+            start[high] = self.n_u - _ORDER
+            w[high] = (0.0, 0.0, 0.0, 1.0)  # exactly e_last, so G1 = 1
         low = u < self.u_min
         if low.any():
             x = np.exp(u[low] - self.u_min)
             powers = np.stack([x, x * x, x * x * x], axis=1)
-            w[low, :3] = powers @ self._extrap
-        high = u >= self.u_max
-        start[high] = self.n_u - _ORDER
-        w[high, -1] = 1.0
-        w[np.isnan(u)] = np.nan
+            start[low] = 0
+            w[low] = np.pad(powers @ self._extrap, ((0, 0), (0, 1)))
         return start, w
 
     def design(self, theta) -> sparse.csr_array:
@@ -391,7 +389,7 @@ class G1Table:
         theta = np.ascontiguousarray(theta, dtype=float)
         if theta.ndim != 1:
             raise ValueError(f"theta must be 1-D, got shape {theta.shape}")
-        digest = (theta.size, hashlib.blake2b(theta.tobytes(), digest_size=16).digest())
+        digest = (theta.size, hashlib.sha256(memoryview(theta).cast("B")).digest())
         with self._lock:
             hit = self._design_cache.get(digest)
             if hit is not None:
@@ -415,10 +413,7 @@ class G1Table:
     # ------------------------------------------------------------ parameter side
     def _param_weights(self, alpha: np.ndarray, p: np.ndarray):
         """Start indices and weights along ``log alpha`` and ``p``; inputs shape (m,)."""
-        tla, tp = self.knots[1], self.knots[2]
-        la = np.clip(_log_alpha(alpha, NUMPY), tla[_DEGREE], tla[self.n_la])
-        pc = np.clip(p, self.p_min, self.p_max)
-        return _local_basis(la, tla, self.n_la), _local_basis(pc, tp, self.n_p)
+        return self._basis_la.numpy(_log_alpha(alpha, NUMPY)), self._basis_p.numpy(p)
 
     def coefficients(self, alpha, p, *, xp=NUMPY):
         """Coefficient vector ``c(alpha, p)`` of the ``u`` basis.
@@ -465,13 +460,13 @@ class G1Table:
         """Local tensor-product evaluation: 16 gathers of ``n_u`` table entries.
 
         The active-basis search and weights use the ``CASADI`` whitelist
-        (:class:`_XpLocalBasis`); the gathers index a constant column with the symbolic
+        (:meth:`_LocalBasis.xp`); the gathers index a constant column with the symbolic
         start indices (an MX-only operation, with zero derivative).
         """
         xp = CASADI
         a, q = ca.MX.sym("alpha"), ca.MX.sym("p")
-        ja, wa = self._xp_la(_log_alpha(a, xp), xp)
-        jp, wp = self._xp_p(q, xp)
+        ja, wa = self._basis_la.xp(_log_alpha(a, xp), xp)
+        jp, wp = self._basis_p.xp(q, xp)
         body = self.coef.copy()
         body[-1] = 0.0  # the last coefficient is added exactly below
         flat = ca.MX(ca.DM(np.transpose(body, (2, 1, 0)).ravel()))
