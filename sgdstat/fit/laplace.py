@@ -30,7 +30,13 @@ import numpy as np
 
 from sgdstat.backend import CASADI
 
-__all__ = ["LaplaceApproximation", "nll_hessian", "laplace_approximation"]
+__all__ = [
+    "LaplaceApproximation",
+    "nll_hessian",
+    "nll_box_derivatives",
+    "hessian_box_to_z",
+    "laplace_approximation",
+]
 
 _EIG_FLOOR = 1e-12
 
@@ -72,7 +78,64 @@ def nll_hessian(likelihood, z) -> np.ndarray:
     return 0.5 * (h + h.T)
 
 
-def laplace_approximation(likelihood, natural: dict) -> LaplaceApproximation:
+def nll_box_derivatives(likelihood, natural: dict, obj_grad, obj_hess):
+    """Gradient and Hessian of ``-loglike`` in the full box coordinates from the objective's.
+
+    Parameters
+    ----------
+    likelihood : Likelihood
+    natural : dict
+        Point (all of ``space.names``; ``sigma`` > 0).
+    obj_grad, obj_hess : array_like, shapes (k,), (k, k)
+        Gradient and Hessian of :meth:`Likelihood.objective` in the box coordinates the fit
+        optimised: the model parameters for the Gaussian kinds, all names for Student-t.
+
+    Returns
+    -------
+    grad, hess : ndarray, shapes (d,), (d, d)
+        In the box coordinates of all of ``space.names``. For the Gaussian kinds, with
+        ``S`` the objective, ``W`` the total weight and ``s = log sigma``,
+        ``-loglike = W s + W S exp(-2 s) + W log(2 pi) / 2``, which gives the ``s`` rows
+        in closed form.
+    """
+    g = np.asarray(obj_grad, float)
+    h = np.asarray(obj_hess, float)
+    w = likelihood.total_weight
+    if likelihood.kind == "student_t_cbrt":
+        return w * g, w * h
+    sig2 = float(natural["sigma"]) ** 2
+    objective = float(likelihood.objective(natural))
+    k = g.size
+    grad = np.zeros(k + 1)
+    hess = np.zeros((k + 1, k + 1))
+    grad[:k] = w * g / sig2
+    grad[k] = w - 2.0 * w * objective / sig2
+    hess[:k, :k] = w * h / sig2
+    hess[:k, k] = hess[k, :k] = -2.0 * w * g / sig2
+    hess[k, k] = 4.0 * w * objective / sig2
+    return grad, hess
+
+
+def hessian_box_to_z(space, z, grad_y, hess_y) -> np.ndarray:
+    """Hessian in ``z`` of a function with box-coordinate gradient ``grad_y``, Hessian ``hess_y``.
+
+    ``H_z = J^T H_y J + sum_j g_j d^2 y_j / dz^2`` with ``y(z)`` the box coordinates of
+    ``natural(z)``, evaluated by CasADi on the (small) transform graph only.
+    """
+    from sgdstat.fit.transforms import LOG_SCALE
+
+    zs = ca.SX.sym("z", space.ndim)
+    nat = space.to_natural(zs, xp=CASADI)
+    y = ca.vertcat(*[ca.log(nat[n]) if n in LOG_SCALE else nat[n] for n in space.names])
+    y0 = ca.Function("y", [zs], [y])(np.asarray(z, float))
+    dy = y - y0
+    q = ca.dot(ca.DM(grad_y), dy) + 0.5 * ca.mtimes([dy.T, ca.DM(hess_y), dy])
+    h = np.asarray(ca.Function("H", [zs], [ca.hessian(q, zs)[0]])(np.asarray(z, float)))
+    return 0.5 * (h + h.T)
+
+
+def laplace_approximation(likelihood, natural: dict, *, box_derivatives=None
+                          ) -> LaplaceApproximation:
     """Laplace approximation of the likelihood at ``natural`` (model and noise parameters).
 
     Parameters
@@ -80,10 +143,18 @@ def laplace_approximation(likelihood, natural: dict) -> LaplaceApproximation:
     likelihood : Likelihood
     natural : dict
         The maximum-likelihood point (all of ``likelihood.space.names``).
+    box_derivatives : tuple of ndarray, optional
+        ``(grad, hess)`` of ``-loglike`` in the box coordinates of all names
+        (:func:`nll_box_derivatives`), e.g. from the fit's own exact Hessian; the ``z``
+        Hessian then follows by the chain rule (:func:`hessian_box_to_z`) without a new
+        derivative graph over the data. Default: :func:`nll_hessian` directly in ``z``.
     """
     space = likelihood.space
     z = space.to_unconstrained({n: natural[n] for n in space.names})
-    h = nll_hessian(likelihood, z)
+    if box_derivatives is None:
+        h = nll_hessian(likelihood, z)
+    else:
+        h = hessian_box_to_z(space, z, *box_derivatives)
     try:
         chol = np.linalg.cholesky(h)
         inv_l = np.linalg.inv(chol)

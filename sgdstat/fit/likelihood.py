@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from sgdstat.backend import NUMPY
+from sgdstat.dataset import DatasetError
 from sgdstat.fit.transforms import NOISE_PARAMS, ParameterSpace, parameter_space
 from sgdstat.geometry import cos_theta_io
 
@@ -63,10 +64,11 @@ KINDS = tuple(NOISE_PARAMS)
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
-class FitDataError(ValueError):
+class FitDataError(DatasetError):
     """A channel cannot be fitted (no sample in the cut, all zero, non-finite values).
 
-    The message names the material and the channel.
+    The message names the material and the channel. A subclass of
+    :class:`sgdstat.dataset.DatasetError`, so the console script reports it as one line.
     """
 
 

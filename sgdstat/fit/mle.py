@@ -2,15 +2,16 @@
 
 Procedure of :func:`fit_channel` (documented in ``docs/likelihood.md``):
 
-1. **Design of starts.** A deterministic grid over the lobe shape (:data:`START_GRID`:
-   ``log alpha x p`` for SGD, ``log m`` for Beckmann, ``log alpha`` for GGX). At each
-   shape the model is linear in ``(rho_d, rho_s, rho_s F0, rho_s F1)``; a bounded linear
-   least-squares solve (rows scaled by ``1 / (3 y^(2/3))``, the derivative of the cube
-   root, so it approximates the cube-root residual) gives ``rho_d, rho_s, F0, F1``, then
-   projected onto the constraints.
+1. **Design of starts.** A deterministic grid of candidate lobe shapes
+   (:data:`START_GRID`: ``log alpha x p`` for SGD, ``log m`` for Beckmann, ``log alpha``
+   for GGX). At each shape the model is linear in ``(rho_d, rho_s, rho_s F0, rho_s F1)``;
+   a bounded linear least-squares solve (rows scaled by ``1 / (3 y^(2/3))``, the
+   derivative of the cube root, so it approximates the cube-root residual) gives
+   ``rho_d, rho_s, F0, F1``, then projected onto the constraints.
 2. **Multi-start** on a stratified subsample (:func:`sgdstat.dataset.subsample`, default
-   ``subsample=20000``; all data when smaller): IPOPT from every start; the best objective
-   wins and the starts summary counts the starts within ``1e-6`` relative of it.
+   ``subsample=20000``; all data when smaller): the candidates are ranked by their
+   objective and IPOPT runs from the best :data:`N_STARTS`; the best optimum wins and the
+   starts summary counts the runs within ``1e-6`` relative of it.
 3. **Polish** the best start on all samples (skipped when the subsample is the data).
 4. **Noise parameters** (closed form for the Gaussian kinds, jointly optimised for
    Student-t) and the **Laplace** covariance (:mod:`sgdstat.fit.laplace`).
@@ -42,10 +43,13 @@ from sgdstat.fit.transforms import parameter_space
 
 __all__ = [
     "START_GRID",
+    "N_STARTS",
     "RELATIVE_TIE",
     "FitConvergenceWarning",
     "FitResult",
     "IpoptProblem",
+    "NEAR_ACTIVE",
+    "refine_active",
     "start_points",
     "linear_start",
     "fit_channel",
@@ -53,11 +57,17 @@ __all__ = [
 ]
 
 START_GRID = {
-    "sgd": {"alpha": (3e-4, 3e-3, 3e-2, 0.3), "p": (0.2, 0.6, 1.0)},
-    "beckmann": {"m": (0.01, 0.04, 0.15, 0.5)},
-    "ggx": {"alpha": (0.01, 0.04, 0.15, 0.5)},
+    "sgd": {"alpha": (1e-4, 1e-3, 1e-2, 0.1, 0.5), "p": (0.1, 0.5, 1.0)},
+    "beckmann": {"m": (0.005, 0.015, 0.04, 0.1, 0.25, 0.6)},
+    "ggx": {"alpha": (0.005, 0.015, 0.04, 0.1, 0.25, 0.6)},
 }
-"""Deterministic multi-start design over the lobe parameters (natural units)."""
+"""Deterministic design of candidate lobe shapes (natural units); see :func:`fit_channel`."""
+
+N_STARTS = 4
+"""IPOPT runs from the best ``N_STARTS`` candidates (ranked by their linear-start objective)."""
+
+_ACCEPTED = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+_KKT_RTOL = 1e-9
 
 RELATIVE_TIE = 1e-6
 """Starts whose objective is within this relative distance of the best count as reaching it."""
@@ -85,7 +95,7 @@ _IPOPT_DEFAULTS = {
 
 
 class FitConvergenceWarning(RuntimeWarning):
-    """IPOPT did not report success; the result is returned with its status."""
+    """The fit did not converge (see ``FitResult.success``); the result is returned."""
 
 
 @dataclass
@@ -109,7 +119,9 @@ class FitResult:
     status : str
         IPOPT's return status of the final solve.
     success : bool
-        IPOPT reported success.
+        Converged: IPOPT's ``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``, or
+        ``Search_Direction_Becomes_Too_Small`` with ``kkt_residual`` below ``1e-9`` times
+        the objective scale (an exact optimum of noise-free data).
     iterations : int
         IPOPT iterations of the final solve (polish, or the best start without polish).
     inf_du : float
@@ -223,7 +235,6 @@ class IpoptProblem:
         nat = space.box_to_natural(ca.vertcat(*parts), xp=CASADI)
         f = likelihood.objective(nat, xp=CASADI)
         self._f = ca.Function("f", [y], [f])
-        self._grad = ca.Function("g", [y], [ca.gradient(f, y)])
         lin = space.linear_constraint()
         if lin is not None and "F0" in self.names:
             row = np.array([lin[0][space.names.index(n)] for n in self.names])
@@ -236,12 +247,29 @@ class IpoptProblem:
             self.ubg = self.lbg = np.zeros(0)
         opts = {"ipopt": {**_IPOPT_DEFAULTS, **(ipopt or {})}, "print_time": False}
         self.solver = ca.nlpsol("fit", "ipopt", {"x": y, "p": scale, "f": f / scale, "g": g}, opts)
+        self._grad_f = self.solver.get_function("nlp_grad_f")
+        self._hess_l = self.solver.get_function("nlp_hess_l")
+
+    def gradient(self, y) -> np.ndarray:
+        """Exact gradient of the (unscaled) objective at ``y``, shape (k,)."""
+        return np.asarray(self._grad_f(np.asarray(y, float), 1.0)[1]).reshape(-1)
+
+    def hessian(self, y) -> np.ndarray:
+        """Exact Hessian of the (unscaled) objective at ``y``, shape (k, k).
+
+        IPOPT's own Hessian-of-the-Lagrangian function (upper triangle) with multipliers
+        ``lam_f = 1, lam_g = 0``; the constraints are linear, so this is the objective's.
+        """
+        lam_g = np.zeros(self.A.shape[0])
+        upper = np.asarray(ca.densify(self._hess_l(np.asarray(y, float), 1.0, 1.0, lam_g)))
+        return upper + np.triu(upper, 1).T
 
     def objective(self, y) -> float:
         """Objective (unscaled) at box coordinates ``y``."""
         return float(self._f(np.asarray(y, float)))
 
-    def solve(self, y0, *, scale: float | None = None, lam_x=None, lam_g=None) -> dict:
+    def solve(self, y0, *, scale: float | None = None, lam_x=None, lam_g=None,
+              pin: tuple = ()) -> dict:
         """Run IPOPT from ``y0``.
 
         Parameters
@@ -254,6 +282,9 @@ class IpoptProblem:
             before it, so that a start that is already optimal is not rescaled to 1.
         lam_x, lam_g : array_like, optional
             Multipliers (in objective units) for a warm start.
+        pin : tuple of str, optional
+            Constraints held at equality: ``"name>=lo"``, ``"name<=hi"`` (a box bound) or
+            ``"F0-F1<=c"`` (see :func:`refine_active`).
 
         Returns
         -------
@@ -261,7 +292,21 @@ class IpoptProblem:
             ``y``, ``objective``, ``status``, ``success``, ``iterations``, ``inf_du``,
             ``kkt_residual``, ``lam_x``, ``lam_g``, ``scale``.
         """
-        y0 = np.clip(np.asarray(y0, float), self.lbx, self.ubx)
+        lbx, ubx, lbg, ubg = self.lbx.copy(), self.ubx.copy(), self.lbg.copy(), self.ubg.copy()
+        for item in pin:
+            if item == "F0-F1<=c":
+                lbg = ubg.copy()
+                continue
+            name, side = item[:-4], item[-4:]
+            j = self.names.index(name)
+            if side == ">=lo":
+                ubx[j] = lbx[j]
+            else:
+                lbx[j] = ubx[j]
+        y0 = np.clip(np.asarray(y0, float), lbx, ubx)
+        if "F0-F1<=c" in pin:
+            i0, i1 = self.names.index("F0"), self.names.index("F1")
+            y0[i1] = y0[i0] - ubg[0]
         if scale is None:
             f0 = self.objective(y0)
             scale = f0 if f0 > 0 and math.isfinite(f0) else 1.0
@@ -270,13 +315,12 @@ class IpoptProblem:
             warm["lam_x0"] = np.asarray(lam_x, float) / scale
         if lam_g is not None:
             warm["lam_g0"] = np.asarray(lam_g, float) / scale
-        sol = self.solver(x0=y0, p=scale, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
-                          **warm)
+        sol = self.solver(x0=y0, p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
         st = self.solver.stats()
         y = np.asarray(sol["x"]).reshape(-1)
         lam_x = np.asarray(sol["lam_x"]).reshape(-1) * scale
         lam_g = np.asarray(sol["lam_g"]).reshape(-1) * scale
-        grad = np.asarray(self._grad(y)).reshape(-1)
+        grad = self.gradient(y)
         kkt = float(np.max(np.abs(grad + lam_x + self.A.T @ lam_g))) if grad.size else 0.0
         it = st.get("iterations", {})
         inf_du = float(it["inf_du"][-1]) if it and it.get("inf_du") else float("nan")
@@ -284,7 +328,7 @@ class IpoptProblem:
             "y": y,
             "objective": float(sol["f"]) * scale,
             "status": str(st["return_status"]),
-            "success": bool(st["success"]),
+            "success": _converged(str(st["return_status"]), kkt, scale),
             "iterations": int(st["iter_count"]),
             "inf_du": inf_du,
             "kkt_residual": kkt,
@@ -383,6 +427,58 @@ def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]
 
 
 # ------------------------------------------------------------------------ fit
+NEAR_ACTIVE = 1e-3
+"""Slack (natural units, relative to ``max(1, |bound|)``) below which :func:`refine_active`
+tries a constraint at equality."""
+
+
+def refine_active(problem: IpoptProblem, result: dict) -> dict:
+    """Re-solve with nearly active constraints held at equality; keep the lower objective.
+
+    An interior-point solution stays a distance ``~ mu / lambda`` from an active bound,
+    and when the bound is active with a zero multiplier (the unconstrained optimum lies
+    on it, e.g. noise-free data from a row with ``F0 - F1 = 1``) it converges to it only
+    slowly. Bounds and the Fresnel constraint whose slack is below :data:`NEAR_ACTIVE`
+    (but not already 0) are pinned and IPOPT re-run from the projected point.
+    """
+    L = problem.likelihood
+    space = L.space
+    y = result["y"]
+    nat = space.box_to_natural(np.concatenate([y, np.ones(space.ndim - y.size)])
+                               if y.size < space.ndim else y)
+    pins = []
+    for n in problem.names:
+        lo, hi = space.bounds[n]
+        x = float(nat[n])
+        for side, slack, b in ((">=lo", x - lo, lo), ("<=hi", hi - x, hi)):
+            if math.isfinite(b) and 0 < slack <= NEAR_ACTIVE * max(1.0, abs(b)):
+                pins.append(n + side)
+    c = space.fresnel_max
+    if c is not None and "F0" in problem.names:
+        slack = c - (float(nat["F0"]) - float(nat["F1"]))
+        if 0 < slack <= NEAR_ACTIVE * max(1.0, abs(c)):
+            pins.append("F0-F1<=c")
+    if not pins:
+        return result
+    again = problem.solve(y, scale=result["scale"], pin=tuple(pins))
+    if again["success"] and again["objective"] < result["objective"]:
+        again["pinned"] = pins
+        return again
+    return result
+
+
+def _converged(status: str, kkt: float, scale: float) -> bool:
+    """IPOPT success or acceptable level; or steps too small at a KKT point.
+
+    ``Search_Direction_Becomes_Too_Small`` with a KKT residual below ``1e-9`` times the
+    objective scale happens at exact optima (noise-free data, objective ~1e-30) and
+    counts as converged.
+    """
+    if status in _ACCEPTED:
+        return True
+    return status == "Search_Direction_Becomes_Too_Small" and kkt <= _KKT_RTOL * scale
+
+
 def _opt_names(likelihood: Likelihood):
     space = likelihood.space
     return space.names if likelihood.kind == "student_t_cbrt" else space.model_names
@@ -437,7 +533,7 @@ def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None) -> t
 
 def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds=None,
                 subsample: int | None = 20000, seed: int = 0, grid: dict | None = None,
-                laplace: bool = True, ipopt: dict | None = None) -> FitResult:
+                n_starts: int = N_STARTS, laplace: bool = True, ipopt: dict | None = None) -> FitResult:
     """Maximum-likelihood fit of one channel (procedure in the module docstring).
 
     Parameters
@@ -453,7 +549,9 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     seed : int, optional
         Seed of the subsample.
     grid : dict, optional
-        Multi-start design override (:data:`START_GRID`).
+        Candidate design override (:data:`START_GRID`).
+    n_starts : int, optional
+        IPOPT runs from the best ``n_starts`` candidates (:data:`N_STARTS`).
     laplace : bool, optional
         Compute the Laplace covariance and standard errors (default True).
     ipopt : dict, optional
@@ -481,13 +579,17 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         sub = full
     names = _opt_names(full)
     starts = start_points(sub, grid)
+    n_candidates = len(starts)
+    ranked = np.argsort([sub.objective(s) for s in starts], kind="stable")
+    starts = [starts[i] for i in ranked[:n_starts]]
     prob = IpoptProblem(sub, names, ipopt=ipopt)
-    runs = [prob.solve(space.to_box(s)[prob.index]) for s in starts]
+    runs = [refine_active(prob, prob.solve(space.to_box(s)[prob.index])) for s in starts]
     objs = np.array([r["objective"] if math.isfinite(r["objective"]) else np.inf for r in runs])
     ib = int(np.argmin(objs))
     best = runs[ib]
     tie = RELATIVE_TIE * max(abs(objs[ib]), 1e-300)
     summary = {
+        "n_candidates": n_candidates,
         "n_starts": len(runs),
         "n_success": int(sum(r["success"] for r in runs)),
         "n_within_tol": int(np.sum(np.abs(objs - objs[ib]) <= tie)),
@@ -498,8 +600,8 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     final, final_prob = best, prob
     if sub is not full:
         final_prob = IpoptProblem(full, names, ipopt={**_POLISH_OPTIONS, **(ipopt or {})})
-        final = final_prob.solve(best["y"], scale=best["scale"], lam_x=best["lam_x"],
-                                 lam_g=best["lam_g"])
+        final = refine_active(final_prob, final_prob.solve(
+            best["y"], scale=best["scale"], lam_x=best["lam_x"], lam_g=best["lam_g"]))
     nat = _natural_from(final_prob, final["y"], starts[ib])
     if kind != "student_t_cbrt":
         nat["sigma"] = full.gaussian_sigma(nat)
@@ -516,9 +618,12 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         active=_active(space, nat),
     )
     if laplace:
-        from sgdstat.fit.laplace import laplace_approximation
+        from sgdstat.fit.laplace import laplace_approximation, nll_box_derivatives
 
-        lap = laplace_approximation(full, nat)
+        y_opt = full.space.to_box(nat)[final_prob.index]
+        deriv = nll_box_derivatives(full, nat, final_prob.gradient(y_opt),
+                                    final_prob.hessian(y_opt))
+        lap = laplace_approximation(full, nat, box_derivatives=deriv)
         result.z = lap.z.tolist()
         result.covariance = lap.covariance.tolist()
         result.std_errors = dict(zip(space.names, lap.std_errors.tolist()))

@@ -1,0 +1,120 @@
+"""Likelihood: definitions against SciPy densities, backends agree, AD gradient vs FD, bad input."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy import special, stats
+
+from sgdstat.backend import CASADI
+from sgdstat.dataset import subsample
+from sgdstat.fit.likelihood import FitDataError, Likelihood, lgamma, sample_weights
+from sgdstat.models.cook_torrance import brdf
+from sgdstat.synth import NoiseModel, synthesize
+
+DIMS = (12, 12, 24)
+BECK = {"rho_d": 0.12, "rho_s": 0.6, "m": 0.25, "F0": 0.08, "F1": 0.02}
+
+
+@pytest.fixture(scope="module")
+def channel():
+    mat = synthesize("beckmann", BECK, dims=DIMS, noise=NoiseModel(sigma=0.05), seed=3)
+    return mat.channel(1)
+
+
+def _natural(kind, **extra):
+    nat = dict(BECK, sigma=0.03)
+    if kind == "student_t_cbrt":
+        nat["nu"] = 4.0
+    nat.update(extra)
+    return nat
+
+
+def test_lgamma_matches_scipy():
+    x = np.concatenate([np.geomspace(0.05, 1000.0, 400), [0.5, 1.0, 2.0, 7.5]])
+    np.testing.assert_allclose(lgamma(x), special.gammaln(x), rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt", "gaussian_log"])
+def test_loglike_matches_scipy_density(channel, kind):
+    lik = Likelihood(channel, "beckmann", kind)
+    nat = _natural(kind)
+    model = brdf("beckmann", BECK, channel.theta_h, channel.theta_d, channel.phi_d)
+    if kind == "gaussian_log":
+        r = np.log1p(channel.value * channel.cos_i) - np.log1p(model * channel.cos_i)
+    else:
+        r = np.cbrt(channel.value) - np.cbrt(model)
+    np.testing.assert_allclose(lik.residuals(nat), r, rtol=1e-12, atol=1e-15)
+    if kind == "student_t_cbrt":
+        ref = stats.t.logpdf(r, df=nat["nu"], scale=nat["sigma"]).sum()
+    else:
+        ref = stats.norm.logpdf(r, scale=nat["sigma"]).sum()
+    assert lik.loglike(nat) == pytest.approx(ref, rel=1e-11)
+
+
+@pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt", "gaussian_log"])
+def test_casadi_matches_numpy_and_batched(channel, kind):
+    lik = Likelihood(channel, "beckmann", kind)
+    names = lik.space.names
+    nat = _natural(kind)
+    y = ca.MX.sym("y", len(names))
+    sym = {n: y[i] for i, n in enumerate(names)}
+    fn = ca.Function("ll", [y], [lik.loglike(sym, xp=CASADI), lik.objective(sym, xp=CASADI)])
+    ll, obj = fn([nat[n] for n in names])
+    assert float(ll) == pytest.approx(lik.loglike(nat), rel=1e-12)
+    assert float(obj) == pytest.approx(lik.objective(nat), rel=1e-12)
+    walkers = {n: np.array([[nat[n]], [nat[n] * 1.1]]) for n in names}
+    batched = lik.loglike(walkers)
+    assert batched.shape == (2,)
+    second = {n: nat[n] * 1.1 for n in names}
+    np.testing.assert_allclose(batched, [lik.loglike(nat), lik.loglike(second)], rtol=1e-12)
+    flat = lik.loglike({n: v.ravel() for n, v in walkers.items()})
+    np.testing.assert_allclose(flat, batched, rtol=1e-14)
+
+
+@pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt"])
+def test_casadi_gradient_vs_central_differences(channel, kind):
+    lik = Likelihood(channel, "beckmann", kind)
+    space = lik.space
+    y0 = space.to_box(_natural(kind, m=0.2, F0=0.1))
+    y = ca.MX.sym("y", space.ndim)
+    f = lik.objective(space.box_to_natural(y, xp=CASADI), xp=CASADI)
+    grad = np.asarray(ca.Function("g", [y], [ca.gradient(f, y)])(y0)).ravel()
+
+    def obj(v):
+        return lik.objective({k: float(x) for k, x in space.box_to_natural(v).items()})
+
+    h = 1e-6
+    fd = np.array([(obj(y0 + h * e) - obj(y0 - h * e)) / (2 * h) for e in np.eye(space.ndim)])
+    np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-10 * np.max(np.abs(fd)))
+
+
+def test_counts_act_like_repeated_samples(channel):
+    """A sample of count 2 contributes like two copies of it."""
+    lik = Likelihood(channel, "beckmann", "student_t_cbrt")
+    nat = _natural("student_t_cbrt")
+    doubled = channel.take(np.arange(len(channel)), count=2.0 * channel.count)
+    idx = np.concatenate([np.arange(len(channel))] * 2)
+    repeated = channel.take(idx)
+    ll2 = Likelihood(doubled, "beckmann", "student_t_cbrt").loglike(nat)
+    assert ll2 == pytest.approx(2 * lik.loglike(nat), rel=1e-12)
+    assert Likelihood(repeated, "beckmann", "student_t_cbrt").loglike(nat) == pytest.approx(
+        ll2, rel=1e-12)
+    sub = subsample(channel, 500, seed=0)
+    assert sample_weights(sub).sum() == pytest.approx(len(channel), rel=1e-12)
+
+
+def test_bad_input_names_material_and_channel(channel):
+    empty = channel.take(np.zeros(len(channel), bool))
+    with pytest.raises(FitDataError, match=r"synthetic.*green.*no valid sample"):
+        Likelihood(empty, "beckmann")
+    zeros = channel.take(np.arange(len(channel)), value=np.zeros(len(channel)))
+    with pytest.raises(FitDataError, match=r"synthetic.*green.*all-zero"):
+        Likelihood(zeros, "sgd")
+    bad = channel.value.copy()
+    bad[5] = np.nan
+    with pytest.raises(FitDataError, match=r"synthetic.*green.*non-finite value"):
+        Likelihood(channel.take(np.arange(len(channel)), value=bad), "ggx")
+    with pytest.raises(ValueError, match="unknown likelihood kind"):
+        Likelihood(channel, "ggx", "laplace")
