@@ -67,6 +67,7 @@ import math
 import os
 import tempfile
 import threading
+import warnings
 from collections import OrderedDict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -659,19 +660,26 @@ def _save(table: G1Table, path: Path) -> None:
 
 @contextlib.contextmanager
 def _build_lock(path: Path):
-    """Advisory inter-process lock (``fcntl.flock``; a no-op where unavailable)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Advisory inter-process lock on ``<path>.lock`` (``fcntl.flock``).
+
+    Where the lock cannot be taken (no ``fcntl``, unwritable directory, a file system
+    without locks) it does nothing: the atomic rename in :func:`_save` keeps concurrent
+    builders correct, they only duplicate work.
+    """
     try:
         import fcntl
-    except ImportError:  # pragma: no cover - non-POSIX
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(path.with_name(path.name + ".lock"), "a")
+    except (ImportError, OSError):
         yield
         return
-    with open(path.with_name(path.name + ".lock"), "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+    try:
+        with contextlib.suppress(OSError):
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        yield
+    finally:
+        fh.close()  # closing releases the lock
 
 
 def load_or_build(spec: TableSpec = DEFAULT_SPEC, exact: Callable | None = None) -> G1Table:
@@ -696,7 +704,10 @@ def load_or_build(spec: TableSpec = DEFAULT_SPEC, exact: Callable | None = None)
         table = _load(path, key)  # another process may have built it meanwhile
         if table is None:
             table = build_table(spec, exact)
-            _save(table, path)
+            try:
+                _save(table, path)
+            except OSError as exc:
+                warnings.warn(f"SGD G1 table not cached at {path}: {exc}", stacklevel=2)
     return table
 
 

@@ -394,6 +394,15 @@ def test_concurrent_builders_build_once(cache):
     assert not list(cache.glob("*.tmp"))
 
 
+def test_unwritable_cache_still_returns_table(tmp_path, monkeypatch):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(blocker / "cache"))
+    with pytest.warns(UserWarning, match="not cached"):
+        table = st.load_or_build(TINY, beckmann_family)
+    np.testing.assert_array_equal(table.coef, st.build_table(TINY, beckmann_family).coef)
+
+
 def test_build_rejects_low_u_max():
     spec = st.TableSpec(u=st.Axis((-5.0, 0.0), (10,)), log_alpha=TINY.log_alpha, p=TINY.p)
     with pytest.raises(ValueError, match="differs from 1"):
