@@ -78,6 +78,8 @@ render:
 
 # Simulation-based calibration (`snakemake --cores 2 sbc`, see docs/posterior.md).
 sbc:
-  replications: 200
-  grid: [16, 16, 32]
+  replications: 200       # simulated datasets per variant (iid, correlated with and without correction)
+  model: ggx              # model simulated and fitted (ggx: fast fits; sgd works too, about 20x slower)
+  likelihood: gaussian_cbrt
+  grid: [16, 16, 32]      # reduced MERL grid of the simulated data
   seed: 19

@@ -100,6 +100,8 @@ properties:
     default: {}
     properties:
       replications: {type: integer, minimum: 10, default: 200}
+      model: {type: string, enum: [sgd, beckmann, ggx], default: ggx}
+      likelihood: {type: string, enum: [gaussian_cbrt, gaussian_log], default: gaussian_cbrt}
       grid:
         type: array
         items: {type: integer, minimum: 2}
