@@ -5,6 +5,7 @@
 rule g1_refit:
     input:
         idata="results/posterior/{material}/{channel}/idata.nc",
+        fit=f"results/fits/{POSTERIOR_MODEL}/{{material}}.json",
     output:
         "results/g1/{material}/{channel}.json",
     log:

@@ -38,6 +38,11 @@ rule tables:
             category="Tables",
         ),
         vs_published="results/tables/vs_published.csv",
+        latex=[
+            f"results/tables/{name}.tex"
+            for name in ["sgd_params", "g1_params", "model_comparison", "vs_published"]
+            + [f"{m}_params" for m in FIT_MODELS if m != "sgd"]
+        ],
     log:
         "logs/tables.log",
     benchmark:
