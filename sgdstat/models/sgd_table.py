@@ -38,17 +38,27 @@ Outside the tabulated ``u`` range:
   continued by the cubic ``s1 a + s2 a**2 + s3 a**3`` matching the spline's value and
   first two ``u``-derivatives at ``u_min`` (C2, zero at ``a = 0``). Its error is
   ``O((a_min / M1)**4)``, far below the table error for the default ``u_min``.
-* ``theta >= pi/2``: ``G1 = 0`` (empty design row).
+* ``theta >= pi/2``: ``G1 = 0`` (a design row of zeros).
 
 Parameters outside the table are clipped: ``alpha`` to ``[alpha_min, alpha_max]``
 (default ``[1e-6, 2]``), ``p`` to ``[0, p_max]`` (default ``p_max = 4``); the
-derivatives with respect to a clipped parameter are 0. Nothing returns NaN for finite
-(or infinite) inputs; NaN inputs propagate.
+derivatives with respect to a clipped parameter are 0, and at a bound itself they are
+the one-sided derivatives from inside. Finite or infinite inputs never give NaN; with
+NumPy a NaN input gives NaN (CasADi: NaN parameters give unspecified finite values).
 
-Accuracy of the default table against the exact G1, measured by
-``tests/unit/test_sgd_table.py`` and ``benchmarks/bench_sgd_table.py``: ``|error| <= 1e-5`` for
-``alpha`` in ``[1e-5, 2]``, ``p`` in ``[0, 3]``, all ``theta``; see :data:`DEFAULT_SPEC`
-for the extended fitter range ``alpha`` in ``[1e-6, 2]``, ``p`` in ``[0, 4]``.
+Accuracy of the default table (:data:`DEFAULT_SPEC`, ``165 x 126 x 95`` coefficients)
+against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_table.py``;
+``tests/unit/test_sgd_table.py`` asserts ``1e-5`` on 1e4 points of each kind):
+
+* ``alpha`` in ``[1e-5, 2]``, ``p`` in ``[0, 3]`` (the contract): ``1.7e-6``, both for
+  ``theta`` uniform on ``[0, pi/2)`` and for ``log cot theta`` uniform on ``[-30, 3]``
+  (grazing angles, where small ``alpha`` varies);
+* the fitter's box ``alpha`` in ``[1e-6, 2]``, ``p`` in ``[0, 4]``: ``1.7e-6`` for uniform
+  ``theta``, ``5e-6`` with grazing angles (worst at ``alpha ~ 1e-6``, ``p ~ 4``,
+  ``theta`` within ``1e-9`` rad of the horizon).
+
+Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations, about 8 s of CPU on one
+core.
 
 The table is cached on disk (``$SGDSTAT_CACHE_DIR``, default ``~/.cache/sgdstat/``) as
 an ``.npz`` file whose version key holds :data:`TABLE_FORMAT_VERSION`, the build
@@ -157,7 +167,12 @@ class TableSpec:
         return asdict(self)
 
 
-#: Default resolution (see the module docstring for its measured accuracy).
+#: Default resolution (see the module docstring for its measured accuracy): steps of
+#: 0.143 in ``u``; 0.12 in ``log alpha`` below ``e**-4`` and 0.10 above (where the shift
+#: ``alpha`` in ``P22`` changes the shape fastest); in ``p`` 0.05 on ``[0, 0.7]``, 0.03 on
+#: ``[0.7, 2.2]`` (for small ``alpha`` the slope density switches there from its
+#: ``sqrt(alpha)`` tail to its ``alpha``-wide core, weight ``alpha**(p - 1)``) and 0.06 on
+#: ``[2.2, 4]``.
 DEFAULT_SPEC = TableSpec()
 
 
@@ -489,13 +504,14 @@ class G1Table:
 
         Parameters
         ----------
-        theta : array_like
-            Polar angle from the normal, radians; numeric in both backends.
+        theta : array_like or casadi.DM
+            Polar angle from the normal, radians; numeric data in both backends.
         alpha, p : float, array_like or CasADi scalar
             SGD parameters (see :meth:`coefficients` for clipping).
         xp : Namespace, optional
-            ``NUMPY``: all three broadcast (any shapes). ``CASADI``: ``theta`` 1-D of
-            length ``n``, ``alpha`` and ``p`` scalars.
+            ``NUMPY``: all three broadcast (any shapes). ``CASADI``: ``theta`` of ``n``
+            values (any shape, flattened), ``alpha`` and ``p`` scalars (SX, MX or
+            numbers).
 
         Returns
         -------

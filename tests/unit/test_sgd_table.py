@@ -159,6 +159,8 @@ def test_parameters_clipped_never_nan(beck_table):
     np.testing.assert_allclose(t.g1(theta, 1e-12, -3.0), t.g1(theta, t.alpha_min, 0.0), atol=1e-15)
     for a, p in [(0.0, 1.0), (-1.0, 1.0), (np.inf, np.inf), (1e-320, -np.inf)]:
         assert np.all(np.isfinite(t.g1(theta, a, p)))
+    g = t.g1(theta[1:4], [0.1, np.nan, 0.1], [0.5, 0.5, np.nan])
+    assert np.isfinite(g[0]) and np.all(np.isnan(g[1:]))
 
 
 # --------------------------------------------------------------- broadcasting
