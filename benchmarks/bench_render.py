@@ -90,7 +90,7 @@ def run(values, fits, *, resolution=256, spp=64, repeat=1, seed=0):
         machine is shared; the target applies to it.
     """
     table = MerlTable(values)
-    data = Material(table, SeedProposal(*fits["sgd"], diffuse_floor=0.1), "data")
+    data = Material(table, SeedProposal(*fits["sgd"], defensive=0.5), "data")
     sky = SkyEnvironment()
     out = {"resolution": resolution, "spp": spp}
     out["baseline_point_light"] = _timed(

@@ -341,7 +341,7 @@ def render_comparison(
     spp=64,
     seed=0,
     proposal="sgd",
-    diffuse_floor=0.1,
+    defensive=0.5,
     operator="reinhard",
 ):
     """Render the measured data and every fit, and compare them.
@@ -362,9 +362,9 @@ def render_comparison(
     proposal : str, optional
         Label of the fit whose seed importance sampling drives the data render (default
         ``"sgd"``; without it the first SGD fit, else the first fit).
-    diffuse_floor : float, optional
-        Defensive cosine fraction of the data render's proposal (see
-        :class:`~sgdstat.render.sphere.SeedProposal`).
+    defensive : float, optional
+        Defensive fraction of the data render's proposal (see
+        :class:`~sgdstat.render.sphere.SeedProposal`; default 0.5).
     operator : {"reinhard", "clip"}, optional
         Tone-mapping operator.
 
@@ -385,7 +385,7 @@ def render_comparison(
     kw = dict(resolution=resolution, spp=spp, seed=seed)
     model, params = _proposal_fit(fits, proposal)
     data = Material(
-        MerlTable(measured), SeedProposal(model, params, diffuse_floor=diffuse_floor), DATA_LABEL
+        MerlTable(measured), SeedProposal(model, params, defensive=defensive), DATA_LABEL
     )
     renders = {}
     renders[DATA_LABEL], mask = render_sphere(data, light, **kw)

@@ -174,45 +174,68 @@ class SeedProposal:
     ``v . m <= 0`` do not give a reflection; such samples are returned below the horizon
     (they contribute 0) and ``q`` is the density of the others.
 
+    With ``defensive = d > 0`` the proposal is the defensive mixture (Hesterberg 1995)
+    ``(1 - d) q + d (q_1 + ... + q_K + q_cos) / (K + 1)`` of the above with GGX lobes of
+    the fixed roughnesses ``defensive_roughness`` (``q_k``) and the cosine lobe: its
+    weights stay bounded where a measured BRDF reflects outside the fitted lobe.
+
     Parameters
     ----------
     model : str
         ``"sgd"``, ``"beckmann"`` or ``"ggx"`` (gives the roughness parameter name).
     params : sequence of 3 mappings
         Per-channel parameters (``rho_d``, ``rho_s`` and the roughness are used).
-    diffuse_floor : float, optional
-        Lower bound on each channel's cosine-lobe probability ``1 - p_spec`` (a defensive
-        mixture, Hesterberg 1995). 0 (default) is the seed's recipe; the measured-data
-        render uses a positive floor because the data can reflect where the fitted lobe
-        does not.
+    defensive : float, optional
+        Probability ``d`` of the defensive components, in ``[0, 1]``. 0 (default) is the
+        seed's recipe (fitted models); the measured-data render uses 0.5.
+    defensive_roughness : sequence of float, optional
+        GGX roughnesses of the defensive lobes (default ``(0.05, 0.25)``: a glossy halo
+        and a broad lobe).
+
+    Attributes
+    ----------
+    p_lobe : ndarray, shape (L,)
+        Probabilities of the specular lobes (the three channels, then the defensive ones).
+    roughness : ndarray, shape (L,)
+        Their GGX roughnesses.
+    p_diffuse : float
+        Probability of the cosine lobe, ``1 - sum(p_lobe)``.
 
     Raises
     ------
     ValueError
         If a channel has ``rho_d + rho_s <= 0``, a roughness is not positive where
-        ``p_spec > 0``, or ``diffuse_floor`` is outside ``[0, 1]``.
+        ``p_spec > 0``, or ``defensive`` is outside ``[0, 1]``.
     """
 
     def __init__(
-        self, model: str, params: Sequence[Mapping[str, float]], *, diffuse_floor: float = 0.0
+        self,
+        model: str,
+        params: Sequence[Mapping[str, float]],
+        *,
+        defensive: float = 0.0,
+        defensive_roughness: Sequence[float] = (0.05, 0.25),
     ):
         if len(params) != 3:
             raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
-        if not 0.0 <= diffuse_floor <= 1.0:
-            raise ValueError(f"diffuse_floor must be in [0, 1], got {diffuse_floor!r}")
+        if not 0.0 <= defensive <= 1.0:
+            raise ValueError(f"defensive must be in [0, 1], got {defensive!r}")
         name = get_distribution(model).roughness_name
         rho_d = np.array([float(p["rho_d"]) for p in params])
         rho_s = np.array([float(p["rho_s"]) for p in params])
         if np.any(rho_d + rho_s <= 0):
             raise ValueError("rho_d + rho_s must be positive in every channel")
-        p_spec = np.minimum(rho_s / (rho_d + rho_s), 1.0 - diffuse_floor)
+        p_spec = rho_s / (rho_d + rho_s)
         rough = np.array([float(p[name]) for p in params])
         if np.any((p_spec > 0) & ~(rough > 0)):
             raise ValueError(f"roughness {name!r} must be positive where rho_s > 0")
-        self.roughness = np.where(p_spec > 0, rough, 1.0)
-        self.p_channel = p_spec / 3.0
-        """Probability of the specular lobe of each channel, shape (3,)."""
-        self.p_diffuse = 1.0 - float(np.sum(self.p_channel))
+        extra = np.asarray(defensive_roughness, dtype=float) if defensive > 0 else np.zeros(0)
+        if np.any(~(extra > 0)):
+            raise ValueError("defensive roughnesses must be positive")
+        share = defensive / (extra.size + 1)
+        self.p_lobe = np.concatenate([(1.0 - defensive) * p_spec / 3.0, np.full(extra.size, share)])
+        self.roughness = np.concatenate([np.where(p_spec > 0, rough, 1.0), extra])
+        self.p_diffuse = 1.0 - float(np.sum(self.p_lobe))
 
     def sample(self, v, u):
         """Draw directions.
@@ -231,10 +254,12 @@ class SeedProposal:
         """
         u = np.asarray(u, dtype=float)
         v = np.broadcast_to(np.asarray(v, dtype=float), u.shape)
-        edges = np.cumsum(self.p_channel)
-        lobe = np.searchsorted(edges, u[..., 2], side="right")  # 0..2 specular, 3 diffuse
-        spec = lobe < 3
-        m, _ = sample_ggx_normals(self.roughness[np.minimum(lobe, 2)], u[..., 0], u[..., 1])
+        n_lobes = self.p_lobe.size
+        lobe = np.searchsorted(np.cumsum(self.p_lobe), u[..., 2], side="right")  # n_lobes: cosine
+        spec = lobe < n_lobes
+        m, _ = sample_ggx_normals(
+            self.roughness[np.minimum(lobe, n_lobes - 1)], u[..., 0], u[..., 1]
+        )
         vm = np.sum(v * m, axis=-1, keepdims=True)
         w_spec = np.where(vm > 0, 2.0 * vm * m - v, np.array([0.0, 0.0, -1.0]))
         return np.where(spec[..., None], w_spec, sample_cosine_hemisphere(u[..., 0], u[..., 1]))
@@ -258,7 +283,7 @@ class SeedProposal:
         theta_h = np.arctan2(np.hypot(h[..., 0], h[..., 1]), cos_h)
         q_m = sum(
             pc * ggx_D(theta_h, r)
-            for pc, r in zip(self.p_channel, self.roughness, strict=True)
+            for pc, r in zip(self.p_lobe, self.roughness, strict=True)
             if pc > 0
         )
         q_spec = np.where(ok, q_m * cos_h / (4.0 * np.where(ok, vh, 1.0)), 0.0)

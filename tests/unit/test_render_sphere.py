@@ -76,11 +76,13 @@ def _proposal_draws(proposal, v, n, seed):
 
 
 @pytest.mark.parametrize(
-    "params", [GLOSSY, [dict(p, rho_d=0.0) for p in GLOSSY]], ids=["mixed", "specular"]
+    "params, defensive",
+    [(GLOSSY, 0.0), ([dict(p, rho_d=0.0) for p in GLOSSY], 0.0), (SGD_LIKE, 0.5)],
+    ids=["mixed", "specular", "defensive"],
 )
 @pytest.mark.parametrize("theta_v", [0.2, 1.0, 1.4])
-def test_proposal_density_integrates_regions_to_their_solid_angle(params, theta_v):
-    proposal = SeedProposal("ggx", params)
+def test_proposal_density_integrates_regions_to_their_solid_angle(params, defensive, theta_v):
+    proposal = SeedProposal("sgd" if "p" in params[0] else "ggx", params, defensive=defensive)
     v = np.array([np.sin(theta_v), 0.0, np.cos(theta_v)])
     n = 200_000
     w, q = _proposal_draws(proposal, v, n, seed=1)
@@ -117,8 +119,10 @@ def test_proposal_is_cosine_when_rho_s_is_zero_and_floor_bounds_p_spec():
     assert lam.p_diffuse == 1.0
     w = np.array([[0.3, 0.2, np.sqrt(1 - 0.13)]])
     assert lam.pdf(w, np.array([0.0, 0.0, 1.0]))[0] == pytest.approx(w[0, 2] / np.pi, rel=1e-14)
-    spec = SeedProposal("sgd", [dict(p, rho_d=0.0) for p in SGD_LIKE], diffuse_floor=0.2)
-    assert spec.p_diffuse == pytest.approx(0.2, rel=1e-14)
+    spec = SeedProposal("sgd", [dict(p, rho_d=0.0) for p in SGD_LIKE], defensive=0.3)
+    assert spec.p_diffuse == pytest.approx(0.1, rel=1e-12)  # the cosine third of 0.3
+    np.testing.assert_allclose(spec.p_lobe, [0.7 / 3] * 3 + [0.1, 0.1], rtol=1e-12)
+    np.testing.assert_allclose(spec.roughness[3:], [0.05, 0.25])
 
 
 @pytest.mark.parametrize(
@@ -126,7 +130,8 @@ def test_proposal_is_cosine_when_rho_s_is_zero_and_floor_bounds_p_spec():
     [
         (LAMBERT[:2], {}),
         ([dict(p, rho_d=0.0) for p in LAMBERT], {}),
-        (GLOSSY, dict(diffuse_floor=1.5)),
+        (GLOSSY, dict(defensive=1.5)),
+        (GLOSSY, dict(defensive=0.5, defensive_roughness=(0.1, 0.0))),
         ([dict(p, alpha=0.0) for p in GLOSSY], {}),
     ],
 )
@@ -203,7 +208,7 @@ def test_measured_lambertian_table_with_glossy_proposal_is_unbiased():
     table = MerlTable(
         np.broadcast_to((np.asarray(RHO_D) / np.pi)[:, None, None, None], (3, 4, 4, 8))
     )
-    material = Material(table, SeedProposal("sgd", SGD_LIKE, diffuse_floor=0.1))
+    material = Material(table, SeedProposal("sgd", SGD_LIKE, defensive=0.5))
     view = SphereView(res)
     exact = _lambert_exact(env, view)
     ok = np.all(np.isfinite(exact), axis=1)
