@@ -143,7 +143,7 @@ def published_metrics(channel_data, kind: str) -> dict:
 
     The noise parameters are profiled out on these samples
     (:func:`sgdstat.fit.objective_at`), so ``loglike`` is the likelihood of the
-    published lobe at its best noise level.
+    published lobe at its best noise level (``inf`` when it fits exactly).
 
     Parameters
     ----------
@@ -167,7 +167,8 @@ def published_metrics(channel_data, kind: str) -> dict:
     params = published_params(cd.material, cd.channel_name)
     like = Likelihood(cd, "sgd", kind)
     _, noise = objective_at(like, params)
-    loglike = float(like.loglike({**params, **noise}))
+    # an exact fit (sigma = 0) has an infinite likelihood, as in FitResult.loglike
+    loglike = float(like.loglike({**params, **noise})) if noise["sigma"] > 0 else math.inf
     table = published_sgd()
     row = table[(table["material"] == cd.material) & (table["channel"] == cd.channel_name)]
     k = len(SGD_PARAMS) + len(noise)
