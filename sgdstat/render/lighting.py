@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SkyEnvironment", "PointLight", "normalize", "make_lighting"]
+__all__ = ["SkyEnvironment", "PointLight", "normalize", "tangent_frame", "make_lighting"]
 
 _DEFAULT_LIGHT_DIR = (-0.5, 0.6, 0.6)
 
@@ -75,8 +75,19 @@ def _rgb(x, name):
     return a
 
 
-def _onb(n):
-    """Orthonormal tangents ``(t, b)`` of unit vectors ``n`` (Duff et al. 2017, JCGT 6(1))."""
+def tangent_frame(n):
+    """Orthonormal tangents of unit vectors (Duff et al. 2017, JCGT 6(1), branchless ONB).
+
+    Parameters
+    ----------
+    n : ndarray, shape (..., 3)
+        Unit vectors.
+
+    Returns
+    -------
+    t, b : ndarray, shape (..., 3)
+        Unit vectors with ``(t, b, n)`` a right-handed orthonormal frame.
+    """
     x, y, z = n[..., 0], n[..., 1], n[..., 2]
     sign = np.where(z >= 0, 1.0, -1.0)
     a = -1.0 / (sign + z)
@@ -197,7 +208,7 @@ class SkyEnvironment:
         cos_t = 1.0 - u1 * one_minus_cos
         sin_t = np.sqrt(np.maximum(0.0, (u1 * one_minus_cos) * (1.0 + cos_t)))
         phi = 2.0 * np.pi * np.asarray(u2, dtype=float)
-        t, b = _onb(self._s)
+        t, b = tangent_frame(self._s)
         w = (
             (sin_t * np.cos(phi))[..., None] * t
             + (sin_t * np.sin(phi))[..., None] * b

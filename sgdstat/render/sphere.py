@@ -27,15 +27,16 @@ use well):
   ``sum f L_sun cos n_t p_t / ((n_b p_b)^2 + (n_s p_s)^2)`` over the samples of either
   set ``t`` that fall in the disc. (The balance heuristic is unbiased too, but it gives
   the rare BRDF samples of a diffuse surface that hit the disc a weight of order
-  ``1 / n_s`` of the sun term, a heavy right tail at small ``n_s``.) Pixels whose tangent plane the
-  disc cannot reach (``n . s <= -sin delta``) skip the disc samples.
+  ``1 / n_s`` of the sun term, a heavy right tail at small ``n_s``.) Pixels whose
+  tangent plane the disc cannot reach (``n . s <= -sin delta``) skip the disc samples.
 
 Both are unbiased for any proposal that covers the hemisphere, so the proposal changes
 the variance only. The proposal of an analytic material is the seed's importance
 sampling (Bagher et al. 2012 supplemental, via :mod:`sgdstat.models.sampling`); the
-measured data use the same proposal built from the SGD fit (see
-:class:`sgdstat.render.merl_lookup` and :func:`measured_material`). One proposal serves
-the three channels of a render (see :class:`SeedProposal`).
+measured data use the same proposal built from the SGD fit, made defensive
+(:class:`SeedProposal` with ``defensive=0.5``, see
+:func:`sgdstat.render.compare.render_comparison`). One proposal serves the three
+channels of a render (see :class:`SeedProposal`).
 
 Random numbers come from ``numpy.random.default_rng([seed, chunk])`` per chunk of
 ``CHUNK_PIXELS`` pixels, so a render is a deterministic function of its seed, and renders
@@ -55,7 +56,7 @@ from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.distributions import get_distribution
 from sgdstat.models.ggx import ggx_D
 from sgdstat.models.sampling import sample_cosine_hemisphere, sample_ggx_normals
-from sgdstat.render.lighting import PointLight, SkyEnvironment, _onb
+from sgdstat.render.lighting import PointLight, SkyEnvironment, tangent_frame
 
 __all__ = [
     "CHUNK_PIXELS",
@@ -103,7 +104,7 @@ class SphereView:
         r2 = x * x + y * y
         mask = r2 < 1.0
         normals = np.stack([x[mask], y[mask], np.sqrt(1.0 - r2[mask])], axis=-1)
-        t, b = _onb(normals)
+        t, b = tangent_frame(normals)
         view = np.array([0.0, 0.0, 1.0])
         set_ = object.__setattr__
         set_(self, "mask", mask)

@@ -49,6 +49,7 @@ def test_sphere_view_geometry():
         frame @ frame.transpose(0, 2, 1), np.broadcast_to(np.eye(3), frame.shape), atol=1e-12
     )
     np.testing.assert_allclose(view.view_local[:, 2], view.normals[:, 2], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.cross(view.tangents, view.bitangents), view.normals, atol=1e-12)
     # top-left sphere pixel faces up and left, as the image is displayed
     r, c = np.argwhere(view.mask)[0]
     assert r == 0 and view.normals[0, 1] > 0.9
