@@ -54,6 +54,7 @@ __all__ = [
     "linear_start",
     "fit_channel",
     "objective_at",
+    "to_jsonable",
 ]
 
 START_GRID = {
@@ -180,18 +181,19 @@ class FitResult:
 
     def to_dict(self) -> dict:
         """Plain-Python dict (non-finite floats as the strings ``"inf"``, ``"-inf"``, ``"nan"``)."""
-        return _jsonable(asdict(self))
+        return to_jsonable(asdict(self))
 
     def to_json(self, **kw) -> str:
         """JSON text of :meth:`to_dict`."""
         return json.dumps(self.to_dict(), **kw)
 
 
-def _jsonable(v):
+def to_jsonable(v):
+    """``v`` with NumPy scalars/arrays as Python values and non-finite floats as strings."""
     if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
+        return {str(k): to_jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
+        return [to_jsonable(x) for x in v]
     if isinstance(v, (np.floating, float)):
         f = float(v)
         return f if math.isfinite(f) else str(f)
@@ -200,7 +202,7 @@ def _jsonable(v):
     if isinstance(v, np.bool_):
         return bool(v)
     if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
+        return to_jsonable(v.tolist())
     return v
 
 

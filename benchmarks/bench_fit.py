@@ -1,0 +1,111 @@
+"""Benchmark: IPOPT/CasADi fits against scipy.optimize.least_squares (TRF, FD Jacobian).
+
+Same data, objective and start for both: noisy synthetic MERL data of a published row
+(SGD truth, mapped to Beckmann by ``params_from_sgd``), the default cube-root Gaussian
+objective ``sum w r^2 / (2 W)``, and the best candidate of the multi-start design
+(linear start). SciPy gets the same feasible set by writing ``F1 = F0 - 1 + s`` with
+``s >= 0`` and box bounds on the rest (log m, log alpha as in IPOPT). Printed per case:
+CPU seconds of each (IPOPT including building the CasADi problem), time ratio
+scipy / ipopt and final-objective ratio ipopt / scipy (<= 1 means IPOPT is at least as
+good), plus the whole ``fit_channel`` (multi-start on 20,000 samples, polish, Laplace).
+
+Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]``;
+single core (set ``OMP_NUM_THREADS=1``). CPU time is reported because the machine may be
+shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from sgdstat.dataset import subsample
+from sgdstat.fit.likelihood import Likelihood
+from sgdstat.fit.mle import IpoptProblem, fit_channel, start_points
+from sgdstat.fit.transforms import LOG_SCALE
+from sgdstat.reference import published_params
+from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
+
+MATERIAL, CHANNEL = "alum-bronze", "green"
+
+
+def _data(model):
+    truth = params_from_sgd(model, published_params(MATERIAL, CHANNEL))
+    return synthesize(model, truth, noise=NoiseModel(sigma=0.05), seed=0).channel(1)
+
+
+def _scipy_fit(lik, start):
+    """least_squares on the same objective; returns (objective, cpu seconds, nfev)."""
+    names = lik.space.model_names
+    c = lik.space.fresnel_max
+    scale = np.sqrt(lik.weight / lik.total_weight)
+
+    def to_nat(v):
+        nat = {}
+        for n, x in zip(names, v):
+            nat[n] = math.exp(x) if n in LOG_SCALE else x
+        nat["F1"] = nat["F0"] - c + v[names.index("F1")]
+        return nat
+
+    def res(v):
+        return scale * lik.residuals(to_nat(v))
+
+    x0, lo, hi = [], [], []
+    for n in names:
+        a, b = lik.space.bounds[n]
+        if n == "F1":
+            x0.append(start["F1"] - start["F0"] + c)
+            a, b = 0.0, np.inf
+        elif n in LOG_SCALE:
+            x0.append(math.log(start[n]))
+            a, b = math.log(a), math.log(b)
+        else:
+            x0.append(start[n])
+        lo.append(a)
+        hi.append(b)
+    x0 = np.clip(np.array(x0), np.array(lo) + 1e-12, np.array(hi) - 1e-12)
+    t = time.process_time()
+    out = least_squares(res, x0, bounds=(lo, hi), method="trf", jac="2-point",
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    return float(lik.objective(to_nat(out.x))), time.process_time() - t, out.nfev
+
+
+def _ipopt_fit(lik, start):
+    t = time.process_time()
+    prob = IpoptProblem(lik, lik.space.model_names)
+    sol = prob.solve(lik.space.to_box(start)[prob.index])
+    return sol["objective"], time.process_time() - t, sol["iterations"], sol["status"]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", nargs="+", default=["beckmann", "sgd"])
+    parser.add_argument("--sizes", nargs="+", default=["50000", "full"])
+    parser.add_argument("--no-full-fit", action="store_true", help="skip the fit_channel timing")
+    args = parser.parse_args(argv)
+    for model in args.models:
+        data = _data(model)
+        for size in args.sizes:
+            d = data if size == "full" else subsample(data, int(size), seed=0)
+            lik = Likelihood(d, model)
+            starts = start_points(lik)
+            start = min(starts, key=lik.objective)
+            f_ip, t_ip, it, status = _ipopt_fit(lik, start)
+            f_sp, t_sp, nfev = _scipy_fit(lik, start)
+            print(f"{model:9s} n={lik.n:8d}  ipopt {t_ip:7.2f} s ({it} it, {status})  "
+                  f"scipy {t_sp:7.2f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
+                  f"objective ipopt/scipy {f_ip / f_sp:.9f}", flush=True)
+        if not args.no_full_fit:
+            t = time.process_time()
+            res = fit_channel(data, model)
+            print(f"{model:9s} fit_channel full n={res.n_samples}: {time.process_time() - t:.2f}"
+                  f" s CPU ({res.wall_time:.2f} s wall), {res.status}, objective "
+                  f"{res.objective:.9e}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,136 @@
+"""Fit a Cook-Torrance model (SGD, Beckmann or GGX) to each channel of a MERL .binary file.
+
+Maximum likelihood with IPOPT (sgdstat.fit.fit_channel): multi-start on a stratified
+subsample, polish on all samples inside the grazing cut, Laplace standard errors. Writes
+JSON with, per channel, the parameters, objective, log-likelihood, solver status,
+standard errors and covariance. When the file stem is a material of the published table
+(Bagher et al. 2012), each channel also gets objective_at_published: the same objective
+at the published SGD parameters (noise parameters profiled), so a fit that is at least
+as good has objective <= objective_at_published.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+
+from sgdstat.commands import UserError, progress
+
+__all__ = ["NAME", "HELP", "add_arguments", "parse_channels", "fit_file", "run"]
+
+NAME = "fit"
+HELP = "maximum-likelihood fit of SGD/Beckmann/GGX to a MERL file, per channel"
+
+_ALIASES = {"r": 0, "red": 0, "0": 0, "g": 1, "green": 1, "1": 1, "b": 2, "blue": 2, "2": 2}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``sgdstat fit``."""
+    from sgdstat.fit.likelihood import KINDS
+
+    parser.add_argument("file", metavar="FILE.binary", help="MERL file to fit")
+    parser.add_argument("--model", required=True, choices=("sgd", "beckmann", "ggx"))
+    parser.add_argument("--out", required=True, metavar="FIT.json", help="output JSON file")
+    parser.add_argument("--channels", default="r,g,b",
+                        help="comma-separated channels: r,g,b / red,green,blue / 0,1,2")
+    parser.add_argument("--likelihood", default="gaussian_cbrt", choices=KINDS,
+                        help="likelihood kind (default gaussian_cbrt, see docs/likelihood.md)")
+    parser.add_argument("--subsample", type=int, default=20000, metavar="N",
+                        help="samples of the multi-start subsample (default 20000; 0: all)")
+    parser.add_argument("--seed", type=int, default=0, help="subsample seed (default 0)")
+    parser.add_argument("--grazing-cut", type=float, default=80.0, metavar="DEG",
+                        help="keep theta_i, theta_o below DEG degrees (default 80)")
+    parser.add_argument("--no-laplace", action="store_true",
+                        help="skip the Laplace covariance and standard errors")
+
+
+def parse_channels(text: str) -> list[int]:
+    """Channel numbers from ``"r,g,b"``-style text, in the given order, without repeats.
+
+    Raises
+    ------
+    UserError
+        For an unknown channel name or an empty list.
+    """
+    out = []
+    for item in (t.strip().lower() for t in text.split(",")):
+        if item not in _ALIASES:
+            raise UserError(f"unknown channel {item!r}; use r,g,b, red,green,blue or 0,1,2")
+        if _ALIASES[item] not in out:
+            out.append(_ALIASES[item])
+    if not out:
+        raise UserError("no channel given")
+    return out
+
+
+def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt",
+             subsample: int | None = 20000, seed: int = 0, grazing_cut_deg: float = 80.0,
+             laplace: bool = True, report=None) -> dict:
+    """Fit the channels of one MERL file.
+
+    Parameters
+    ----------
+    path : path-like
+        MERL ``.binary`` file; its stem names the material.
+    model, kind : str
+        Model and likelihood kind.
+    channels : sequence of int
+    subsample, seed, grazing_cut_deg, laplace
+        As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.dataset.Material.channel`.
+    report : callable, optional
+        ``report(message)`` for progress lines.
+
+    Returns
+    -------
+    dict
+        ``{"file", "material", "model", "likelihood", "grazing_cut_deg", "channels":
+        {name: FitResult.to_dict() + objective_at_published (when published)}}``.
+    """
+    from sgdstat.dataset import Material
+    from sgdstat.fit.likelihood import Likelihood
+    from sgdstat.fit.mle import FitConvergenceWarning, fit_channel, objective_at
+    from sgdstat.reference import CHANNELS, published_materials, published_params
+
+    material = Material.from_file(path)
+    published = material.name in published_materials()
+    out = {"file": str(path), "material": material.name, "model": model, "likelihood": kind,
+           "grazing_cut_deg": grazing_cut_deg, "channels": {}}
+    for c in channels:
+        data = material.channel(c, grazing_cut_deg=grazing_cut_deg)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", FitConvergenceWarning)
+            res = fit_channel(data, model, kind, subsample=subsample or None, seed=seed,
+                              laplace=laplace)
+        entry = res.to_dict()
+        entry["warnings"] = [str(w.message) for w in caught]
+        if published:
+            lik = Likelihood(data, "sgd", kind)
+            value, noise = objective_at(lik, published_params(material.name, c))
+            entry["objective_at_published"] = value
+            entry["noise_at_published"] = noise
+        out["channels"][CHANNELS[c]] = entry
+        if report is not None:
+            report(f"{material.name} {CHANNELS[c]}: {res.status}, objective {res.objective:.6g}"
+                   f" ({res.wall_time:.1f} s)")
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sgdstat fit``; returns 0 (an unconverged channel is reported, not an error)."""
+    from sgdstat.fit.mle import to_jsonable
+
+    if args.subsample is not None and args.subsample < 0:
+        raise UserError("--subsample must be >= 0")
+    result = fit_file(
+        args.file, args.model, channels=parse_channels(args.channels), kind=args.likelihood,
+        subsample=args.subsample, seed=args.seed, grazing_cut_deg=args.grazing_cut,
+        laplace=not args.no_laplace, report=lambda m: progress(NAME, m))
+    out = Path(args.out)
+    out.write_text(json.dumps(to_jsonable(result), indent=2) + "\n")
+    for name, ch in result["channels"].items():
+        for message in ch["warnings"]:
+            progress(NAME, f"warning: {message}")
+    progress(NAME, f"wrote {out}")
+    return 0
