@@ -19,6 +19,7 @@ from sgdstat.posterior.sampler import (
     laplace_walkers,
     run_ensemble,
     sample_posterior,
+    settings_from_config,
 )
 from sgdstat.posterior.scale import ScaleCorrection, correlation_lengths, scale_correction
 from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table, to_inference_data
@@ -36,6 +37,7 @@ __all__ = [
     "run_ensemble",
     "PosteriorResult",
     "sample_posterior",
+    "settings_from_config",
     "ScaleCorrection",
     "correlation_lengths",
     "scale_correction",

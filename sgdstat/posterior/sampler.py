@@ -41,6 +41,7 @@ __all__ = [
     "run_ensemble",
     "PosteriorResult",
     "sample_posterior",
+    "settings_from_config",
 ]
 
 
@@ -578,3 +579,51 @@ def sample_posterior(
         scale=corr,
         n_sub=len(sub),
     )
+
+
+def settings_from_config(posterior: Mapping) -> dict:
+    """Keyword arguments of :func:`sample_posterior` from the workflow's ``posterior`` section.
+
+    Parameters
+    ----------
+    posterior : mapping
+        ``config["posterior"]`` of ``config/config.yaml``: ``subsample`` (upper end of the
+        sampler's subsample), ``correction`` (``power`` or ``none``), ``nwalkers``,
+        ``max_steps``, ``tau_factor`` (chain length in ``tau_max`` units), ``priors``
+        (``rho_scale``: half-normal scale of ``rho_d`` and ``rho_s``; ``F0_max``: upper
+        end of ``F0``; any :class:`~sgdstat.posterior.priors.Prior` entry is passed on).
+
+    Returns
+    -------
+    dict
+        ``scale``, ``n_sub_max``, ``config`` (:class:`SamplerConfig`), ``prior_config``.
+    """
+    from sgdstat.posterior.priors import DEFAULT_PRIORS
+
+    priors = dict(posterior.get("priors", {}))
+    prior_config = {}
+    if "rho_scale" in priors:
+        scale = float(priors.pop("rho_scale"))
+        prior_config["rho_d"] = {"dist": "halfnormal", "scale": scale}
+        prior_config["rho_s"] = {"dist": "halfnormal", "scale": scale}
+    if "F0_max" in priors:
+        prior_config["fresnel"] = {
+            **DEFAULT_PRIORS["fresnel"],
+            "f0_max": float(priors.pop("F0_max")),
+        }
+    prior_config.update(priors)
+    defaults = SamplerConfig()
+    criteria = ConvergenceCriteria(
+        min_tau_multiple=float(posterior.get("tau_factor", defaults.criteria.min_tau_multiple))
+    )
+    config = SamplerConfig(
+        nwalkers=int(posterior.get("nwalkers", defaults.nwalkers)),
+        max_steps=int(posterior.get("max_steps", defaults.max_steps)),
+        criteria=criteria,
+    )
+    return {
+        "scale": posterior.get("correction", "power"),
+        "n_sub_max": int(posterior.get("subsample", 20000)),
+        "config": config,
+        "prior_config": prior_config,
+    }

@@ -114,3 +114,22 @@ def test_start_inside_projects_a_mode_outside_the_prior():
     assert np.isfinite(prior.log_prob(space.to_natural(z_new[None]))[0])
     assert space.to_natural(z_new)["sigma"] == pytest.approx(0.05, rel=1e-5)
     np.testing.assert_allclose(np.delete(z_new, -1), np.delete(z_out, -1), rtol=1e-12)
+
+
+def test_settings_from_workflow_config():
+    from sgdstat.posterior.sampler import settings_from_config
+
+    cfg = {
+        "subsample": 12000,
+        "correction": "none",
+        "nwalkers": 40,
+        "max_steps": 5000,
+        "tau_factor": 60,
+        "priors": {"rho_scale": 0.5, "F0_max": 3.0},
+    }
+    s = settings_from_config(cfg)
+    assert s["scale"] == "none" and s["n_sub_max"] == 12000
+    assert s["config"].nwalkers == 40 and s["config"].max_steps == 5000
+    assert s["config"].criteria.min_tau_multiple == 60
+    prior = Prior(("rho_d", "rho_s", "F0", "F1"), s["prior_config"])
+    assert prior.marginals["rho_s"].scale == 0.5 and prior.fresnel.f0_max == 3.0
