@@ -251,7 +251,7 @@ def test_glossy_sky_render_matches_quadrature_at_a_few_pixels():
         int(np.argmin(n @ s)),
     ]
     assert len(set(picks)) == 4
-    n_t, n_p = 300, 600
+    n_t, n_p = 200, 400
     theta = (np.arange(n_t) + 0.5) * (np.pi / 2 / n_t)
     phi = (np.arange(n_p) + 0.5) * (2 * np.pi / n_p)
     th, ph = np.meshgrid(theta, phi, indexing="ij")
@@ -261,7 +261,8 @@ def test_glossy_sky_render_matches_quadrature_at_a_few_pixels():
     dw = (np.sin(th) * (np.pi / 2 / n_t) * (2 * np.pi / n_p)).reshape(-1)
     x, wx = np.polynomial.legendre.leggauss(48)
     t = 0.5 * env.sun_radius * (x + 1)
-    tt, pp = np.meshgrid(t, phi[::6], indexing="ij")
+    phi_cap = (np.arange(64) + 0.5) * (2 * np.pi / 64)
+    tt, pp = np.meshgrid(t, phi_cap, indexing="ij")
     e1 = normalize(np.cross(s, [1.0, 0, 0]))
     e2 = np.cross(s, e1)
     cap = (
@@ -269,9 +270,9 @@ def test_glossy_sky_render_matches_quadrature_at_a_few_pixels():
         + (np.sin(tt) * np.sin(pp))[..., None] * e2
         + np.cos(tt)[..., None] * s
     ).reshape(-1, 3)
-    dcap = (
-        (0.5 * env.sun_radius * wx)[:, None] * np.sin(tt) * (2 * np.pi / len(phi[::6]))
-    ).reshape(-1)
+    dcap = ((0.5 * env.sun_radius * wx)[:, None] * np.sin(tt) * (2 * np.pi / len(phi_cap))).reshape(
+        -1
+    )
     for p in picks:
         sel = slice(p, p + 1)
         wo = view.view_local[p]
