@@ -54,7 +54,7 @@ against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_tab
   ``theta`` uniform on ``[0, pi/2)`` and for ``log cot theta`` uniform on ``[-30, 3]``
   (grazing angles, where small ``alpha`` varies);
 * the fitter's box ``alpha`` in ``[1e-6, 2]``, ``p`` in ``[0, 4]``: ``1.7e-6`` for uniform
-  ``theta``, ``5e-6`` with grazing angles (worst at ``alpha ~ 1e-6``, ``p ~ 4``,
+  ``theta``, up to ``5.6e-6`` with grazing angles (worst at ``alpha ~ 1e-6``, ``p ~ 4``,
   ``theta`` within ``1e-9`` rad of the horizon).
 
 Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations, about 8 s of CPU on one

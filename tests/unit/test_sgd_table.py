@@ -23,7 +23,7 @@ needs_sgd = pytest.mark.skipif(not HAVE_SGD, reason="sgdstat.models.sgd (exact G
 
 HALF_PI = 0.5 * math.pi
 #: Accuracy promised on alpha in [1e-5, 2], p in [0, 3] and on the fitter box
-#: alpha in [1e-6, 2], p in [0, 4] (measured maxima: 1.7e-6 and 5.6e-6).
+#: alpha in [1e-6, 2], p in [0, 4] (measured maxima on 1e5 points: 1.7e-6 and 5.6e-6).
 TOL = 1e-5
 
 
@@ -110,26 +110,14 @@ def test_machinery_on_beckmann_oracle(beck_table):
 
 
 def test_matches_scipy_ndbspline(table):
+    spline = NdBSpline(table.knots, table.coef, 3)
     rng = np.random.default_rng(5)
     theta, alpha, p = random_points(rng, 4_000, 1e-6, 4.0, u_range=(table.u_min, table.u_max))
-    ref = NdBSpline(table.knots, table.coef, 3)(
-        np.column_stack([np.log(1 / np.tan(theta)), np.log(alpha), p])
-    )
+    u = np.log(1 / np.tan(theta))
+    ref = spline(np.column_stack([u, np.log(alpha), p]))
     np.testing.assert_allclose(table.g1(theta, alpha, p), ref, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(
-        table.g1(theta, 0.37, 1.7),
-        NdBSpline(table.knots, table.coef, 3)(
-            np.column_stack(
-                [
-                    np.log(1 / np.tan(theta)),
-                    np.full_like(theta, np.log(0.37)),
-                    np.full_like(theta, 1.7),
-                ]
-            )
-        ),
-        rtol=0,
-        atol=1e-13,
-    )
+    fixed = np.column_stack([u, np.full_like(u, np.log(0.37)), np.full_like(u, 1.7)])
+    np.testing.assert_allclose(table.g1(theta, 0.37, 1.7), spline(fixed), rtol=0, atol=1e-13)
 
 
 # ------------------------------------------------------------ special values
