@@ -352,6 +352,13 @@ class G1Table:
         self._ca_fn: ca.Function | None = None
         self._lock = threading.Lock()
 
+    def __getstate__(self):
+        """Pickle the table data only (caches, lock and CasADi function are rebuilt)."""
+        return {"knots": self.knots, "coef": self.coef, "key": self.key}
+
+    def __setstate__(self, state):
+        self.__init__(state["knots"], state["coef"], state["key"])
+
     # ----------------------------------------------------------------- data side
     def _low_end_extrapolation(self) -> np.ndarray:
         """Map from the first 3 coefficients to ``(s1, s2, s3)`` of the low-end cubic.

@@ -7,6 +7,7 @@ on the same knots and coefficients, and finite differences for CasADi derivative
 
 import importlib.util
 import math
+import pickle
 import threading
 
 import casadi as ca
@@ -278,6 +279,16 @@ def test_gradient_at_parameter_bounds_is_one_sided(beck_table):
         np.testing.assert_allclose(ad, fd, rtol=1e-5)
     jac = np.asarray(_jac_hess(t, theta, ca.MX)(10.0, -1.0)[0])
     np.testing.assert_array_equal(jac, 0.0)  # clipped from outside: flat
+
+
+def test_pickle_round_trip(beck_table):
+    """Tables travel to multiprocessing workers (e.g. an emcee pool)."""
+    theta = np.linspace(0.0, HALF_PI, 9)
+    beck_table.design(theta)  # fill the caches, which are not pickled
+    beck_table.coefficients(ca.MX.sym("a"), 0.5, xp=CASADI)
+    copy = pickle.loads(pickle.dumps(beck_table))
+    assert copy.key == beck_table.key
+    np.testing.assert_array_equal(copy.g1(theta, 0.1, 0.5), beck_table.g1(theta, 0.1, 0.5))
 
 
 def test_symbolic_theta_rejected(beck_table):
