@@ -640,8 +640,16 @@ def cache_dir() -> Path:
 
 
 def _cache_path(key: str) -> Path:
-    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
-    return cache_dir() / f"sgd_g1_table_v{TABLE_FORMAT_VERSION}_{digest}.npz"
+    """Cache file of a version key: named by format, spec and exact-G1 *name*.
+
+    The source digest of the exact G1 is left out of the name, so a table made stale by
+    an edit of :mod:`sgdstat.models.sgd` is rebuilt in place (the key inside the file no
+    longer matches) instead of accumulating files.
+    """
+    fields = json.loads(key)
+    fields["exact"] = fields["exact"]["name"]
+    digest = hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
+    return cache_dir() / f"sgd_g1_table_v{fields['format']}_{digest}.npz"
 
 
 def _load(path: Path, key: str) -> G1Table | None:

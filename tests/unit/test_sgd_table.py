@@ -359,6 +359,19 @@ def test_cache_rebuilds_on_version_mismatch(cache, monkeypatch):
     monkeypatch.setattr(st, "TABLE_FORMAT_VERSION", 99)
     st.load_or_build(TINY, exact)
     assert len(list(cache.glob("*.npz"))) == 3
+    assert _n_builds(exact) == 4
+
+
+def test_cache_rebuilds_in_place_when_exact_source_changes(cache, monkeypatch):
+    exact = _Counting()
+    st.load_or_build(TINY, exact)
+    real = st._exact_identity
+    monkeypatch.setattr(st, "_exact_identity", lambda f: {**real(f), "sha256": "edited"})
+    st.load_or_build(TINY, exact)
+    assert _n_builds(exact) == 2
+    (path,) = cache.glob("*.npz")  # same file, new key
+    with np.load(path) as f:
+        assert '"edited"' in str(f["key"])
 
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "nan"])
