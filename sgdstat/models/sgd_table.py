@@ -682,6 +682,7 @@ def _save(table: G1Table, path: Path) -> None:
             )
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; the cache is shared by jobs
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
