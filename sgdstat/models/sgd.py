@@ -24,7 +24,8 @@ the isotropic identity (polar coordinates in slope space, ``a = cot theta``)::
                                   - a arccos(a / sqrt(x))) dx
 
 with the same kind of substitution ``alpha + x/alpha = t0 cosh(v)**2``,
-``t0 = alpha + a**2/alpha``, which makes the integrand analytic in ``v``.
+``t0 = alpha + a**2/alpha``, which makes the integrand analytic in ``v``; a graded first
+panel resolves the kernel's branch points near ``v = 0`` at grazing angles (80 nodes).
 
 ``sgd_K``, ``sgd_P22`` and ``sgd_D`` take ``xp`` (see :mod:`sgdstat.backend`);
 ``sgd_P2``, ``sgd_lambda`` and ``sgd_G1`` are NumPy/SciPy only.
@@ -39,11 +40,22 @@ from sgdstat.backend import NUMPY
 
 __all__ = ["sgd_K", "sgd_P22", "sgd_D", "sgd_P2", "sgd_lambda", "sgd_G1", "sgd_lambda_quad"]
 
-_N_NODES = 64
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(_N_NODES)
-#: Gauss-Legendre nodes and weights on [0, 1].
-_NODES = 0.5 * (_GL_X + 1.0)
-_WEIGHTS = 0.5 * _GL_W
+
+def _gauss_legendre_01(n):
+    """Gauss-Legendre nodes and weights on [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * (x + 1.0), 0.5 * w
+
+
+#: 64 nodes for Gamma(1 - p, alpha) and the U cross-check.
+_NODES, _WEIGHTS = _gauss_legendre_01(64)
+#: Lambda: 32 nodes on the graded panel [0, v1], 48 on [v1, vmax].
+_NODES_NEAR, _WEIGHTS_NEAR = _gauss_legendre_01(32)
+_NODES_FAR, _WEIGHTS_FAR = _gauss_legendre_01(48)
+#: End v1 of the graded first panel of the Lambda quadrature (in v, t = t0 cosh(v)**2).
+_V_SPLIT = 0.5
+#: Smallest grading scale delta of that panel (bounds its length in s).
+_DELTA_MIN = 1.0e-6
 #: Quadratures stop where exp(-(t - t_start)) = exp(-_TAU_MAX) ~ 4e-18.
 _TAU_MAX = 40.0
 #: Beyond cot(theta)**2 / alpha = _T0_ZERO, Lambda < exp(-_T0_ZERO) underflows to 0.
@@ -299,6 +311,11 @@ def _lambda_block(a, alpha, p, log_k):
     ``Lambda / tan = (alpha/pi) K int_{t0}^inf exp(-t) t**-p h dt`` with ``t = t0 cosh(v)**2``,
     ``h = sqrt(eps) - a arctan(sqrt(eps)/a)``, ``eps = (a**2 + alpha**2) sinh(v)**2``. The
     factor ``K exp(-t0) t0**-p`` is taken out in logs so tiny values keep full precision.
+
+    ``h`` has branch points at ``v = +-i delta``, ``delta = arctan(a/alpha)``, close to the
+    real axis near the horizon (``a << alpha``). The first panel ``[0, v1]`` therefore uses
+    ``v = delta sinh(s)`` (``delta`` clipped to ``[_DELTA_MIN, v1]``), which moves them to
+    ``s = +-i pi/2``; the second panel ``[v1, vmax]`` is linear.
     """
     a = a[:, None]
     alpha = alpha[:, None]
@@ -306,17 +323,32 @@ def _lambda_block(a, alpha, p, log_k):
     t0 = alpha + a * a / alpha
     r = np.sqrt(_TAU_MAX / t0)
     vmax = np.log(r + np.sqrt(1.0 + r * r))
-    e = np.exp(vmax * _NODES)
+    v1 = np.minimum(vmax, _V_SPLIT)
+    delta = np.clip(np.arctan(a / alpha), _DELTA_MIN, v1)
+    ratio = v1 / delta
+    smax = np.log(ratio + np.sqrt(1.0 + ratio * ratio))
+    es = np.exp(smax * _NODES_NEAR)
+    v_near = 0.5 * delta * (es - 1.0 / es)
+    jac_near = 0.5 * delta * (es + 1.0 / es) * smax
+    q_per_sinh = np.sqrt(1.0 + (alpha / a) ** 2)
+    near = (_lambda_kernel(v_near, q_per_sinh, t0, p) * jac_near) @ _WEIGHTS_NEAR
+    far = _lambda_kernel(v1 + (vmax - v1) * _NODES_FAR, q_per_sinh, t0, p) @ _WEIGHTS_FAR
+    integral = near + (vmax - v1)[:, 0] * far
+    pref = np.exp(log_k - t0[:, 0] + (1.0 - p[:, 0]) * np.log(t0[:, 0])) * alpha[:, 0] * a[:, 0]
+    return pref * integral / np.pi
+
+
+def _lambda_kernel(v, q_per_sinh, t0, p):
+    """Integrand of :func:`_lambda_block` in ``v`` divided by ``a``, shape of ``v``."""
+    e = np.exp(v)
     ei = 1.0 / e
     ch = 0.5 * (e + ei)
     sh = 0.5 * (e - ei)
-    root = np.sqrt(a * a + alpha * alpha)
-    sqrt_eps = root * sh
-    h = a * _q_minus_arctan_q(sqrt_eps / a)
-    f = np.exp(-t0 * sh * sh - 2.0 * p * np.log(ch)) * h * (2.0 * ch * sh)
-    integral = (f @ _WEIGHTS)[:, None] * vmax
-    pref = np.exp(log_k[:, None] - t0 + (1.0 - p) * np.log(t0)) * alpha / np.pi
-    return (pref * integral)[:, 0]
+    return (
+        np.exp(-t0 * sh * sh - 2.0 * p * np.log(ch))
+        * _q_minus_arctan_q(q_per_sinh * sh)
+        * (2.0 * ch * sh)
+    )
 
 
 def sgd_lambda(theta, alpha, p):
@@ -338,10 +370,11 @@ def sgd_lambda(theta, alpha, p):
     Notes
     -----
     Supplemental material of Bagher et al. (2012), definition of ``Lambda``, rewritten
-    over ``P22`` (module docstring) and integrated with 64 Gauss-Legendre nodes on an
-    alpha-scaled ``cosh`` substitution; absolute error of ``G1`` ~1e-12, about 1e5 points
-    per second on one core. ``K`` is evaluated on the broadcast of ``alpha`` and ``p``
-    only, so tables over a ``theta`` axis pay for it once per parameter pair.
+    over ``P22`` (module docstring) and integrated with 32 + 48 Gauss-Legendre nodes on an
+    alpha-scaled ``cosh`` substitution: relative error of ``Lambda`` ~1e-12 (absolute
+    error of ``G1`` ~1e-14), a few 1e5 points per second on one core. ``K`` is evaluated
+    on the broadcast of ``alpha`` and ``p`` only, so tables over a ``theta`` axis pay for
+    it once per parameter pair.
     """
     theta = np.abs(np.asarray(theta, dtype=float))
     alpha_b, p_b = np.broadcast_arrays(np.asarray(alpha, dtype=float), np.asarray(p, dtype=float))
