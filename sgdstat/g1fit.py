@@ -518,6 +518,13 @@ def fit_g1_curve(theta, target, *, n_polish: int = 3, start: G1Fit | None = None
     return _result(theta, y, best[0], n_fitted, best[2])
 
 
+def _check_sgd(alpha, p):
+    alpha, p = np.asarray(alpha, dtype=float), np.asarray(p, dtype=float)
+    if not (np.all(np.isfinite(alpha)) and np.all(alpha > 0)
+            and np.all(np.isfinite(p)) and np.all(p >= 0)):
+        raise ValueError("SGD parameters need finite alpha > 0 and p >= 0")
+
+
 def _exact_g1(theta, alpha, p):
     from sgdstat.models.sgd import sgd_G1
 
@@ -540,7 +547,13 @@ def fit_g1(alpha: float, p: float, *, theta=None, n_polish: int = 3,
     Returns
     -------
     G1Fit
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` or ``p`` is out of range or not finite.
     """
+    _check_sgd(alpha, p)
     theta = _default_theta() if theta is None else np.asarray(theta, dtype=float)
     return fit_g1_curve(theta, _exact_g1(theta, alpha, p), n_polish=n_polish, start=start)
 
@@ -575,7 +588,8 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
     Raises
     ------
     ValueError
-        If the draws are not 1-D of equal length >= 2, or ``level`` is not in (0, 1).
+        If the draws are not 1-D of equal length >= 2, not finite with ``alpha > 0`` and
+        ``p >= 0``, or ``level`` is not in (0, 1).
     """
     from sgdstat.models.g1_approx import g1_approx
 
@@ -585,6 +599,7 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
         raise ValueError("alpha_draws and p_draws must be 1-D of the same length (>= 2)")
     if not 0.0 < level < 1.0:
         raise ValueError("level must be in (0, 1)")
+    _check_sgd(alpha, p)
     theta = _default_theta() if theta is None else np.asarray(theta, dtype=float)
     band_theta = theta if band_theta is None else np.asarray(band_theta, dtype=float)
 

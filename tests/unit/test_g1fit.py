@@ -246,6 +246,10 @@ def test_propagation_rejects_bad_draws():
         g1fit.propagate([0.01, 0.02], [0.4])
     with pytest.raises(ValueError, match="level"):
         g1fit.propagate([0.01, 0.02], [0.4, 0.5], level=1.5)
+    with pytest.raises(ValueError, match="alpha > 0"):
+        g1fit.propagate([0.01, -0.02], [0.4, 0.5])
+    with pytest.raises(ValueError, match="p >= 0"):
+        g1fit.fit_g1(0.01, -0.1)
 
 
 def test_cli_json_matches_library(capsys):
