@@ -58,8 +58,8 @@ against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_tab
   ``theta``, up to ``5.6e-6`` with grazing angles (worst at ``alpha ~ 1e-6``, ``p ~ 4``,
   ``theta`` within ``1e-9`` rad of the horizon).
 
-Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations: 8 s of CPU on one core
-of an otherwise idle machine (about 25 s CPU and 90 s wall with 14 jobs sharing 2 cores).
+Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core: 8-9 s of CPU
+time measured with ~8 jobs sharing 2 cores (30 s wall), 24 s CPU (88 s wall) with ~14.
 
 The table is cached on disk (``$SGDSTAT_CACHE_DIR``, default ``~/.cache/sgdstat/``) as
 an ``.npz`` file whose version key holds :data:`TABLE_FORMAT_VERSION`, the build
