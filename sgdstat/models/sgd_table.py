@@ -370,12 +370,8 @@ class G1Table:
             ``(s1, s2, s3) = M @ c[:3]`` with ``G1 = s1 x + s2 x**2 + s3 x**3``,
             ``x = cot(theta) / exp(u_min)``.
         """
-        t = self.knots[0]
-        rows = []
-        for d in range(3):
-            spl = BSpline(t, np.eye(self.n_u)[:, :3], _DEGREE)
-            rows.append(spl.derivative(d)(self.u_min) if d else spl(self.u_min))
-        derivs = np.array(rows)  # (3 derivative orders, 3 coefficients)
+        first3 = BSpline(self.knots[0], np.eye(self.n_u)[:, :3], _DEGREE)  # B_0, B_1, B_2
+        derivs = np.array([first3(self.u_min, nu=d) for d in range(3)])  # (order, basis)
         # d^k/du^k of x**m at x = 1 is m**k.
         vander = np.array([[m**k for m in (1, 2, 3)] for k in range(3)], dtype=float)
         return np.linalg.solve(vander, derivs)
@@ -407,8 +403,9 @@ class G1Table:
         Returns
         -------
         B : scipy.sparse.csr_array, shape (n, n_u)
-            At most 4 non-zeros per row; ``G1 = B @ coefficients(alpha, p)``. The
-            result is cached by content (last two distinct arrays) and read-only.
+            4 stored entries per row, in columns ``start .. start + 3`` (zeros for
+            ``theta >= pi/2``); ``G1 = B @ coefficients(alpha, p)``. Cached by content
+            of ``theta`` (the last two distinct arrays) and read-only.
         """
         theta = np.ascontiguousarray(theta, dtype=float)
         if theta.ndim != 1:
