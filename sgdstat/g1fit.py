@@ -195,7 +195,7 @@ class G1Propagation:
         One row per draw: ``alpha, p, lambda, c, log10_c, k, theta0, max_err, rms_err,
         status``.
     summary : pandas.DataFrame
-        Index ``lambda, log10_c, k, theta0, max_err, rms_err``; columns ``median, lower,
+        Index ``lambda, c, log10_c, k, theta0, max_err, rms_err``; columns ``median, lower,
         upper`` (the equal-tailed interval of the requested level, 2.5% and 97.5% by
         default).
     reference : G1Fit
@@ -629,7 +629,7 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
     draws.insert(0, "p", p)
     draws.insert(0, "alpha", alpha)
     tail = 0.5 * (1.0 - level)
-    names = ["lambda", "log10_c", "k", "theta0", "max_err", "rms_err"]
+    names = ["lambda", "c", "log10_c", "k", "theta0", "max_err", "rms_err"]
     quant = draws[names].quantile([0.5, tail, 1.0 - tail]).T
     quant.columns = ["median", "lower", "upper"]
     curves = g1_approx(

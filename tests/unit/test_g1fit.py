@@ -214,7 +214,7 @@ def test_propagation_intervals_contain_the_point_fit(tight_cloud):
     assert list(s.columns) == ["median", "lower", "upper"]
     assert (s["lower"] <= s["median"]).all() and (s["median"] <= s["upper"]).all()
     ref = res.reference.to_dict()
-    for name in ("lambda", "log10_c", "k", "theta0"):
+    for name in ("lambda", "c", "log10_c", "k", "theta0"):
         assert s.loc[name, "lower"] <= ref[name] <= s.loc[name, "upper"], name
     # Quantiles recomputed from the per-draw table.
     np.testing.assert_allclose(s.loc["theta0", ["lower", "upper"]],
