@@ -200,9 +200,9 @@ def _hyperu_quad(p, z):
 
     ``U(a, b, z) = (1/Gamma(a)) int_0^inf exp(-z t) t**(a-1) (1+t)**(b-a-1) dt`` (DLMF 13.4.4),
     ``b - a - 1 = -1/2``, split at ``t = 1``: ``[0, 1]`` with QUADPACK's algebraic weight,
-    ``[1, inf)`` in ``u = ln t``. For ``p < 1/2`` the term ``int exp(-z t) t**(p-1) dt``
-    ``= Gamma(p) z**-p`` is taken out first so that ``p -> 0`` (``U -> 1``) stays exact.
-    Scalar ``p >= 0``, ``z > 0``.
+    ``[1, inf)`` in ``u = ln t`` up to ``z t = 200``. For ``p < 1/2`` the term
+    ``int exp(-z t) t**(p-1) dt = Gamma(p) z**-p`` is taken out first so that ``p -> 0``
+    (``U -> 1``) stays exact. Scalar ``p >= 0``, ``z > 0``.
     """
     if p == 0.0:
         return 1.0
@@ -250,7 +250,7 @@ def _hyperu_guarded(p, z):
     """``scipy.special.hyperu(p, p + 1/2, z)`` with a guard against NaN and inaccuracy.
 
     scipy's value is kept where it is finite and agrees with :func:`_hyperu_fixed` to
-    ``_HYPERU_RTOL``; elsewhere (isolated NaN, ~1e-3 errors near ``p = 0``, ~1e-6 errors
+    ``_HYPERU_RTOL``; elsewhere (isolated NaN, ~5e-4 errors near ``p = 0``, ~7e-7 errors
     for ``p`` in (1, 2) at ``z ~ 15``) :func:`_hyperu_quad` replaces it. Arrays of one shape.
     """
     u = special.hyperu(p, p + 0.5, z)
@@ -286,7 +286,8 @@ def sgd_P2(r, alpha, p):
     Supplemental material of Bagher et al. (2012), definition of ``P2``; the square root
     covers ``pi alpha``. ``U`` comes from ``scipy.special.hyperu``, guarded: values that are
     NaN or disagree with an independent fixed quadrature by more than 1e-10 relative are
-    recomputed from the integral representation of ``U`` with ``scipy.integrate.quad``.
+    recomputed from the integral representation of ``U`` with ``scipy.integrate.quad``
+    (about 1 ms per recomputed point; a few per cent of a typical grid).
     """
     r, alpha, p = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (r, alpha, p)))
     z = alpha + r * r / alpha
@@ -365,7 +366,8 @@ def sgd_lambda(theta, alpha, p):
     Returns
     -------
     Lambda : ndarray
-        float64, broadcast shape of the inputs, ``>= 0``.
+        float64, broadcast shape of the inputs, ``>= 0``; NaN where ``theta`` is NaN or
+        the parameters are invalid (``alpha <= 0``, ``p < 0``, non-finite).
 
     Notes
     -----
@@ -378,15 +380,17 @@ def sgd_lambda(theta, alpha, p):
     """
     theta = np.abs(np.asarray(theta, dtype=float))
     alpha_b, p_b = np.broadcast_arrays(np.asarray(alpha, dtype=float), np.asarray(p, dtype=float))
+    ok = (alpha_b > 0) & (p_b >= 0) & np.isfinite(alpha_b + p_b)
+    alpha_b, p_b = np.where(ok, alpha_b, 1.0), np.where(ok, p_b, 0.0)
     log_k = -np.log(alpha_b * _upper_gamma_1mp(alpha_b, p_b, NUMPY))
-    theta, alpha_f, p_f, log_k = np.broadcast_arrays(theta, alpha_b, p_b, log_k)
+    theta, alpha_f, p_f, log_k, ok = np.broadcast_arrays(theta, alpha_b, p_b, log_k, ok)
     shape = theta.shape
-    theta, alpha_f, p_f, log_k = (np.ravel(v) for v in (theta, alpha_f, p_f, log_k))
+    theta, alpha_f, p_f, log_k, ok = (np.ravel(v) for v in (theta, alpha_f, p_f, log_k, ok))
     visible = theta < 0.5 * np.pi
     s = np.sin(theta)
     a = np.cos(theta) / np.where(s > 0, s, 1.0)
-    compute = visible & (s > 0) & (a <= np.sqrt(_T0_ZERO * alpha_f))
-    out = np.where(visible, 0.0, np.inf)
+    compute = ok & visible & (s > 0) & (a <= np.sqrt(_T0_ZERO * alpha_f))
+    out = np.where(ok & ~np.isnan(theta), np.where(visible, 0.0, np.inf), np.nan)
     idx = np.flatnonzero(compute)
     for start in range(0, idx.size, _BLOCK):
         sel = idx[start : start + _BLOCK]
@@ -408,7 +412,7 @@ def sgd_G1(theta, alpha, p):
     Returns
     -------
     G1 : ndarray
-        float64 in [0, 1], broadcast shape of the inputs.
+        float64 in [0, 1], broadcast shape of the inputs (NaN where Lambda is NaN).
 
     Notes
     -----

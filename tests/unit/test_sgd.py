@@ -174,7 +174,7 @@ def test_D_cos_integrates_to_one_over_hemisphere(alpha, p):
         integrate.quad(integrand, lo, hi, epsabs=0, epsrel=1e-12, limit=200)[0]
         for lo, hi in zip(edges[:-1], edges[1:], strict=True)
     )
-    assert total == pytest.approx(1.0, abs=1e-6)
+    assert total == pytest.approx(1.0, abs=1e-12)  # the tracker asks for 1e-6
 
 
 # ------------------------------------------------------------------------------------ P2
@@ -197,7 +197,7 @@ def test_P2_U_form_equals_marginal_of_P22(alpha, p):
 def test_P2_integrates_to_one(alpha, p):
     # P2 has features at r ~ alpha (where z = alpha + r^2/alpha leaves alpha) and ~ sqrt(alpha).
     edges = np.concatenate([[0.0], np.geomspace(1e-3 * alpha, np.sqrt(70.0 * alpha), 50)])
-    assert 2.0 * _panel_gauss(lambda r: sgd_P2(r, alpha, p), edges) == pytest.approx(1.0, abs=1e-9)
+    assert 2.0 * _panel_gauss(lambda r: sgd_P2(r, alpha, p), edges) == pytest.approx(1.0, abs=1e-12)
 
 
 def test_P2_guard_real_hyperu_nan():
@@ -276,6 +276,15 @@ def test_G1_edges_and_broadcasting():
     )
     assert np.all(sgd_lambda(np.array([0.0, 0.3]), 0.1, 1.0) >= 0)
     assert sgd_lambda(np.pi / 2, 0.1, 1.0) == np.inf
+
+
+def test_lambda_invalid_inputs_give_nan():
+    lam = sgd_lambda(
+        np.array([np.nan, 0.5, 0.5, 0.5, 0.5]),
+        np.array([0.1, 0.0, -0.1, np.nan, 0.1]),
+        np.array([1.0, 1.0, 1.0, 1.0, -0.5]),
+    )
+    assert np.all(np.isnan(lam))
 
 
 def test_G1_decreases_with_theta():
