@@ -3,6 +3,12 @@
 Pure NumPy; the report layer only plots what these return. Quantiles are equal-tailed,
 computed across posterior draws (axis 0).
 
+Two kinds of band: :func:`brdf_quantiles` is the credible band of the model BRDF
+(parameter uncertainty only); :func:`predictive_quantiles` is the posterior predictive
+of a new measurement, which adds the likelihood's noise to each draw in the likelihood's
+transformed scale (cube root, or ``ln(1 + rho cos theta_i)``; see
+:mod:`sgdstat.fit.likelihood`) and maps back to 1/sr.
+
 Incidence-plane convention (the seed's lobe plots): the light is at polar angle
 ``theta_i`` in the x-z plane, ``wi = (sin theta_i, 0, cos theta_i)``; the viewer sweeps
 the same plane, ``wo = (-sin theta_o, 0, cos theta_o)`` with signed ``theta_o`` in
@@ -20,6 +26,7 @@ from sgdstat.models.fresnel import fresnel
 __all__ = [
     "incidence_plane",
     "brdf_quantiles",
+    "predictive_quantiles",
     "fresnel_quantiles",
     "residual_map",
     "draws_as_columns",
@@ -77,6 +84,60 @@ def brdf_quantiles(model, draws, theta_h, theta_d, phi_d, q=(0.025, 0.5, 0.975))
     dist = get_distribution(model) if isinstance(model, str) else model
     values = brdf(dist, draws_as_columns(draws, dist.param_names), theta_h, theta_d, phi_d)
     return np.quantile(np.atleast_2d(values), q, axis=0)
+
+
+def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
+                         q=(0.025, 0.5, 0.975)):
+    """Quantiles of the posterior predictive of a measurement at the given angles.
+
+    For each draw ``s`` the model BRDF ``f_s`` is transformed with the likelihood's
+    ``T`` (``cbrt`` for ``gaussian_cbrt`` and ``student_t_cbrt``, ``ln(1 + f cos theta_i)``
+    for ``gaussian_log``), one noise value per angle is added (``sigma_s N(0, 1)``, or
+    ``sigma_s t_{nu_s}`` for Student-t) and the result is mapped back with ``T^-1``.
+
+    Parameters
+    ----------
+    model : str
+        ``"sgd"``, ``"beckmann"`` or ``"ggx"``.
+    kind : {"gaussian_cbrt", "student_t_cbrt", "gaussian_log"}
+    draws : mapping of str to array, each shape ``(S,)``
+        Posterior draws of the model and noise parameters (``sigma``, and ``nu`` for
+        Student-t).
+    theta_h, theta_d, phi_d : ndarray, shape ``(n,)``
+        Evaluation angles, radians.
+    seed : int
+        Seed of the noise.
+    q : sequence of float
+
+    Returns
+    -------
+    ndarray, shape ``(len(q), n)``
+        Predictive quantiles, 1/sr (may be negative for the cube-root kinds, whose
+        Gaussian noise is unbounded).
+    """
+    from sgdstat.geometry import cos_theta_io
+    from sgdstat.models.distributions import get_distribution
+
+    if kind not in ("gaussian_cbrt", "student_t_cbrt", "gaussian_log"):
+        raise ValueError(f"unknown likelihood kind {kind!r}")
+    dist = get_distribution(model)
+    f = np.atleast_2d(brdf(dist, draws_as_columns(draws, dist.param_names), theta_h, theta_d,
+                           phi_d))
+    sigma = np.asarray(draws["sigma"], float).reshape(-1, 1)
+    rng = np.random.default_rng(seed)
+    if kind == "student_t_cbrt":
+        nu = np.asarray(draws["nu"], float).reshape(-1, 1)
+        eps = sigma * rng.standard_t(np.broadcast_to(nu, f.shape))
+    else:
+        eps = sigma * rng.standard_normal(f.shape)
+    if kind == "gaussian_log":
+        cos_i = cos_theta_io(np.asarray(theta_h, float), np.asarray(theta_d, float),
+                             np.asarray(phi_d, float))[0]
+        cos_i = np.where(cos_i > 0, cos_i, np.nan)
+        values = np.expm1(np.log1p(f * cos_i) + eps) / cos_i
+    else:
+        values = (np.cbrt(f) + eps) ** 3
+    return np.quantile(values, q, axis=0)
 
 
 def fresnel_quantiles(draws, theta_d, q=(0.025, 0.5, 0.975)):

@@ -21,16 +21,22 @@ MODEL_STYLES = {
 }
 
 
-def lobes(panels, theta_o_deg):
+def lobes(panels, *, cut_deg=None):
     """Incidence-plane lobes: one row per channel, one column per light angle.
 
     Parameters
     ----------
     panels : dict channel -> dict theta_i_deg -> dict
-        Each inner dict may hold ``data`` (n,), ``band`` (3, n) = (lo, median, hi) of the
-        SGD posterior predictive, and any of ``beckmann``, ``ggx``, ``published`` (n,).
-    theta_o_deg : ndarray, shape (n,)
-        Signed viewing angles in degrees.
+        Each inner dict holds ``theta_o_deg`` (n,), the signed viewing angles in degrees
+        (ascending), and may hold ``data`` (n,), ``band`` (3, n) = (lo, median, hi) of
+        the SGD posterior predictive, ``credible`` (2, n) = (lo, hi) of the SGD BRDF, and
+        any of ``beckmann``, ``ggx``, ``published`` (n,). Values in 1/sr.
+    cut_deg : float, optional
+        Grazing cut of the fits: viewing angles beyond it are shaded (not fitted).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     channels = list(panels)
     angles = list(next(iter(panels.values())))
@@ -39,28 +45,37 @@ def lobes(panels, theta_o_deg):
         squeeze=False, sharex=True,
     )
     for r, ch in enumerate(channels):
+        col = CHANNEL_COLOURS.get(ch, "grey")
         for c, ti in enumerate(angles):
             ax = axes[r, c]
             cur = panels[ch][ti]
+            theta_o_deg = np.asarray(cur["theta_o_deg"], float)
             if "band" in cur:
                 lo, med, hi = np.cbrt(cur["band"])
-                ax.fill_between(theta_o_deg, lo, hi, color=CHANNEL_COLOURS.get(ch, "grey"),
-                                alpha=0.3, lw=0, label="SGD 95%")
-                ax.plot(theta_o_deg, med, color=CHANNEL_COLOURS.get(ch, "grey"), lw=1.4,
-                        label="SGD median")
+                ax.fill_between(theta_o_deg, lo, hi, color=col, alpha=0.25, lw=0,
+                                label="SGD predictive 95%")
+                ax.plot(theta_o_deg, med, color=col, lw=1.4, label="SGD median")
+            if "credible" in cur:
+                lo, hi = np.cbrt(cur["credible"])
+                ax.fill_between(theta_o_deg, lo, hi, color=col, alpha=0.6, lw=0,
+                                label="SGD BRDF 95%")
             for name, style in MODEL_STYLES.items():
                 if name in cur:
                     ax.plot(theta_o_deg, np.cbrt(cur[name]), label=name, **style)
             if "data" in cur:
                 ax.plot(theta_o_deg, np.cbrt(cur["data"]), ".", ms=2.5, color="0.3",
                         label="data")
+            if cut_deg is not None:
+                for lo_, hi_ in ((-90.0, -cut_deg), (cut_deg, 90.0)):
+                    ax.axvspan(lo_, hi_, color="0.9", lw=0, zorder=0)
             ax.set_title(f"{ch}, θi = {ti:g}°", fontsize=9)
             ax.axvline(ti, color="0.8", lw=0.6)
+            ax.set_xlim(theta_o_deg[0], theta_o_deg[-1])
             if c == 0:
-                ax.set_ylabel("ρ^(1/3)")
+                ax.set_ylabel("ρ^(1/3)  (sr^-1/3)")
             if r == len(channels) - 1:
-                ax.set_xlabel("θo (deg)")
-    axes[0, 0].legend(fontsize=7, loc="upper left")
+                ax.set_xlabel("signed θo (deg)")
+    axes[0, 0].legend(fontsize=6, loc="upper left")
     fig.tight_layout()
     return fig
 
@@ -69,6 +84,10 @@ def fresnel_bands(theta_d_deg, bands):
     """Fresnel curves F(theta_d) with 95% bands, one line per channel.
 
     ``bands`` maps channel -> (3, n) array (lo, median, hi).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig, ax = plt.subplots(figsize=(4.5, 3.2))
     for ch, (lo, med, hi) in bands.items():
@@ -82,27 +101,47 @@ def fresnel_bands(theta_d_deg, bands):
     return fig
 
 
-def g1_bands(theta_deg, curves):
-    """Exact G1 and its approximation's 95% band, one panel per channel.
+def g1_bands(curves):
+    """Exact G1 and its approximation's 95% band near grazing, one panel per channel.
 
-    ``curves`` maps channel -> dict with ``exact`` (n,), ``band`` (3, n) and optionally
-    ``published`` (n,).
+    The x axis is the angle to grazing, ``90° - θ``, on a log scale: G1 drops within a
+    small fraction of a degree of grazing for the smoothest lobes.
+
+    Parameters
+    ----------
+    curves : dict channel -> dict
+        ``theta_deg`` (n,) angles in degrees below 90; ``band`` (3, n) = (lo, median,
+        hi) of the fitted approximation over the posterior; ``exact`` (n,) exact G1 at
+        the ML point; optionally ``exact_band`` (2, n) and ``published`` (n,) (the
+        paper's approximation).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
-    fig, axes = plt.subplots(1, len(curves), figsize=(3.6 * len(curves), 3.0), squeeze=False)
-    for ax, (ch, cur) in zip(axes[0], curves.items()):
+    fig, axes = plt.subplots(1, len(curves), figsize=(3.8 * len(curves), 3.1), squeeze=False)
+    for ax, (ch, cur) in zip(axes[0], curves.items(), strict=True):
         col = CHANNEL_COLOURS.get(ch, "grey")
-        if "band" in cur:
-            lo, med, hi = cur["band"]
-            ax.fill_between(theta_deg, lo, hi, color=col, alpha=0.3, lw=0, label="approx. 95%")
-            ax.plot(theta_deg, med, color=col, lw=1.2, label="approx. median")
-        ax.plot(theta_deg, cur["exact"], "k-", lw=0.8, label="exact (ML)")
+        x = 90.0 - np.asarray(cur["theta_deg"], float)
+        keep = x > 0
+        if "exact_band" in cur:
+            lo, hi = cur["exact_band"]
+            ax.fill_between(x[keep], lo[keep], hi[keep], color="0.6", alpha=0.35, lw=0,
+                            label="exact 95%")
+        lo, med, hi = cur["band"]
+        ax.fill_between(x[keep], lo[keep], hi[keep], color=col, alpha=0.3, lw=0,
+                        label="approx. 95%")
+        ax.plot(x[keep], med[keep], color=col, lw=1.2, label="approx. median")
+        ax.plot(x[keep], np.asarray(cur["exact"])[keep], "k-", lw=0.8, label="exact (ML)")
         if "published" in cur:
-            ax.plot(theta_deg, cur["published"], **MODEL_STYLES["published"])
+            ax.plot(x[keep], np.asarray(cur["published"])[keep], label="published approx.",
+                    **MODEL_STYLES["published"])
+        ax.set_xscale("log")
         ax.set_title(ch, fontsize=9)
-        ax.set_xlabel("θ (deg)")
-        ax.set_xlim(60, 90)
+        ax.set_xlabel("90° − θ (deg)")
+        ax.set_ylim(-0.02, 1.02)
     axes[0, 0].set_ylabel("G1")
-    axes[0, 0].legend(fontsize=7, loc="lower left")
+    axes[0, 0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     return fig
 
@@ -110,12 +149,17 @@ def g1_bands(theta_deg, curves):
 def residual_maps(maps):
     """Mean cube-root residual over (theta_h, theta_d) per channel.
 
-    ``maps`` maps channel -> 2-D array indexed [theta_h bin, theta_d bin].
+    ``maps`` maps channel -> 2-D array indexed [theta_h bin, theta_d bin] (NaN: no
+    sample); one symmetric colour scale for all channels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig, axes = plt.subplots(1, len(maps), figsize=(3.8 * len(maps), 3.2), squeeze=False)
     finite = [np.nanmax(np.abs(m)) for m in maps.values() if np.isfinite(m).any()]
     vmax = max(finite) if finite else 1.0
-    for ax, (ch, m) in zip(axes[0], maps.items()):
+    for ax, (ch, m) in zip(axes[0], maps.items(), strict=True):
         im = ax.imshow(m.T, origin="lower", aspect="auto", cmap="RdBu_r", vmin=-vmax,
                        vmax=vmax, extent=(0, m.shape[0], 0, 90))
         ax.set_title(ch, fontsize=9)
@@ -126,7 +170,19 @@ def residual_maps(maps):
 
 
 def corner_plot(samples, labels, truths=None):
-    """Corner plot of posterior draws ``samples`` (S, d) with the ``corner`` package."""
+    """Corner plot of posterior draws with the ``corner`` package.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (S, d)
+    labels : sequence of str, length d
+    truths : sequence of float, optional
+        Reference values drawn as lines (the report passes the ML point).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import corner
 
     return corner.corner(samples, labels=labels, truths=truths, quantiles=(0.025, 0.5, 0.975),

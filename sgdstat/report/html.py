@@ -24,7 +24,8 @@ th{background:#eef}td:first-child,th:first-child{text-align:left}
 .flag{background:#fdd;color:#900;font-weight:bold}.ok{color:#070}
 figure{display:inline-block;margin:.5em;vertical-align:top}
 figcaption{font-size:.85em;color:#555;max-width:900px}
-img{max-width:100%}.note{background:#ffd;border-left:4px solid #cc0;padding:.4em .8em}
+img{max-width:100%}.toc{font-size:.9em;margin:.5em 0 1em}
+.note{background:#ffd;border-left:4px solid #cc0;padding:.4em .8em}
 """
 
 
@@ -34,7 +35,7 @@ def escape(text) -> str:
 
 
 def figure(fig, caption: str = "", *, dpi: int = 90) -> str:
-    """Embed a matplotlib figure as a base64 PNG and close it."""
+    """Embed a matplotlib figure as a base64 PNG (``<figure>`` with a caption) and close it."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
@@ -44,7 +45,7 @@ def figure(fig, caption: str = "", *, dpi: int = 90) -> str:
 
 
 def image_file(path, caption: str = "") -> str:
-    """Embed a PNG file."""
+    """Embed a PNG file (read now; the page does not refer to it)."""
     return _img(Path(path).read_bytes(), caption)
 
 
@@ -54,23 +55,39 @@ def _img(png: bytes, caption: str) -> str:
     return f'<figure><img src="data:image/png;base64,{data}" alt="{escape(caption)}">{cap}</figure>'
 
 
-def table(df, *, float_format: str = "{:.4g}", flag_column: str | None = None) -> str:
-    """An HTML table of a DataFrame; rows where ``flag_column`` is falsy get class ``flag``."""
+def table(df, *, float_format: str = "{:.4g}", flag_column: str | None = None,
+          raw_columns=()) -> str:
+    """An HTML table of a DataFrame (no index).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+    float_format : str
+        Format of float cells; NaN shows as an empty cell.
+    flag_column : str, optional
+        Rows where this column is falsy get class ``flag`` (shown red).
+    raw_columns : iterable of str
+        Columns holding HTML fragments (e.g. links), inserted unescaped.
+    """
     cols = list(df.columns)
+    raw = set(raw_columns)
     head = "".join(f"<th>{escape(c)}</th>" for c in cols)
     rows = []
     for _, row in df.iterrows():
         cls = ""
         if flag_column is not None and not bool(row[flag_column]):
             cls = ' class="flag"'
-        cells = "".join(f"<td>{escape(_fmt(row[c], float_format))}</td>" for c in cols)
+        cells = "".join(
+            f"<td>{row[c] if c in raw else escape(_fmt(row[c], float_format))}</td>"
+            for c in cols
+        )
         rows.append(f"<tr{cls}>{cells}</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
 
 def _fmt(value, float_format):
     if isinstance(value, float):
-        return float_format.format(value)
+        return "" if value != value else float_format.format(value)
     return value
 
 
@@ -80,20 +97,29 @@ def paragraph(text: str, *, cls: str | None = None) -> str:
     return f"<p{attr}>{escape(text)}</p>"
 
 
-def page(title: str, sections, *, intro: str = "") -> str:
+def _anchor(heading: str) -> str:
+    return "".join(ch if ch.isalnum() else "-" for ch in heading.lower()).strip("-")
+
+
+def page(title: str, sections, *, intro: str = "", toc: bool = True) -> str:
     """A complete HTML document.
 
     Parameters
     ----------
     title : str
     sections : list of (heading, list of str)
-        HTML fragments per section.
+        HTML fragments per section; each heading gets an anchor.
     intro : str
         Raw HTML placed under the title.
+    toc : bool
+        Put a list of links to the sections under the intro.
     """
     body = [f"<h1>{escape(title)}</h1>", intro]
+    if toc and sections:
+        links = " · ".join(f'<a href="#{_anchor(h)}">{escape(h)}</a>' for h, _ in sections)
+        body.append(f'<nav class="toc">{links}</nav>')
     for heading, parts in sections:
-        body.append(f"<h2>{escape(heading)}</h2>")
+        body.append(f'<h2 id="{_anchor(heading)}">{escape(heading)}</h2>')
         body.extend(parts)
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"

@@ -42,6 +42,9 @@ rule report:
         g1=expand("results/g1/{{material}}/{channel}.json", channel=CHANNELS),
         metrics="results/metrics/{material}.json",
         renders=lambda wc: render_stats([wc.material]),
+        render_images=lambda wc: (
+            [f"results/renders/{wc.material}/images"] if config["render"]["enabled"] else []
+        ),
     output:
         report(
             "results/reports/{material}.html",
@@ -58,6 +61,7 @@ rule report:
         models=FIT_MODELS,
         posterior_model=POSTERIOR_MODEL,
         source=config["source"],
+        seed=lambda wc: material_seed(config["posterior"]["seed"], f"report/{wc.material}"),
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
@@ -79,6 +83,7 @@ rule index:
         "logs/index.log",
     params:
         materials=MATERIALS,
+        models=FIT_MODELS,
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
