@@ -15,8 +15,8 @@ from sgdstat import g1fit
 from sgdstat.cli import main
 from sgdstat.reference import published_g1, published_sgd
 
-FAST_ROWS = list(range(0, 300, 15))
-"""20 rows spread over the table (every material group, red channel)."""
+FAST_ROWS = [int(i) for i in np.linspace(0, 299, 20)]
+"""20 rows spread evenly over the table (all three channels occur)."""
 
 
 def _max_rms(theta, err):
