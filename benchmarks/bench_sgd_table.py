@@ -6,6 +6,7 @@ accuracy against the exact quadrature, and evaluation throughput in ns per sampl
 
 * NumPy case (a): ``theta (n,)``, scalar ``alpha, p`` (design cold and cached);
 * NumPy case (b): ``theta (n,)``, ``alpha, p (nw, 1)`` (ns per sample and walker);
+* NumPy case (c): ``theta, alpha, p`` all of shape ``(m,)`` (rendering, tests);
 * CasADi MX: value, and value + gradient of ``sum(G1)``, of a ``casadi.Function``; also
   the equivalent ``xp.matvec(design, coefficients)`` form that the table does not use.
 
@@ -118,6 +119,20 @@ def bench_numpy(table, theta, nw, repeat, rng):
         best_of(lambda: table.g1(theta, alpha, p), repeat),
         n * nw,
         base_b,
+    )
+    m = min(n, 200_000)
+    th, al, pp = theta[:m], np.exp(rng.uniform(-11.5, 0.69, m)), rng.uniform(0, 3, m)
+    print(f"NumPy general broadcasting, theta, alpha, p all ({m},):")
+    base_c = line(
+        "baseline: Beckmann closed form, m (n,)",
+        best_of(lambda: beckmann_G1(th, np.sqrt(al)), repeat),
+        m,
+    )
+    line(
+        "(c) g1(theta, alpha, p), 64 gathers per point",
+        best_of(lambda: table.g1(th, al, pp), repeat),
+        m,
+        base_c,
     )
 
 

@@ -111,7 +111,7 @@ _HALF_PI = 0.5 * math.pi
 _DEGREE = 3
 _ORDER = _DEGREE + 1
 #: Points per chunk in the general-broadcasting NumPy evaluator (bounds temporaries).
-_CHUNK = 1 << 16
+_CHUNK = 1 << 14
 #: Floor of alpha before the logarithm (keeps alpha <= 0 finite; then clipped).
 _TINY = 1e-300
 
@@ -349,6 +349,12 @@ class G1Table:
         self._basis_u = _LocalBasis(self.knots[0], self.n_u)
         self._basis_la = _LocalBasis(self.knots[1], self.n_la)
         self._basis_p = _LocalBasis(self.knots[2], self.n_p)
+        self._coef_flat = self.coef.ravel()
+        # flat offsets of the 4 x 4 x 4 active block (u, log alpha, p) from its corner
+        r = np.arange(_ORDER)
+        self._block_offsets = (
+            r[:, None, None] * (self.n_la * self.n_p) + r[None, :, None] * self.n_p + r
+        ).ravel()
         self._design_cache: OrderedDict = OrderedDict()
         self._ca_fn: ca.Function | None = None
         self._lock = threading.Lock()
@@ -562,7 +568,7 @@ class G1Table:
         return np.transpose(both, order).reshape(shape)
 
     def _g1_pointwise(self, theta, alpha, p, shape):
-        """General broadcasting: 64 coefficient gathers per point, in chunks."""
+        """General broadcasting: gather the 4 x 4 x 4 active coefficients per point."""
         th, a, pp = (
             np.broadcast_to(np.asarray(v, dtype=float), shape).ravel() for v in (theta, alpha, p)
         )
@@ -571,13 +577,10 @@ class G1Table:
             sl = slice(lo, lo + _CHUNK)
             su, wu = self._u_weights(th[sl])
             (sa, wa), (sp, wp) = self._param_weights(a[sl], pp[sl])
-            acc = np.zeros(su.size)
-            for r in range(_ORDER):
-                for q in range(_ORDER):
-                    wrq = wa[:, r] * wp[:, q]
-                    for j in range(_ORDER):
-                        acc += self.coef[su + j, sa + r, sp + q] * (wu[:, j] * wrq)
-            out[sl] = acc
+            base = (su * self.n_la + sa) * self.n_p + sp
+            block = np.take(self._coef_flat, base[:, None] + self._block_offsets)
+            w = wu[:, :, None, None] * wa[:, None, :, None] * wp[:, None, None, :]
+            out[sl] = np.einsum("ij,ij->i", block, w.reshape(-1, _ORDER**3))
         return out.reshape(shape)
 
 
