@@ -169,7 +169,7 @@ def residual_maps(maps):
     return fig
 
 
-def corner_plot(samples, labels, truths=None):
+def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
     """Corner plot of posterior draws with the ``corner`` package.
 
     Parameters
@@ -178,6 +178,9 @@ def corner_plot(samples, labels, truths=None):
     labels : sequence of str, length d
     truths : sequence of float, optional
         Reference values drawn as lines (the report passes the ML point).
+    size_in : float
+        Side of the square figure, inches (``corner`` would otherwise grow it with
+        ``d``).
 
     Returns
     -------
@@ -185,6 +188,7 @@ def corner_plot(samples, labels, truths=None):
     """
     import corner
 
+    fig = plt.figure(figsize=(size_in, size_in))
     return corner.corner(samples, labels=labels, truths=truths, quantiles=(0.025, 0.5, 0.975),
-                         show_titles=True, title_fmt=".3g", title_kwargs={"fontsize": 8},
-                         label_kwargs={"fontsize": 8})
+                         show_titles=True, title_fmt=".3g", title_kwargs={"fontsize": 7},
+                         label_kwargs={"fontsize": 8}, max_n_ticks=3, fig=fig)

@@ -20,7 +20,7 @@ max-width:1200px;color:#222;line-height:1.45;padding:0 1em}
 h1{border-bottom:2px solid #446;padding-bottom:.2em}h2{color:#335;margin-top:1.6em}
 table{border-collapse:collapse;font-size:.85em;margin:.6em 0}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}
-th{background:#eef}td:first-child,th:first-child{text-align:left}
+th{background:#eef}td a{white-space:nowrap}td:first-child,th:first-child{text-align:left}
 .flag{background:#fdd;color:#900;font-weight:bold}.ok{color:#070}
 figure{display:inline-block;margin:.5em;vertical-align:top}
 figcaption{font-size:.85em;color:#555;max-width:900px}

@@ -46,12 +46,13 @@ def index_rows(sgd: pd.DataFrame, comparison: pd.DataFrame, models: Iterable[str
     """
     models = list(models)
     keys = ["material", "channel"]
-    merged = sgd[[*keys, "converged", "posterior_reason"]].merge(
-        comparison, on=keys, how="outer", indicator=True)
-    unmatched = merged[merged["_merge"] != "both"]
-    if not unmatched.empty:
-        pairs = ", ".join(f"{m}/{c}" for m, c in unmatched[keys].itertuples(index=False))
+    left = sgd[[*keys, "converged", "posterior_reason"]]
+    ours, theirs = set(left[keys].itertuples(index=False)), set(
+        comparison[keys].itertuples(index=False))
+    if ours != theirs:
+        pairs = ", ".join(f"{m}/{c}" for m, c in sorted(ours ^ theirs))
         raise ValueError(f"sgd_params and model_comparison disagree on rows: {pairs}")
+    merged = left.merge(comparison, on=keys, how="left", validate="one_to_one")
     out = merged[keys].copy()
     out["converged"] = merged["converged"].astype(bool)
     for m in models:

@@ -406,6 +406,10 @@ def _warnings(inputs: MaterialInputs) -> list[str]:
     return out
 
 
+def _deg(cut) -> str:
+    return "none" if cut is None else f"{cut:g} deg"
+
+
 def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = None,
                     posterior_model: str = "sgd", source: str = "",
                     angles_deg=LOBE_ANGLES_DEG, n_draws: int = 200, corner_samples: int = 4000,
@@ -450,8 +454,8 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     n_samples = {c: inputs.metrics["channels"][c]["n_samples"] for c in CHANNELS}
     intro = [paragraph(
         f"Source: {source or 'unknown'}; grid {' x '.join(map(str, material.dims))}; "
-        f"likelihood {kind}; cuts: grazing {cuts['grazing_cut_deg']} deg, theta_d "
-        f"{cuts['theta_d_cut_deg']} deg, weights {cuts['weights']}; fitted samples "
+        f"likelihood {kind}; cuts: grazing {_deg(cuts['grazing_cut_deg'])}, theta_d "
+        f"{_deg(cuts['theta_d_cut_deg'])}, weights {cuts['weights']}; fitted samples "
         + ", ".join(f"{c} {n}" for c, n in n_samples.items())
         + f". Posterior model: {posterior_model}. Published in Bagher et al. 2012: "
         + ("yes" if published else "no") + "."
@@ -559,7 +563,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
             figures.corner_plot(np.column_stack([draws[n] for n in names]), names,
                                 truths=truths),
             f"{channel}: posterior draws (2.5%, 50%, 97.5% quantiles dashed); blue lines: "
-            "ML point.", dpi=60))
+            "ML point.", dpi=80))
     sections.append(("Corner plots", corner_parts))
 
     if inputs.render_stats is not None:

@@ -107,6 +107,7 @@ def test_index_page_links_and_flags(tmp_path):
     sgd, comp = _index_tables()
     rows = index_rows(sgd, comp, ["sgd", "ggx"])
     assert list(rows["note"]) == ["", "too short", "", "", "", ""]
+    assert list(rows["channel"]) == list(CHANNELS) * 2  # the order of sgd_params
     reports = {"a": tmp_path / "reports" / "a.html", "b": tmp_path / "reports" / "b.html"}
     html = index_page(sgd, comp, reports, ["sgd", "ggx"], base=tmp_path)
     assert '<a href="reports/a.html">a</a>' in html and '<a href="reports/b.html">b</a>' in html
