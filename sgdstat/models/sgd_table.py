@@ -25,9 +25,9 @@ coefficient columns).
   and MX graphs do not grow with the table; its active-basis search is written with the
   :class:`~sgdstat.backend.Namespace` whitelist (``xp.where``, ``xp.matvec``). The data
   product is emitted as ``sum_r W[:, r] * c[start + r]`` (4 gathers and 4 element-wise
-  products), which equals ``xp.matvec(B, c)`` and evaluates about 1.4x (value) and
-  2.8x (value and gradient) faster than CasADi's sparse ``mtimes`` on 1.1 million rows
-  (``benchmarks/bench_sgd_table.py``).
+  products), which equals ``xp.matvec(B, c)`` and evaluates 1.2-1.4x (value) and
+  2.8-3x (value and gradient) faster than CasADi's sparse ``mtimes`` on 1.1 million
+  rows (``benchmarks/bench_sgd_table.py``).
 
 Outside the tabulated ``u`` range:
 
@@ -58,8 +58,8 @@ against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_tab
   ``theta``, up to ``5.6e-6`` with grazing angles (worst at ``alpha ~ 1e-6``, ``p ~ 4``,
   ``theta`` within ``1e-9`` rad of the horizon).
 
-Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core: 8-9 s of CPU
-time measured with ~8 jobs sharing 2 cores (30 s wall), 24 s CPU (88 s wall) with ~14.
+Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core: 8-11 s of CPU
+time measured with 8-11 jobs sharing 2 cores (30-32 s wall), 24 s CPU (88 s wall) with 14.
 
 The table is cached on disk (``$SGDSTAT_CACHE_DIR``, default ``~/.cache/sgdstat/``) as
 an ``.npz`` file whose version key holds :data:`TABLE_FORMAT_VERSION`, the build
