@@ -205,8 +205,9 @@ class SeedProposal:
     Raises
     ------
     ValueError
-        If a channel has ``rho_d + rho_s <= 0``, a roughness is not positive where
-        ``p_spec > 0``, or ``defensive`` is outside ``[0, 1]``.
+        If ``rho_d`` or ``rho_s`` is not finite, a channel has ``rho_d + rho_s <= 0``, a
+        roughness is not positive (or not finite) where ``p_spec > 0``, or ``defensive``
+        is outside ``[0, 1]``.
     """
 
     def __init__(
@@ -224,11 +225,13 @@ class SeedProposal:
         name = get_distribution(model).roughness_name
         rho_d = np.array([float(p["rho_d"]) for p in params])
         rho_s = np.array([float(p["rho_s"]) for p in params])
+        if not np.all(np.isfinite(np.concatenate([rho_d, rho_s]))):
+            raise ValueError("rho_d and rho_s must be finite")
         if np.any(rho_d + rho_s <= 0):
             raise ValueError("rho_d + rho_s must be positive in every channel")
         p_spec = rho_s / (rho_d + rho_s)
         rough = np.array([float(p[name]) for p in params])
-        if np.any((p_spec > 0) & ~(rough > 0)):
+        if np.any((p_spec > 0) & ~((rough > 0) & np.isfinite(rough))):
             raise ValueError(f"roughness {name!r} must be positive where rho_s > 0")
         extra = np.asarray(defensive_roughness, dtype=float) if defensive > 0 else np.zeros(0)
         if np.any(~(extra > 0)):
@@ -318,6 +321,8 @@ class AnalyticBRDF:
         if any(p.keys() != keys for p in self.params):
             raise ValueError("the three channels must have the same parameter names")
         self._stacked = {k: np.array([float(p[k]) for p in self.params]) for k in keys}
+        if not all(np.all(np.isfinite(v)) for v in self._stacked.values()):
+            raise ValueError(f"{model} parameters must be finite, got {self.params}")
 
     def __call__(self, wi, wo):
         """BRDF in 1/sr, shape (..., 3), of unit local direction pairs (shape (..., 3))."""
@@ -444,7 +449,7 @@ def render_sphere(
     TypeError
         For an unknown lighting type.
     ValueError
-        If ``spp < 1``.
+        If ``spp < 1`` or ``sun_spp < 0``.
     """
     if spp < 1:
         raise ValueError(f"spp must be at least 1, got {spp!r}")

@@ -134,6 +134,8 @@ def test_proposal_is_cosine_when_rho_s_is_zero_and_floor_bounds_p_spec():
         (GLOSSY, dict(defensive=1.5)),
         (GLOSSY, dict(defensive=0.5, defensive_roughness=(0.1, 0.0))),
         ([dict(p, alpha=0.0) for p in GLOSSY], {}),
+        ([dict(p, rho_s=np.nan) for p in GLOSSY], {}),
+        ([dict(p, alpha=np.inf) for p in GLOSSY], {}),
     ],
 )
 def test_proposal_rejects_bad_parameters(params, kwargs):
@@ -307,3 +309,7 @@ def test_render_argument_errors():
         render_sphere(material, object(), resolution=8)
     with pytest.raises(ValueError):
         AnalyticBRDF("ggx", GLOSSY[:1])
+    with pytest.raises(ValueError):
+        AnalyticBRDF("ggx", [dict(p, F0=np.nan) for p in GLOSSY])
+    with pytest.raises(ValueError):
+        render_sphere(material, SkyEnvironment(), resolution=8, sun_spp=-1)
