@@ -162,6 +162,13 @@ def load_material_inputs(data, *, fits: Iterable, idata: Iterable, summaries: It
 
 
 # ------------------------------------------------------------------- tables
+def _inside(value: float, lo: float, hi: float) -> str:
+    """``"yes"``/``"no"``: ``value`` in ``[lo, hi]``; ``""`` when it is not finite."""
+    if not np.isfinite(value):
+        return ""
+    return "yes" if lo <= value <= hi else "no"
+
+
 def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapping, *,
                     published: Mapping | None = None) -> pd.DataFrame:
     """One channel's parameters: ML, posterior summary, published value, diagnostics.
@@ -181,26 +188,31 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
     -------
     pandas.DataFrame
         One row per quantity of ``summary`` (parameters, noise, derived ``K``): ``ML``
-        (empty for derived quantities), ``median``, ``2.5%``, ``97.5%``, ``sd``; with
-        ``published``: ``published`` and ``in 95%``; then ``R-hat``, ``ESS bulk``,
-        ``ESS tail``, ``tau`` (steps; empty for derived quantities), and ``ok``
+        (``K`` from the ML ``alpha, p``), ``median``, ``2.5%``, ``97.5%``, ``sd``,
+        ``ML in 95%``; with ``published``: ``published`` and ``in 95%``; then ``R-hat``,
+        ``ESS bulk``, ``ESS tail``, ``tau`` (steps; empty for derived quantities), and ``ok``
         (R-hat and ESS within the thresholds met by a converged chain).
     """
     from sgdstat.posterior.diagnostics import ConvergenceCriteria
 
     crit = ConvergenceCriteria()
     d = diagnostics["diagnostics"]
-    params = fit_entry["params"]
+    params = dict(fit_entry["params"])
+    if "K" in summary.index and "alpha" in params and "p" in params:
+        from sgdstat.models.sgd import sgd_K
+
+        params["K"] = float(sgd_K(as_float(params["alpha"]), as_float(params["p"])))
     rows = []
     for name in summary.index:
         s = summary.loc[name]
-        row = {"parameter": name, "ML": as_float(params.get(name)), "median": s["median"],
-               "2.5%": s["eti95_low"], "97.5%": s["eti95_high"], "sd": s["sd"]}
+        ml = as_float(params.get(name))
+        row = {"parameter": name, "ML": ml, "median": s["median"],
+               "2.5%": s["eti95_low"], "97.5%": s["eti95_high"], "sd": s["sd"],
+               "ML in 95%": _inside(ml, s["eti95_low"], s["eti95_high"])}
         if published is not None:
             value = as_float(published.get(name))
             row["published"] = value
-            row["in 95%"] = ("" if not np.isfinite(value)
-                             else "yes" if s["eti95_low"] <= value <= s["eti95_high"] else "no")
+            row["in 95%"] = _inside(value, s["eti95_low"], s["eti95_high"])
         rhat = as_float(d["rhat"].get(name))
         bulk, tail = as_float(d["ess_bulk"].get(name)), as_float(d["ess_tail"].get(name))
         row.update({"R-hat": rhat, "ESS bulk": bulk, "ESS tail": tail,
@@ -471,7 +483,10 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
         "ML: maximum likelihood. Median and 2.5% / 97.5%: posterior median and 95% "
         "equal-tailed credible interval. R-hat (split, rank-normalised), bulk and tail "
         "ESS, tau (integrated autocorrelation time, steps). Red rows miss R-hat < 1.01 "
-        "or ESS >= 400. K is derived from alpha and p.")]
+        "or ESS >= 400. K is derived from alpha and p. 'ML in 95%' says whether the ML "
+        "point lies in the interval; with a weak prior it should, and many 'no' point to "
+        "a posterior centred away from the full-data likelihood (e.g. by the sampler's "
+        "subsample).")]
     for channel in CHANNELS:
         pub = None
         if published:

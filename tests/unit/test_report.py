@@ -26,6 +26,7 @@ from sgdstat.evaluate import evaluate_material, g1_band_theta, g1_posterior_refi
 from sgdstat.fit import FitResult, Likelihood
 from sgdstat.g1fit import theta_grid
 from sgdstat.merl_io import write_merl
+from sgdstat.models.sgd import sgd_K
 from sgdstat.pipeline import fit_material
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, diagnose
 from sgdstat.posterior.scale import scale_correction
@@ -70,11 +71,16 @@ def test_parameter_table_rows_and_flags():
          "eti95_low": [0.08, 0.0018, 0.028, 140.0], "eti95_high": [0.12, 0.0022, 0.032, 160.0]},
         index=pd.Index(["rho_d", "alpha", "sigma", "K"], name="parameter"))
     entry = {"params": {"rho_d": 0.11, "alpha": 0.0021, "sigma": 0.031}}
+    with_p = parameter_table({"params": {**entry["params"], "p": 0.7}}, summary,
+                             _diag(True)).set_index("parameter")
+    assert with_p.loc["K", "ML"] == pytest.approx(float(sgd_K(0.0021, 0.7)), rel=1e-12)
+    assert with_p.loc["K", "ML in 95%"] == "no"  # sgd_K(0.0021, 0.7) is far above 160
     t = parameter_table(entry, summary, _diag(False, rhat_alpha=1.05),
                         published={"rho_d": 0.2, "alpha": 0.002, "K": 155.0}).set_index(
         "parameter")
     assert t.loc["alpha", "2.5%"] == 0.0018 and t.loc["K", "97.5%"] == 160.0
-    assert t.loc["rho_d", "ML"] == 0.11 and math.isnan(t.loc["K", "ML"])
+    assert t.loc["rho_d", "ML"] == 0.11 and math.isnan(t.loc["K", "ML"])  # no p in the fit
+    assert list(t["ML in 95%"]) == ["yes", "yes", "yes", ""]
     assert t.loc["rho_d", "in 95%"] == "no" and t.loc["alpha", "in 95%"] == "yes"
     assert t.loc["sigma", "in 95%"] == ""  # not published
     assert t.loc["alpha", "R-hat"] == 1.05 and t.loc["alpha", "tau"] == 40.0
