@@ -38,6 +38,7 @@ __all__ = [
     "COMPARISON_METRICS",
     "HIGHER_IS_BETTER",
     "G1_TABLE_QUANTITIES",
+    "VS_PUBLISHED_COLUMNS",
     "TableInputs",
     "load_inputs",
     "params_table",
@@ -56,6 +57,14 @@ HIGHER_IS_BETTER = frozenset({"loglike"})
 
 G1_TABLE_QUANTITIES = ("lambda", "c", "k", "theta0", "max_err")
 """Quantities of :func:`g1_table` with ``_median``, ``_lo95``, ``_hi95`` columns."""
+
+VS_PUBLISHED_COLUMNS = (
+    "material", "channel", "parameter", "ml", "median", "lo95", "hi95", "published",
+    "in_eti95",
+    *(f"{who}_{m}" for m in (*METRIC_NAMES, "loglike") for who in ("ours", "published")),
+    "paper_error",
+)
+"""Columns of :func:`vs_published_table` (also of the empty table)."""
 
 
 @dataclass
@@ -347,7 +356,7 @@ def vs_published_table(inputs: TableInputs, materials: Iterable[str]) -> pd.Data
                     "lo95": lo, "hi95": hi, "published": value,
                     "in_eti95": bool(lo <= value <= hi), **shared,
                 })
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=list(VS_PUBLISHED_COLUMNS))
 
 
 def write_table(table: pd.DataFrame, path) -> tuple[Path, Path]:

@@ -17,7 +17,7 @@ import pytest
 from sgdstat.models.sgd import sgd_K
 from sgdstat.posterior.summary import TABLE_COLUMNS
 from sgdstat.reference import CHANNELS, SGD_PARAMS, published_params, published_sgd
-from sgdstat.tables import build_tables, load_inputs, write_table
+from sgdstat.tables import VS_PUBLISHED_COLUMNS, build_tables, load_inputs, write_table
 
 PUBLISHED = "green-plastic"  # in the published table
 PRIVATE = "my-sample"  # not in it
@@ -289,6 +289,12 @@ def test_vs_published(tree):
     # the red summary is shifted by +50%: the published values fall outside
     assert not t[t["channel"] == "red"]["in_eti95"].any()
     assert t[t["channel"] == "green"].set_index("parameter").loc["rho_d", "in_eti95"]
+
+
+def test_vs_published_without_published_materials_keeps_its_columns(tree):
+    inputs = load_inputs(**tree)
+    t = build_tables(inputs, [PRIVATE], MODELS)["vs_published"]
+    assert t.empty and list(t.columns) == list(VS_PUBLISHED_COLUMNS)
 
 
 def test_write_table_csv_and_latex(tree, tmp_path):
