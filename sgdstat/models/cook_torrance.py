@@ -2,8 +2,8 @@
 
 Bagher et al. (2012), supplemental, "The reflectance function"::
 
-    rho(i, o) = rho_d / pi
-              + rho_s / pi * F(theta_d) D(theta_h) G1(theta_i) G1(theta_o) / (cos theta_i cos theta_o)
+    rho(i, o) = rho_d / pi + rho_s / pi * F(theta_d) D(theta_h) G(i, o) / (cos theta_i cos theta_o)
+    G(i, o)   = G1(theta_i) G1(theta_o)
 
 with the seed Fresnel term :func:`~sgdstat.models.fresnel.fresnel` and ``D``, ``G1`` of
 a :class:`~sgdstat.models.distributions.Distribution`. Angles are the Rusinkiewicz

@@ -62,7 +62,9 @@ class Distribution:
         """
         missing = [k for k in self.lobe_names if k not in params]
         if missing:
-            raise KeyError(f"{self.name} needs parameters {list(self.lobe_names)}; missing {missing}")
+            raise KeyError(
+                f"{self.name} needs parameters {list(self.lobe_names)}; missing {missing}"
+            )
         return tuple(params[k] for k in self.lobe_names)
 
     def D(self, theta_m, params: Mapping[str, Any], *, xp=NUMPY):
@@ -184,5 +186,7 @@ def get_distribution(name) -> Distribution:
         return name
     key = str(name).lower()
     if key not in DISTRIBUTIONS:
-        raise ValueError(f"unknown distribution {name!r}; valid names: {', '.join(sorted(DISTRIBUTIONS))}")
+        raise ValueError(
+            f"unknown distribution {name!r}; valid names: {', '.join(sorted(DISTRIBUTIONS))}"
+        )
     return DISTRIBUTIONS[key]

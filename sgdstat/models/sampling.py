@@ -121,7 +121,14 @@ def _view(v):
 
 
 def sample_directions(
-    model, params: Mapping[str, float], v, n: int, rng, *, proposal: str = "seed", weights: str = "mixture"
+    model,
+    params: Mapping[str, float],
+    v,
+    n: int,
+    rng,
+    *,
+    proposal: str = "seed",
+    weights: str = "mixture",
 ):
     """Draw directions and their importance weights for a fixed direction ``v``.
 
@@ -203,7 +210,14 @@ def sample_directions(
 
 
 def directional_albedo(
-    model, params: Mapping[str, float], theta_o: float, n: int, rng, *, proposal="seed", weights="mixture"
+    model,
+    params: Mapping[str, float],
+    theta_o: float,
+    n: int,
+    rng,
+    *,
+    proposal="seed",
+    weights="mixture",
 ):
     """Directional albedo ``a(theta_o) = int f(w, o) cos theta_w dw`` by importance sampling.
 
@@ -231,7 +245,14 @@ def directional_albedo(
 
 
 def integrated_illumination(
-    model, params: Mapping[str, float], wo, lighting: Callable[[np.ndarray], np.ndarray], n: int, rng, *, weights="mixture"
+    model,
+    params: Mapping[str, float],
+    wo,
+    lighting: Callable[[np.ndarray], np.ndarray],
+    n: int,
+    rng,
+    *,
+    weights="mixture",
 ):
     """Reflected radiance ``I(o) = (1/N) sum_k w_k L(i_k)`` (seed, last equation).
 

@@ -10,7 +10,10 @@ from sgdstat.models.beckmann import beckmann_D, beckmann_G1, beckmann_lambda
 from sgdstat.models.ggx import ggx_D, ggx_G1, ggx_lambda
 
 ROUGHNESS = [1e-3, 1e-2, 0.1, 0.3, 0.7, 1.0, 1.5, 2.0]
-MODELS = {"beckmann": (beckmann_D, beckmann_lambda, beckmann_G1), "ggx": (ggx_D, ggx_lambda, ggx_G1)}
+MODELS = {
+    "beckmann": (beckmann_D, beckmann_lambda, beckmann_G1),
+    "ggx": (ggx_D, ggx_lambda, ggx_G1),
+}
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -37,7 +40,12 @@ def test_normalisation_in_theta(name, r):
     s = np.arctan(r)
     pts = [p for p in (s / 10, s, 3 * s, 10 * s) if p < np.pi / 2]
     val = integrate.quad(
-        lambda t: 2 * np.pi * D(t, r) * np.cos(t) * np.sin(t), 0, np.pi / 2, points=pts, epsabs=1e-13, limit=400
+        lambda t: 2 * np.pi * D(t, r) * np.cos(t) * np.sin(t),
+        0,
+        np.pi / 2,
+        points=pts,
+        epsabs=1e-13,
+        limit=400,
     )[0]
     assert val == pytest.approx(1.0, abs=1e-6)
 
@@ -63,7 +71,9 @@ def _lambda_numeric(D, r, theta):
     t = np.tan(theta)
     lo = 1 / t
     g = lambda u: (lo + r * u) * t - 1  # noqa: E731  (s = cot theta + r u)
-    return integrate.quad(lambda u: g(u) * p2(lo + r * u) * r, 0, np.inf, epsabs=1e-14, epsrel=1e-11, limit=200)[0]
+    return integrate.quad(
+        lambda u: g(u) * p2(lo + r * u) * r, 0, np.inf, epsabs=1e-14, epsrel=1e-11, limit=200
+    )[0]
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -82,7 +92,9 @@ def test_beckmann_lambda_at_known_point():
     from scipy.special import erfc
 
     m, th = 0.5, np.arctan(2.0)
-    assert beckmann_lambda(th, m) == pytest.approx((np.exp(-1) / np.sqrt(np.pi) - erfc(1.0)) / 2, rel=1e-13)
+    assert beckmann_lambda(th, m) == pytest.approx(
+        (np.exp(-1) / np.sqrt(np.pi) - erfc(1.0)) / 2, rel=1e-13
+    )
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -119,5 +131,9 @@ def test_casadi_matches_numpy_and_fd(name):
     np.testing.assert_allclose(vd, D(thetas, rs), rtol=1e-12)
     np.testing.assert_allclose(vg, G1(thetas, rs), rtol=1e-12)
     h = 1e-6 * rs
-    np.testing.assert_allclose(jd, (D(thetas, rs + h) - D(thetas, rs - h)) / (2 * h), rtol=1e-6, atol=1e-9)
-    np.testing.assert_allclose(jg, (G1(thetas, rs + h) - G1(thetas, rs - h)) / (2 * h), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(
+        jd, (D(thetas, rs + h) - D(thetas, rs - h)) / (2 * h), rtol=1e-6, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        jg, (G1(thetas, rs + h) - G1(thetas, rs - h)) / (2 * h), rtol=1e-6, atol=1e-9
+    )

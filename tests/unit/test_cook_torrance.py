@@ -7,19 +7,26 @@ import numpy as np
 import pytest
 
 from sgdstat.backend import CASADI
-from sgdstat.geometry import dirs_from_half_diff
 from sgdstat.models.cook_torrance import brdf, brdf_dirs, diffuse, specular, visible
 from sgdstat.models.distributions import BECKMANN, GGX, SGD, get_distribution
 from sgdstat.models.fresnel import fresnel
 
-HAVE_SGD = all(importlib.util.find_spec(m) is not None for m in ("sgdstat.models.sgd", "sgdstat.models.sgd_table"))
+HAVE_SGD = all(
+    importlib.util.find_spec(m) is not None
+    for m in ("sgdstat.models.sgd", "sgdstat.models.sgd_table")
+)
 MODELS = ["beckmann", "ggx"] + (["sgd"] if HAVE_SGD else [])
 
 
 def _random_params(model, rng, n):
     """Random parameter columns of shape (n,) inside the published ranges."""
     F0 = rng.uniform(0, 1, n)
-    p = dict(rho_d=rng.uniform(0, 1, n), rho_s=rng.uniform(0.01, 2, n), F0=F0, F1=F0 - rng.uniform(0, 1, n))
+    p = dict(
+        rho_d=rng.uniform(0, 1, n),
+        rho_s=rng.uniform(0.01, 2, n),
+        F0=F0,
+        F1=F0 - rng.uniform(0, 1, n),
+    )
     if model == "beckmann":
         p["m"] = rng.uniform(0.02, 1.0, n)
     elif model == "ggx":
@@ -32,7 +39,11 @@ def _random_params(model, rng, n):
 
 def _random_angles(rng, n):
     # MERL-like density: theta_h concentrated near the specular peak
-    return (rng.uniform(0, 1, n) ** 2 * np.pi / 2, rng.uniform(0, np.pi / 2, n), rng.uniform(0, np.pi, n))
+    return (
+        rng.uniform(0, 1, n) ** 2 * np.pi / 2,
+        rng.uniform(0, np.pi / 2, n),
+        rng.uniform(0, np.pi, n),
+    )
 
 
 def _upper(rng, n):
@@ -59,7 +70,9 @@ def test_reciprocity(model):
     n = 2000
     wi, wo = _upper(rng, n), _upper(rng, n)
     p = {k: v[0] for k, v in _random_params(model, rng, 1).items()}
-    np.testing.assert_allclose(brdf_dirs(model, p, wi, wo), brdf_dirs(model, p, wo, wi), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(
+        brdf_dirs(model, p, wi, wo), brdf_dirs(model, p, wo, wi), rtol=1e-12, atol=0
+    )
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -71,9 +84,11 @@ def test_matches_formula_from_directions(model):
     p = {k: v[0] for k, v in _random_params(model, rng, 1).items()}
     dist = get_distribution(model)
     h = (wi + wo) / np.linalg.norm(wi + wo, axis=1, keepdims=True)
-    ref = p["rho_d"] / np.pi + p["rho_s"] / np.pi * fresnel(np.sum(wi * h, 1), p["F0"], p["F1"]) * dist.D(
-        np.arccos(h[:, 2]), p
-    ) * dist.G1(np.arccos(wi[:, 2]), p) * dist.G1(np.arccos(wo[:, 2]), p) / (wi[:, 2] * wo[:, 2])
+    ref = p["rho_d"] / np.pi + p["rho_s"] / np.pi * fresnel(
+        np.sum(wi * h, 1), p["F0"], p["F1"]
+    ) * dist.D(np.arccos(h[:, 2]), p) * dist.G1(np.arccos(wi[:, 2]), p) * dist.G1(
+        np.arccos(wo[:, 2]), p
+    ) / (wi[:, 2] * wo[:, 2])
     np.testing.assert_allclose(brdf_dirs(model, p, wi, wo), ref, rtol=1e-9)
 
 
@@ -99,7 +114,9 @@ def test_walker_broadcasting(model):
     batched = brdf(model, {k: v[:, None] for k, v in cols.items()}, *ang)
     assert batched.shape == (4, 50)
     for w in range(4):
-        np.testing.assert_allclose(batched[w], brdf(model, {k: v[w] for k, v in cols.items()}, *ang), rtol=1e-15)
+        np.testing.assert_allclose(
+            batched[w], brdf(model, {k: v[w] for k, v in cols.items()}, *ang), rtol=1e-15
+        )
 
 
 def _symbolic(model):
@@ -176,7 +193,7 @@ def test_casadi_gradient_matches_finite_differences(model, seed, numeric_angle_f
     for j, name in enumerate(dist.param_names):
         h = 1e-6 * max(abs(p0[j]), 1e-3)
 
-        def at(delta):
+        def at(delta, name=name, j=j):
             q = dict(p)
             q[name] = p0[j] + delta
             return brdf(model, q, *ang)
@@ -185,5 +202,8 @@ def test_casadi_gradient_matches_finite_differences(model, seed, numeric_angle_f
         # tolerance: 1e-6 relative plus the rounding floor of the difference quotient
         noise = 100 * np.finfo(float).eps * np.abs(brdf(model, p, *ang)) / h
         err = np.abs(J[j] - fd)
-        assert np.all(err[vis] <= 1e-6 * np.abs(fd[vis]) + noise[vis]), (name, np.max(err - 1e-6 * np.abs(fd)))
+        assert np.all(err[vis] <= 1e-6 * np.abs(fd[vis]) + noise[vis]), (
+            name,
+            np.max(err - 1e-6 * np.abs(fd)),
+        )
         assert np.all(J[j][~vis] == 0), name

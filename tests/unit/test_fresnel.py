@@ -18,7 +18,9 @@ def test_matches_binomial_expansion():
     c = rng.uniform(0, 1, 1000)
     F0, F1 = rng.uniform(0, 1, 1000), rng.uniform(-1, 1, 1000)
     poly = 1 - 5 * c + 10 * c**2 - 10 * c**3 + 5 * c**4 - c**5
-    np.testing.assert_allclose(fresnel(c, F0, F1), F0 + (1 - F0) * poly - F1 * c, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(
+        fresnel(c, F0, F1), F0 + (1 - F0) * poly - F1 * c, rtol=0, atol=1e-13
+    )
 
 
 def test_broadcasting():

@@ -21,14 +21,18 @@ def test_top_level_exports():
 
 
 def test_theta0_reproduces_published_column(g1_table):
-    t0 = g1_theta0(g1_table["lambda"].to_numpy(), g1_table["c"].to_numpy(), g1_table["k"].to_numpy())
+    t0 = g1_theta0(
+        g1_table["lambda"].to_numpy(), g1_table["c"].to_numpy(), g1_table["k"].to_numpy()
+    )
     assert t0.shape == (300,)
     np.testing.assert_allclose(t0, g1_table["theta0"].to_numpy(), rtol=0, atol=2e-5)
 
 
 def test_theta0_log_c_keyword_matches_c(g1_table):
     lam, c, k = (g1_table[n].to_numpy() for n in ("lambda", "c", "k"))
-    np.testing.assert_allclose(g1_theta0(lam, k=k, log_c=np.log(c)), g1_theta0(lam, c, k), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        g1_theta0(lam, k=k, log_c=np.log(c)), g1_theta0(lam, c, k), rtol=0, atol=1e-15
+    )
 
 
 def test_theta0_matches_direct_formula_where_representable():
@@ -48,8 +52,12 @@ def test_piecewise_definition_against_direct_formula():
     lam, c, k = 1.7, 5.0, 3.0
     t0 = g1_theta0(lam, c, k)
     theta = np.linspace(0, np.pi / 2, 2001)
-    direct = np.where(theta <= t0, 1.0, 1 + lam * (1 - np.exp(c * np.clip(theta - t0, 0, None) ** k)))
-    np.testing.assert_allclose(g1_approx(theta, lam, c, k), np.clip(direct, 0, 1), rtol=0, atol=1e-13)
+    direct = np.where(
+        theta <= t0, 1.0, 1 + lam * (1 - np.exp(c * np.clip(theta - t0, 0, None) ** k))
+    )
+    np.testing.assert_allclose(
+        g1_approx(theta, lam, c, k), np.clip(direct, 0, 1), rtol=0, atol=1e-13
+    )
 
 
 def test_reaches_zero_at_horizon_and_stays_in_unit_interval(g1_table):
@@ -90,9 +98,11 @@ def test_casadi_matches_numpy_and_gradient_matches_fd(g1_table):
             theta = t0 + np.exp((np.log(u) - p[1]) / p[2])
             val, grad = f(theta, *p)
             assert float(val) == pytest.approx(target, abs=1e-9)
-            assert float(val) == pytest.approx(g1_approx(theta, p[0], k=p[2], log_c=p[1]), rel=1e-12, abs=1e-15)
+            assert float(val) == pytest.approx(
+                g1_approx(theta, p[0], k=p[2], log_c=p[1]), rel=1e-12, abs=1e-15
+            )
             for j in range(3):
-                fd = _richardson(lambda q: g1_approx(theta, q[0], k=q[2], log_c=q[1]), p, j)
+                fd = _richardson(lambda q, t=theta: g1_approx(t, q[0], k=q[2], log_c=q[1]), p, j)
                 assert float(grad[j]) == pytest.approx(fd, rel=1e-6, abs=1e-9)
 
 

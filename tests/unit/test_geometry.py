@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 from sgdstat.backend import CASADI
-from sgdstat.geometry import cos_theta_io, dirs_from_half_diff, half_diff_from_dirs, spherical_to_dir
+from sgdstat.geometry import (
+    cos_theta_io,
+    dirs_from_half_diff,
+    half_diff_from_dirs,
+    spherical_to_dir,
+)
 
 
 def _random_upper(rng, n):

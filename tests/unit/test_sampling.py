@@ -19,7 +19,10 @@ from sgdstat.models.sampling import (
 )
 from sgdstat.reference import published_sgd
 
-HAVE_SGD = all(importlib.util.find_spec(m) is not None for m in ("sgdstat.models.sgd", "sgdstat.models.sgd_table"))
+HAVE_SGD = all(
+    importlib.util.find_spec(m) is not None
+    for m in ("sgdstat.models.sgd", "sgdstat.models.sgd_table")
+)
 
 
 def _max_p_row():
@@ -46,8 +49,11 @@ if HAVE_SGD:
         ("sgd", _max_p_row(), 1.0, False, True),
     ]
 IDS = [f"{c[0]}-{i}" for i, c in enumerate(CASES)]
-ALL = [pytest.param(*c[:4], id=i, marks=[pytest.mark.slow] if c[4] else []) for i, c in zip(IDS, CASES)]
-PEAKED = [pytest.param(*c[:3], id=i) for i, c in zip(IDS, CASES) if c[3]]
+ALL = [
+    pytest.param(*c[:4], id=i, marks=[pytest.mark.slow] if c[4] else [])
+    for i, c in zip(IDS, CASES, strict=True)
+]
+PEAKED = [pytest.param(*c[:3], id=i) for i, c in zip(IDS, CASES, strict=True) if c[3]]
 
 
 def _gl_panels(a, b, panels, order=8):
@@ -75,9 +81,11 @@ def _specular_albedo_quadrature(model, params, theta_o, lighting=None):
         dth = r / (1 - s) ** 2 / (1 + (r * tau) ** 2)
         c_kink = -o[2] * np.cos(2 * th) / (o[0] * np.sin(2 * th)) if th > 0 else np.inf
         cuts = [0.0] + ([float(np.arccos(c_kink))] if abs(c_kink) < 1 else []) + [np.pi]
-        nodes = [_gl_panels(a, b, 32) for a, b in zip(cuts[:-1], cuts[1:])]
+        nodes = [_gl_panels(a, b, 32) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
         phi, wphi = np.concatenate([x for x, _ in nodes]), np.concatenate([w for _, w in nodes])
-        h = np.stack([np.sin(th) * np.cos(phi), np.sin(th) * np.sin(phi), np.full_like(phi, np.cos(th))], -1)
+        h = np.stack(
+            [np.sin(th) * np.cos(phi), np.sin(th) * np.sin(phi), np.full_like(phi, np.cos(th))], -1
+        )
         oh = h @ o
         i = 2 * oh[:, None] * h - o
         ok = (oh > 0) & (i[:, 2] > 0)
@@ -113,14 +121,18 @@ def test_albedo_agrees_with_quadrature(model, params, theta_o, peaked, quadratur
     est = directional_albedo(model, params, theta_o, 10**6, np.random.default_rng(100))
     assert qerr < 0.1 * est.stderr
     assert abs(est.value - ref) <= 4 * est.stderr, (est, ref)
-    comp = directional_albedo(model, params, theta_o, 2 * 10**5, np.random.default_rng(102), weights="component")
+    comp = directional_albedo(
+        model, params, theta_o, 2 * 10**5, np.random.default_rng(102), weights="component"
+    )
     assert abs(comp.value - ref) <= 4 * comp.stderr, (comp, ref)
 
 
 @pytest.mark.parametrize("model,params,theta_o", PEAKED)
 def test_variance_lower_than_uniform(model, params, theta_o):
     est = directional_albedo(model, params, theta_o, 10**5, np.random.default_rng(103))
-    uni = directional_albedo(model, params, theta_o, 10**5, np.random.default_rng(101), proposal="uniform")
+    uni = directional_albedo(
+        model, params, theta_o, 10**5, np.random.default_rng(101), proposal="uniform"
+    )
     assert est.stderr < uni.stderr
 
 
@@ -134,7 +146,10 @@ def test_ggx_normals_follow_returned_pdf():
     edges[-1] = np.pi / 2
     # expected bin masses: quadrature of D_GGX cos theta_m over each theta bin
     probs = np.array(
-        [integrate.quad(lambda t: 2 * np.pi * ggx_D(t, r) * np.cos(t) * np.sin(t), a, b)[0] for a, b in zip(edges[:-1], edges[1:])]
+        [
+            integrate.quad(lambda t: 2 * np.pi * ggx_D(t, r) * np.cos(t) * np.sin(t), a, b)[0]
+            for a, b in zip(edges[:-1], edges[1:], strict=True)
+        ]
     )
     assert probs.sum() == pytest.approx(1.0, abs=1e-9)
     counts = np.histogram(theta, edges)[0]
@@ -179,11 +194,15 @@ def test_integrated_illumination_constant_light_is_albedo():
     th = 0.7
     wo = [np.sin(th), 0.0, np.cos(th)]
     a = directional_albedo("ggx", p, th, 10_000, np.random.default_rng(9))
-    i = integrated_illumination("ggx", p, wo, lambda d: np.full(len(d), 2.5), 10_000, np.random.default_rng(9))
+    i = integrated_illumination(
+        "ggx", p, wo, lambda d: np.full(len(d), 2.5), 10_000, np.random.default_rng(9)
+    )
     assert i.value == pytest.approx(2.5 * a.value, rel=1e-12)
 
 
-@pytest.mark.parametrize("model,params", [CASES[0][:2], CASES[3][:2]], ids=["beckmann", "ggx-rough"])
+@pytest.mark.parametrize(
+    "model,params", [CASES[0][:2], CASES[3][:2]], ids=["beckmann", "ggx-rough"]
+)
 def test_integrated_illumination_agrees_with_quadrature(model, params):
     """Lighting L(i) = 1 + 3 i_x^2 (smooth, non-constant)."""
     light = lambda d: 1 + 3 * d[:, 0] ** 2  # noqa: E731

@@ -1,0 +1,426 @@
+"""Cook-Torrance rho over the full MERL grid: NumPy vs compiled CasADi, ns per sample.
+
+Run: ``python benchmarks/bench_brdf.py`` (one thread; ``--repeat``, ``--models``).
+
+Grid: the MERL valid set, ``theta_h = (i/90)**2 pi/2``, ``theta_d = j pi/180``,
+``phi_d = k pi/180`` (i, j < 90, k < 180) with ``cos theta_i > 0`` and
+``cos theta_o > 0`` (about 1.1 million samples).
+
+Timed paths, each the best of ``--repeat`` runs, in ns per sample:
+
+* ``numpy rho``: :func:`sgdstat.models.cook_torrance.brdf` with ``xp=NUMPY``;
+  ``numpy rho+grad``: the same plus forward differences (``npar + 1`` evaluations).
+* ``casadi rho`` / ``casadi rho+grad``: a compiled kernel built from the same formula.
+  The formula is traced once with symbolic angles and parameters
+  (``brdf(..., xp=CASADI)``). ``casadi.extract_parametric`` splits off every
+  sub-expression of the angles only ("features", evaluated once per data set, not
+  timed, as in a fit) and every sub-expression of the parameters only (e.g. the SGD
+  normalisation K, evaluated once per call with its Jacobian and chained by hand).
+  The per-sample remainder and its Jacobian are generated as C (``CodeGenerator``),
+  compiled with gcc ``-O3 -march=native -ffp-contract=off`` (no FMA contraction: with
+  it the sign of ``cos theta_i ~ 1e-17`` at a few grazing bins differs from NumPy's)
+  and run by a small C loop over the samples (``ctypes``; inputs and outputs are NumPy
+  memory, shared inputs are not replicated, unlike ``Function.map``'s ``reduce_in``).
+  The gradient path returns rho and the full Jacobian ``d rho / d params`` (n x npar).
+  For SGD the table G1 (:mod:`sgdstat.models.sgd_table`) needs numeric angles: the
+  traced formula gets a placeholder symbol per G1 factor, replaced in the kernel by
+  ``b . c[rows]`` (the 4 design weights of the sample and the coefficients they select,
+  gathered by the loop) with ``c(alpha, p)`` and its Jacobian from the table's CasADi
+  coefficient function, once per call.
+
+Each compiled path is checked against NumPy (values, relative) and its Jacobian
+against central differences of the NumPy path on a subset; the discrepancies are
+printed next to the timings.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import ctypes  # noqa: E402
+import subprocess  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sgdstat.backend import CASADI  # noqa: E402
+from sgdstat.geometry import cos_theta_io  # noqa: E402
+from sgdstat.models.cook_torrance import brdf  # noqa: E402
+from sgdstat.models.distributions import Distribution, get_distribution  # noqa: E402
+
+__all__ = ["merl_grid", "CompiledBRDF", "main"]
+
+_TABLE_NNZ = 4  # non-zeros per design row of the cubic B-spline G1 table
+
+PARAMS = {
+    "beckmann": dict(rho_d=0.12, rho_s=0.45, m=0.15, F0=0.6, F1=0.1),
+    "ggx": dict(rho_d=0.12, rho_s=0.45, alpha=0.15, F0=0.6, F1=0.1),
+    "sgd": dict(rho_d=0.12, rho_s=0.45, alpha=0.05, p=0.8, F0=0.6, F1=0.1),
+}
+
+
+def merl_grid():
+    """Rusinkiewicz angles of the MERL bins with both cosines positive.
+
+    Returns
+    -------
+    theta_h, theta_d, phi_d : ndarray, shape (n,)
+        Radians, n about 1.1 million.
+    """
+    i, j, k = np.meshgrid(np.arange(90), np.arange(90), np.arange(180), indexing="ij")
+    th = ((i / 90.0) ** 2 * (np.pi / 2)).ravel()
+    td = (j * np.pi / 180).ravel()
+    pd = (k * np.pi / 180).ravel()
+    ci, co = cos_theta_io(th, td, pd)
+    keep = (ci > 0) & (co > 0)
+    return th[keep], td[keep], pd[keep]
+
+
+class _DeferredG1(Distribution):
+    """A distribution whose G1 returns a fresh symbol and records the angle it was asked for."""
+
+    def __init__(self, base: Distribution):
+        self.base = base
+        self.name, self.lobe_names = base.name, base.lobe_names
+        self.roughness_name = base.roughness_name
+        self.calls: list[tuple[ca.SX, ca.SX]] = []
+
+    def _D(self, theta_m, *lobe, xp):
+        return self.base._D(theta_m, *lobe, xp=xp)
+
+    def _G1(self, theta, *lobe, xp):
+        g = ca.SX.sym(f"g1_{len(self.calls)}")
+        self.calls.append((theta, g))
+        return g
+
+
+_DRIVER_C = r"""
+#define SGDSTAT_MAXARG 64
+typedef int (*sgdstat_kernel)(const double**, double**, long long int*, double*, int);
+
+/* Evaluate kernel f on n samples. Input j is src[j] + i*stride[j] (stride 0: shared by all
+   samples) or, when gather[j] >= 0, the K values src[j][rows[gather[j]][i*K + k]]. */
+int sgdstat_drive(sgdstat_kernel f, long long int n, int n_in, const double** src,
+                  const long long int* stride, const int* gather, const long long int** rows,
+                  int K, int n_out, double** dst, const long long int* ostride,
+                  long long int* iw, double* w) {
+  const double* arg[SGDSTAT_MAXARG];
+  double* res[SGDSTAT_MAXARG];
+  double gbuf[SGDSTAT_MAXARG][8];
+  long long int i;
+  int j, k;
+  if (n_in > SGDSTAT_MAXARG || n_out > SGDSTAT_MAXARG || K > 8) return 2;
+  for (i = 0; i < n; ++i) {
+    for (j = 0; j < n_in; ++j) {
+      if (gather[j] < 0) {
+        arg[j] = src[j] + i * stride[j];
+      } else {
+        const long long int* r = rows[gather[j]] + i * K;
+        for (k = 0; k < K; ++k) gbuf[j][k] = src[j][r[k]];
+        arg[j] = gbuf[j];
+      }
+    }
+    for (j = 0; j < n_out; ++j) res[j] = dst[j] + i * ostride[j];
+    if (f(arg, res, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+"""
+
+
+class _Kernel:
+    """A generated CasADi kernel called per sample by the C driver loop (no copies)."""
+
+    def __init__(self, lib, fun: ca.Function):
+        self.lib, self.name = lib, fun.name()
+        self.fn = ctypes.cast(getattr(lib, self.name), ctypes.c_void_p)
+        sz = [ctypes.c_longlong() for _ in range(4)]
+        getattr(lib, f"{self.name}_work")(*(ctypes.byref(x) for x in sz))
+        if sz[0].value > 64 or sz[1].value > 64:
+            raise RuntimeError(f"{self.name}: too many arguments for the driver")
+        self.iw = np.zeros(max(1, sz[2].value), dtype=np.int64)
+        self.w = np.zeros(max(1, sz[3].value))
+        self.sizes_in = [fun.nnz_in(j) for j in range(fun.n_in())]
+        self.sizes_out = [fun.nnz_out(j) for j in range(fun.n_out())]
+
+    def bind(self, n, inputs, outputs, rows=(), K=0):
+        """Prepare a call; ``inputs[j]`` is ``(array, "sample" | "shared" | ("gather", r))``."""
+        n_in, n_out = len(inputs), len(outputs)
+        src = (ctypes.c_void_p * n_in)()
+        stride = (ctypes.c_longlong * n_in)()
+        gather = (ctypes.c_int * n_in)()
+        for j, (arr, how) in enumerate(inputs):
+            src[j] = arr.ctypes.data
+            stride[j] = self.sizes_in[j] if how == "sample" else 0
+            gather[j] = how[1] if isinstance(how, tuple) else -1
+        dst = (ctypes.c_void_p * n_out)(*(o.ctypes.data for o in outputs))
+        ostride = (ctypes.c_longlong * n_out)(*self.sizes_out)
+        rws = (ctypes.c_void_p * max(1, len(rows)))(*(r.ctypes.data for r in rows))
+        keep = (inputs, outputs, rows, src, stride, gather, dst, ostride, rws)
+        drive, fn = self.lib.sgdstat_drive, self.fn
+        iw, w = self.iw.ctypes.data, self.w.ctypes.data
+        args = (fn, ctypes.c_longlong(n), n_in, src, stride, gather, rws, K, n_out, dst, ostride)
+
+        def run():
+            if drive(*args, ctypes.c_void_p(iw), ctypes.c_void_p(w)):
+                raise RuntimeError(f"{self.name} failed")
+            return keep
+
+        return run
+
+
+class CompiledBRDF:
+    """Compiled rho and Jacobian of one model on fixed numeric angles.
+
+    Parameters
+    ----------
+    model : str
+        ``"beckmann"``, ``"ggx"`` or ``"sgd"``.
+    theta_h, theta_d, phi_d : ndarray, shape (n,)
+        Data angles, radians.
+    workdir : str
+        Folder for the generated C file and shared library.
+
+    Notes
+    -----
+    Per sample the kernel reads its angle-only features (and, for SGD, the table
+    design weights and the 4 coefficients they select); per evaluation the
+    parameter-only sub-expressions ``q(params)`` and their Jacobian are computed once.
+    """
+
+    def __init__(self, model, theta_h, theta_d, phi_d, *, workdir):
+        dist = get_distribution(model)
+        self.names = dist.param_names
+        self.n = n = theta_h.size
+        npar = len(self.names)
+        sym = {k: ca.SX.sym(k) for k in self.names}
+        pv = ca.vertcat(*(sym[k] for k in self.names))
+        ang = ca.SX.sym("ang", 3)
+        traced = _DeferredG1(dist) if dist.name == "sgd" else dist
+        expr = brdf(traced, sym, ang[0], ang[1], ang[2], xp=CASADI)
+        calls = getattr(traced, "calls", [])
+        # angle-only sub-expressions: computed once per data set
+        expr, wsyms, wexprs = ca.extract_parametric(expr, ang)
+        w = ca.vertcat(*wsyms)
+        self.n_features = w.numel()
+        feat = ca.Function("feat", [ang], [ca.vertcat(*wexprs, *(t for t, _ in calls))])
+        # parameter-only sub-expressions: once per evaluation, chained by hand
+        (expr,), qsyms, qexprs = ca.extract_parametric([expr], pv)
+        q = ca.vertcat(*qsyms) if qsyms else ca.SX(0, 1)
+        self.n_param_only = q.numel()
+        qx = ca.vertcat(*qexprs) if qexprs else ca.SX(0, 1)
+        dq = ca.SX.sym("dq", q.numel(), npar)
+        pre = ca.Function("pre", [pv], [qx, ca.jacobian(qx, pv)])
+
+        # table G1 factors: g_k = b_k . c[rows_k], b_k the design weights of sample k
+        K = _TABLE_NNZ
+        b = [ca.SX.sym(f"b{k}", K) for k in range(len(calls))]
+        cs = [[ca.SX.sym(f"c{k}_{j}", K) for j in range(3)] for k in range(len(calls))]
+        g = ca.vertcat(*(s for _, s in calls)) if calls else ca.SX(0, 1)
+        jac = ca.jacobian(expr, pv) + ca.mtimes(ca.jacobian(expr, q), dq)
+        if calls:
+            ia, ip = self.names.index("alpha"), self.names.index("p")
+            de_dg = ca.jacobian(expr, g)
+            for k in range(len(calls)):
+                jac[ia] += de_dg[k] * ca.dot(b[k], cs[k][1])
+                jac[ip] += de_dg[k] * ca.dot(b[k], cs[k][2])
+            g_val = ca.vertcat(*(ca.dot(b[k], cs[k][0]) for k in range(len(calls))))
+            expr, jac = (ca.substitute(e, g, g_val) for e in (expr, jac))
+        val_in = [w, *(v for k in range(len(calls)) for v in (b[k], cs[k][0])), q, pv]
+        jac_in = [w, *(v for k in range(len(calls)) for v in (b[k], *cs[k])), q, dq, pv]
+        kern = ca.Function("rho_k", val_in, [expr])
+        kern_j = ca.Function("rho_kj", jac_in, [expr, jac])
+        lib = ctypes.CDLL(self._compile([feat, pre, kern, kern_j], workdir, model))
+        lib.sgdstat_drive.restype = ctypes.c_int
+        pre_ext = ca.external("pre", os.path.join(workdir, f"{model}.so"))
+
+        angles = np.ascontiguousarray(np.stack([theta_h, theta_d, phi_d], axis=1))
+        out = np.empty((n, self.n_features + len(calls)))
+        _Kernel(lib, feat).bind(n, [(angles, "sample")], [out])()
+        self.features = np.ascontiguousarray(out[:, : self.n_features])
+        self.params = np.zeros(npar)
+        self.q = np.zeros(q.numel())
+        self.dq = np.zeros((npar, q.numel()))  # C order = column-major (nq, npar)
+        self.rho = np.empty(n)
+        self.jac = np.empty((n, npar))  # C order = column-major (npar, n) per sample
+        self._pre = pre_ext
+
+        tab_val, tab_jac, rows = [], [], []
+        self._coef = None
+        if calls:
+            from sgdstat.models.sgd_table import get_table
+
+            table = get_table()
+            a_, p_ = ca.SX.sym("a"), ca.SX.sym("p")
+            cvec = table.coefficients(a_, p_, xp=CASADI)
+            self._coef = ca.Function(
+                "coef", [a_, p_], [cvec, *ca.horzsplit(ca.jacobian(cvec, ca.vertcat(a_, p_)))]
+            )
+            self._ia, self._ip = ia, ip
+            self.coef = [np.zeros(table.n_u) for _ in range(3)]
+            self.weights = []
+            for k in range(len(calls)):
+                cols, wts = _padded_rows(table.design(out[:, self.n_features + k]), K)
+                rows.append(np.ascontiguousarray(cols))
+                self.weights.append(np.ascontiguousarray(wts))
+                tab_val += [(self.weights[k], "sample"), (self.coef[0], ("gather", k))]
+                tab_jac += [(self.weights[k], "sample")]
+                tab_jac += [(self.coef[j], ("gather", k)) for j in range(3)]
+        shared = [(self.q, "shared"), (self.params, "shared")]
+        feats = [(self.features, "sample")]
+        self._rho = _Kernel(lib, kern).bind(n, feats + tab_val + shared, [self.rho], rows, K)
+        jac_inputs = (
+            feats + tab_jac + [(self.q, "shared"), (self.dq, "shared"), (self.params, "shared")]
+        )
+        self._rho_jac = _Kernel(lib, kern_j).bind(n, jac_inputs, [self.rho, self.jac], rows, K)
+
+    @staticmethod
+    def _compile(functions, workdir, stem):
+        cg = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
+        for f in functions:
+            cg.add(f)
+        cg.generate(workdir + os.sep)
+        src = os.path.join(workdir, f"{stem}.c")
+        with open(src, "a") as fh:
+            fh.write(_DRIVER_C)
+        lib = os.path.join(workdir, f"{stem}.so")
+        flags = ["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"]
+        subprocess.check_call(["gcc", *flags, src, "-o", lib, "-lm"])
+        return lib
+
+    def _prepare(self, params, jacobian):
+        self.params[:] = [params[k] for k in self.names]
+        qv, dqv = self._pre(self.params)
+        self.q[:] = np.asarray(qv).ravel()
+        if jacobian:
+            self.dq[:] = np.asarray(dqv).T
+        if self._coef is not None:
+            vals = self._coef(self.params[self._ia], self.params[self._ip])
+            for dst, v in zip(self.coef, vals[: 3 if jacobian else 1], strict=False):
+                dst[:] = np.asarray(v).ravel()
+
+    def evaluate(self, params, *, jacobian=False):
+        """rho (n,) and, with ``jacobian=True``, also ``d rho / d params`` (n, npar).
+
+        The returned arrays are reused by the next call.
+        """
+        self._prepare(params, jacobian)
+        if jacobian:
+            self._rho_jac()
+            return self.rho, self.jac
+        self._rho()
+        return self.rho
+
+
+def _padded_rows(mat, width):
+    """Column indices and weights of a CSR matrix with at most ``width`` entries per row.
+
+    Returns
+    -------
+    cols : ndarray of int64, shape (n, width)
+    weights : ndarray, shape (n, width)
+        Padding entries have column 0 and weight 0.
+    """
+    csr = mat.tocsr()
+    nnz = np.diff(csr.indptr)
+    if nnz.max() > width:
+        raise ValueError(f"design rows have up to {nnz.max()} entries, expected <= {width}")
+    cols = np.zeros((csr.shape[0], width), dtype=np.int64)
+    weights = np.zeros((csr.shape[0], width))
+    pos = np.arange(width)[None, :] < nnz[:, None]
+    cols[pos] = csr.indices
+    weights[pos] = csr.data
+    return cols, weights
+
+
+def _best(fun, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fun()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _numpy_fd_grad(model, params, ang):
+    base = brdf(model, params, *ang)
+    cols = []
+    for k in get_distribution(model).param_names:
+        h = 1e-7 * max(abs(params[k]), 1e-3)
+        cols.append((brdf(model, dict(params, **{k: params[k] + h}), *ang) - base) / h)
+    return base, np.stack(cols, axis=1)
+
+
+def _check(model, params, comp, ang):
+    """Max relative value error vs NumPy and Jacobian error vs central differences."""
+    rho = comp.evaluate(params).copy()
+    ref = brdf(model, params, *ang)
+    val_err = float(np.max(np.abs(rho - ref) / np.abs(ref)))
+    _, jac = comp.evaluate(params, jacobian=True)
+    idx = np.random.default_rng(0).choice(comp.n, 2000, replace=False)
+    sub = tuple(a[idx] for a in ang)
+    worst = 0.0
+    for j, k in enumerate(comp.names):
+        h = 1e-6 * max(abs(params[k]), 1e-3)
+        fd = (
+            brdf(model, dict(params, **{k: params[k] + h}), *sub)
+            - brdf(model, dict(params, **{k: params[k] - h}), *sub)
+        ) / (2 * h)
+        scale = np.max(np.abs(fd)) + 1e-300
+        worst = max(worst, float(np.max(np.abs(jac[idx, j] - fd)) / scale))
+    return val_err, worst
+
+
+def main(argv=None):
+    """Run the benchmark and print a table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--models", default="beckmann,ggx,sgd")
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args(argv)
+    models = [m for m in args.models.split(",") if m]
+    if "beckmann" not in models:
+        models.insert(0, "beckmann")
+    ang = merl_grid()
+    n = ang[0].size
+    print(f"MERL valid grid: {n} samples; one thread; best of {args.repeat}")
+    rows = []
+    with tempfile.TemporaryDirectory() as work:
+        for model in models:
+            params = PARAMS[model]
+            t0 = time.perf_counter()
+            comp = CompiledBRDF(model, *ang, workdir=work)
+            setup = time.perf_counter() - t0
+            val_err, jac_err = _check(model, params, comp, ang)
+            t_np = _best(lambda m=model, p=params: brdf(m, p, *ang), args.repeat)
+            t_np_g = _best(
+                lambda m=model, p=params: _numpy_fd_grad(m, p, ang), max(1, args.repeat // 2)
+            )
+            t_ca = _best(lambda c=comp, p=params: c.evaluate(p), args.repeat)
+            t_ca_g = _best(lambda c=comp, p=params: c.evaluate(p, jacobian=True), args.repeat)
+            rows.append(
+                (model, t_np, t_np_g, t_ca, t_ca_g, comp.n_features, setup, val_err, jac_err)
+            )
+    base = rows[0][1]
+    ns = 1e9 / n
+    print(
+        f"{'model':9s} {'numpy rho':>10s} {'numpy r+g':>10s} {'casadi rho':>11s} "
+        f"{'casadi r+g':>11s} {'rho x':>7s} {'r+g x':>7s}  features setup_s  val_relerr jac_relerr"
+    )
+    for model, a, b, c, d, nf, setup, ve, je in rows:
+        print(
+            f"{model:9s} {a * ns:10.1f} {b * ns:10.1f} {c * ns:11.1f} {d * ns:11.1f} "
+            f"{base / c:7.2f} {base / d:7.2f}  {nf:8d} {setup:7.1f}  {ve:10.1e} {je:10.1e}"
+        )
+    print("ns/sample; 'rho x', 'r+g x' = NumPy Beckmann rho time / CasADi time (higher is faster);")
+    print("numpy r+g uses forward differences (npar + 1 evaluations); casadi r+g is rho and the")
+    print("exact Jacobian d rho / d params. Goals: casadi rho <= 30 ns, casadi r+g <= 150 ns.")
+
+
+if __name__ == "__main__":
+    main()
