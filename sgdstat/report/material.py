@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sgdstat.evaluate import METRIC_NAMES, as_float
-from sgdstat.reference import CHANNELS, published_g1, published_params
+from sgdstat.evaluate import METRIC_NAMES, as_float, select_draws
+from sgdstat.reference import CHANNELS, published_g1, published_params, published_sgd
 from sgdstat.report import figures
 from sgdstat.report.html import escape, figure, image_file, page, paragraph, table
 
@@ -290,12 +290,6 @@ def metrics_table(metrics: Mapping) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------- curves
-def _draw_subset(posterior, names, n: int, seed: int) -> dict:
-    from sgdstat.evaluate import select_draws
-
-    return select_draws(posterior, names, n, seed)
-
-
 def theta_o_grid(theta_i_deg: float) -> np.ndarray:
     """Signed viewing angles of a lobe panel, degrees, ascending.
 
@@ -321,7 +315,7 @@ def _lobe_panels(inputs: MaterialInputs, *, kind, angles_deg, n_draws, seed, pos
         names.append("nu")
     panels = {}
     for c, channel in enumerate(CHANNELS):
-        draws = _draw_subset(inputs.posteriors[channel], names, n_draws, seed + c)
+        draws = select_draws(inputs.posteriors[channel], names, n_draws, seed + c)
         panels[channel] = {}
         for ti in angles_deg:
             theta_o = theta_o_grid(ti)
@@ -394,7 +388,7 @@ def _residual_maps(inputs: MaterialInputs, data_config, posterior_model):
 def _fresnel_bands(inputs: MaterialInputs, theta_d, n_draws, seed):
     from sgdstat.predictive import fresnel_quantiles
 
-    return {ch: fresnel_quantiles(_draw_subset(inputs.posteriors[ch], ("F0", "F1"), n_draws,
+    return {ch: fresnel_quantiles(select_draws(inputs.posteriors[ch], ("F0", "F1"), n_draws,
                                                seed + c), theta_d)
             for c, ch in enumerate(CHANNELS)}
 
@@ -490,8 +484,6 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     for channel in CHANNELS:
         pub = None
         if published:
-            from sgdstat.reference import published_sgd
-
             t = published_sgd()
             row = t[(t["material"] == material.name) & (t["channel"] == channel)].iloc[0]
             pub = {k: float(row[k]) for k in ("rho_d", "rho_s", "alpha", "p", "F0", "F1", "K")}
@@ -572,7 +564,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     corner_parts = []
     names = [n for n in inputs.summaries[CHANNELS[0]].index if n != "K"]
     for c, channel in enumerate(CHANNELS):
-        draws = _draw_subset(inputs.posteriors[channel], names, corner_samples, seed + c)
+        draws = select_draws(inputs.posteriors[channel], names, corner_samples, seed + c)
         truths = [as_float(fit["channels"][channel]["params"].get(n)) for n in names]
         corner_parts.append(figure(
             figures.corner_plot(np.column_stack([draws[n] for n in names]), names,
