@@ -463,6 +463,7 @@ def run_variant(
     L: int = 99,
     progress: bool = True,
     fit: Callable | None = None,
+    overrides: Mapping | None = None,
 ) -> SBCResult:
     """One SBC variant of :data:`VARIANTS` with :data:`SBC_PRIORS`.
 
@@ -484,6 +485,9 @@ def run_variant(
     progress : bool
     fit : callable, optional
         Replaces :func:`mle_fit`.
+    overrides : mapping, optional
+        :class:`BRDFSimulation` fields replacing those of the variant (e.g.
+        ``{"corr_sigma": 0.01, "corr_length": 1.0}``).
 
     Returns
     -------
@@ -501,7 +505,7 @@ def run_variant(
         dims=tuple(int(g) for g in grid),
         nsteps=nsteps,
         burn=burn,
-        **VARIANTS[variant],
+        **{**VARIANTS[variant], **dict(overrides or {})},
     )
     prior = Prior(parameter_space(model, kind).names, SBC_PRIORS)
     replicate = brdf_replication(sim, prior, fit=fit)
