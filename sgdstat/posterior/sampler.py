@@ -529,7 +529,7 @@ def sample_posterior(
         Laplace covariance there (``FitResult.covariance``), for the full data.
     prior_config : mapping, optional
         Prior overrides (:class:`sgdstat.posterior.priors.Prior`).
-    scale : {"power", "none"}
+    scale : {"power", "sandwich", "none"}
     n_sub_min, n_sub_max : int
     subsample_factor : float
     config : SamplerConfig, optional
@@ -545,7 +545,7 @@ def sample_posterior(
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood, sample_weights
     from sgdstat.posterior.priors import Prior
-    from sgdstat.posterior.scale import scale_correction
+    from sgdstat.posterior.scale import residual_jacobian, scale_correction
     from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
 
     config = config or SamplerConfig()
@@ -555,7 +555,10 @@ def sample_posterior(
     keep = sample_weights(data) > 0
     indices = np.column_stack([data.i, data.j, data.k])[keep]
     resid = full.residuals(space.to_natural(fit_z))
-    corr = scale_correction(scale, resid, indices, shape=tuple(data.dims))
+    jac = residual_jacobian(full, fit_z) if scale == "sandwich" else None
+    corr = scale_correction(
+        scale, resid, indices, shape=tuple(data.dims), jacobian=jac, weights=full.weight
+    )
     n_sub = int(np.clip(np.ceil(subsample_factor * corr.n_eff), n_sub_min, n_sub_max))
     sub = subsample(data, min(n_sub, len(data)), seed=seed)
     like = Likelihood(sub, model, kind)

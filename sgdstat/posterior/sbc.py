@@ -387,7 +387,7 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
         run_ensemble,
         start_inside,
     )
-    from sgdstat.posterior.scale import scale_correction
+    from sgdstat.posterior.scale import residual_jacobian, scale_correction
 
     fit = fit or mle_fit(sim)
     cfg = SamplerConfig(
@@ -406,7 +406,10 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
         space = like.space
         indices = np.column_stack([data.i, data.j, data.k])
         resid = like.residuals(space.to_natural(z_hat))
-        corr = scale_correction(sim.scale, resid, indices, shape=tuple(sim.dims))
+        jac = residual_jacobian(like, z_hat) if sim.scale == "sandwich" else None
+        corr = scale_correction(
+            sim.scale, resid, indices, shape=tuple(sim.dims), jacobian=jac, weights=like.weight
+        )
         post = LogPosterior(like.loglike, space, prior, temper=corr.temper)
         z0 = start_inside(space, prior, z_hat)
         init = laplace_walkers(z0, cov / corr.temper, sim.nwalkers, post, seed)
@@ -444,6 +447,7 @@ VARIANTS = {
     "iid": {"corr_sigma": 0.0, "scale": "none"},
     "correlated_corrected": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "power"},
     "correlated_uncorrected": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "none"},
+    "correlated_sandwich": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "sandwich"},
 }
 """The three SBC runs of the workflow: iid noise; spatially correlated noise (field sd
 0.02 in cube-root units, correlation length 2 bins) with and without the power-posterior

@@ -22,7 +22,15 @@ For a separable stationary field the variance of a sample mean is
 ``sigma**2 / n * prod_a tau_a``, so ``n_eff`` is the number of iid samples with the same
 information about a location parameter. The estimate should use residuals at the
 native grid resolution (every sample of the channel, not a subsample). Methods:
-``"none"`` (temper 1) and ``"power"``.
+``"none"`` (temper 1), ``"power"`` (above) and ``"sandwich"``: the same power posterior
+with ``temper = 1 / lambda_max``, ``lambda_max`` the largest generalised eigenvalue of
+``(J, H)``, where ``H = sum_x s(x) s(x)^T`` and ``J = sum_{|l_a| <= b_a} sum_x s(x)
+s(x + l)^T`` are the short- and long-run (HAC, truncated kernel) covariances of the
+per-sample scores ``s_i = w_i r_i d r_i / d z`` of the model parameters on the grid, with
+window ``b_a = min(n_a - 1, ceil(2 (tau_a - 1)))`` (four one-sided correlation lengths
+``sum_l rho_a(l)``). ``H^-1 J`` is the variance inflation of the maximum-likelihood
+estimate in each direction (sandwich covariance ``H^-1 J H^-1`` against ``H^-1``), so the
+tempered posterior is at least as wide as the sandwich in every direction.
 """
 
 from __future__ import annotations
@@ -33,13 +41,15 @@ import numpy as np
 
 __all__ = [
     "METHODS",
+    "residual_jacobian",
+    "long_run_inflation",
     "ScaleCorrection",
     "axis_autocorrelation",
     "correlation_lengths",
     "scale_correction",
 ]
 
-METHODS = ("none", "power")
+METHODS = ("none", "power", "sandwich")
 
 
 def _field(residuals, indices, shape):
@@ -165,20 +175,110 @@ class ScaleCorrection:
         }
 
 
+def residual_jacobian(likelihood, z, names=None, *, step: float = 1e-6) -> np.ndarray:
+    """Derivatives of the residuals with respect to unconstrained coordinates.
+
+    Central differences of ``likelihood.residuals`` (one batched evaluation of
+    ``2 k`` parameter points).
+
+    Parameters
+    ----------
+    likelihood : Likelihood
+        Has ``space`` and ``residuals(natural)`` (batched over ``(m, 1)`` columns).
+    z : array[d]
+        Point in unconstrained coordinates.
+    names : sequence of str, optional
+        Coordinates to differentiate (default the model parameters,
+        ``likelihood.space.model_names``).
+    step : float, optional
+
+    Returns
+    -------
+    array[n, k]
+    """
+    space = likelihood.space
+    names = tuple(names or space.model_names)
+    cols = [space.names.index(n) for n in names]
+    z = np.asarray(z, dtype=float)
+    pts = np.repeat(z[None, :], 2 * len(cols), axis=0)
+    for a, c in enumerate(cols):
+        pts[2 * a, c] += step
+        pts[2 * a + 1, c] -= step
+    r = np.asarray(likelihood.residuals(space.to_natural(pts)), dtype=float)
+    return ((r[0::2] - r[1::2]) / (2 * step)).T
+
+
+def long_run_inflation(scores, indices, *, shape, bandwidth) -> np.ndarray:
+    """Generalised eigenvalues of the long-run against the short-run score covariance.
+
+    Parameters
+    ----------
+    scores : array[n, k]
+        Per-sample scores.
+    indices : array[n, 3] of int
+        Grid cells of the samples.
+    shape : tuple of 3 int
+    bandwidth : sequence of 3 int
+        Largest lag summed per axis (truncated kernel; 0 = that axis uncorrelated).
+
+    Returns
+    -------
+    array[k]
+        Ascending eigenvalues ``lambda`` of ``J v = lambda H v`` (1 for iid scores).
+    """
+    from scipy.linalg import eigh
+
+    scores = np.asarray(scores, dtype=float)
+    indices = np.asarray(indices, dtype=np.int64)
+    shape = tuple(int(v) for v in shape)
+    bandwidth = tuple(int(b) for b in bandwidth)
+    k = scores.shape[1]
+    fields = np.zeros((k, *shape))
+    idx = tuple(indices.T)
+    for a in range(k):
+        np.add.at(fields[a], idx, scores[:, a])
+    pad = tuple(n + b for n, b in zip(shape, bandwidth, strict=True))
+    spec = np.fft.rfftn(fields, s=pad, axes=(1, 2, 3))
+    window = np.ones(pad)
+    for axis, (m, b) in enumerate(zip(pad, bandwidth, strict=True)):
+        lag = np.minimum(np.arange(m), m - np.arange(m))
+        window = window * (lag <= b).reshape([-1 if i == axis else 1 for i in range(3)])
+    h = scores.T @ scores
+    j = np.empty((k, k))
+    for a in range(k):
+        for b in range(a, k):
+            cross = np.fft.irfftn(spec[a] * np.conj(spec[b]), s=pad, axes=(0, 1, 2))
+            j[a, b] = j[b, a] = float(np.sum(window * cross))
+    h = h + 1e-12 * np.trace(h) * np.eye(k)
+    return eigh(0.5 * (j + j.T), h, eigvals_only=True)
+
+
 def scale_correction(
-    method: str, residuals, indices=None, *, shape=None, max_lag=None
+    method: str,
+    residuals,
+    indices=None,
+    *,
+    shape=None,
+    max_lag=None,
+    jacobian=None,
+    weights=None,
 ) -> ScaleCorrection:
     """Likelihood temper factor for the chosen method.
 
     Parameters
     ----------
-    method : {"none", "power"}
+    method : {"none", "power", "sandwich"}
     residuals : array[n]
         Maximum-likelihood residuals of every sample of the channel.
     indices : array[n, 3] of int, optional
-        Grid cells of the residuals (required for ``"power"``).
+        Grid cells of the residuals (required for ``"power"`` and ``"sandwich"``).
     shape, max_lag : optional
         Passed to :func:`correlation_lengths`.
+    jacobian : array[n, k], optional
+        ``d r_i / d z`` of the model parameters (:func:`residual_jacobian`); required
+        for ``"sandwich"``.
+    weights : array[n], optional
+        Likelihood weights ``w_i`` (default ones).
 
     Returns
     -------
@@ -187,11 +287,23 @@ def scale_correction(
     n = int(np.count_nonzero(np.isfinite(np.asarray(residuals, dtype=float))))
     if method == "none":
         return ScaleCorrection("none", n, float(n), 1.0, None)
-    if method != "power":
+    if method not in METHODS:
         raise ValueError(f"unknown scale method {method!r}; expected one of {METHODS}")
     if indices is None:
         raise ValueError("the power posterior needs the grid indices of the residuals")
     taus = correlation_lengths(residuals, indices, shape=shape, max_lag=max_lag)
-    factor = float(np.prod(np.maximum(taus, 1.0)))
+    if method == "power":
+        factor = float(np.prod(np.maximum(taus, 1.0)))
+    else:
+        if jacobian is None:
+            raise ValueError("the sandwich correction needs the residual Jacobian")
+        r = np.asarray(residuals, dtype=float).reshape(-1)
+        w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
+        scores = (w * r)[:, None] * np.asarray(jacobian, dtype=float)
+        grid = tuple(shape) if shape is not None else tuple(np.max(indices, axis=0) + 1)
+        band = [min(g - 1, int(np.ceil(2 * (t - 1)))) for g, t in zip(grid, taus, strict=True)]
+        factor = max(
+            1.0, float(np.max(long_run_inflation(scores, indices, shape=grid, bandwidth=band)))
+        )
     n_eff = n / factor
-    return ScaleCorrection("power", n, n_eff, n_eff / n, taus)
+    return ScaleCorrection(method, n, n_eff, n_eff / n, taus)

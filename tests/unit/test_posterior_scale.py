@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from sgdstat.posterior.scale import axis_autocorrelation, correlation_lengths, scale_correction
+from sgdstat.posterior.scale import (
+    axis_autocorrelation,
+    correlation_lengths,
+    long_run_inflation,
+    scale_correction,
+)
 
 
 def ar1_field(shape, phis, seed, burn=60):
@@ -74,3 +79,26 @@ def test_axis_autocorrelation_lag_zero_and_linear_trend():
     rho = axis_autocorrelation(field, np.ones_like(field), axis=0, max_lag=5)
     assert rho[0] == 1.0
     assert rho[1] > 0.85 and np.all(np.diff(rho) < 0)  # a smooth trend: long correlation
+
+
+def test_long_run_inflation_of_correlated_scores():
+    shape = (40, 40, 80)
+    idx = grid_indices(shape)
+    iid = np.random.default_rng(7).standard_normal((idx.shape[0], 2))
+    lam = long_run_inflation(iid, idx, shape=shape, bandwidth=(2, 2, 2))
+    np.testing.assert_allclose(lam, 1.0, atol=0.1)  # 125 lags, sd ~ sqrt(125 / 128000) ~ 0.03
+    ar = ar1_field(shape, (0.5, 0.0, 0.0), seed=8).reshape(-1, 1)
+    both = np.column_stack([ar, iid[:, 0]])
+    lam = long_run_inflation(both, idx, shape=shape, bandwidth=(4, 0, 0))
+    # AR(1) with phi = 0.5 summed to |lag| <= 4: 1 + 2 (0.5 + 0.25 + 0.125 + 0.0625) = 2.875
+    assert lam[-1] == pytest.approx(2.875, rel=0.1) and lam[0] == pytest.approx(1.0, abs=0.1)
+
+
+def test_sandwich_method_needs_jacobian_and_gives_temper():
+    shape = (20, 20, 20)
+    idx = grid_indices(shape)
+    x = ar1_field(shape, (0.6, 0.0, 0.0), seed=9).reshape(-1)
+    with pytest.raises(ValueError, match="Jacobian"):
+        scale_correction("sandwich", x, idx, shape=shape)
+    corr = scale_correction("sandwich", x, idx, shape=shape, jacobian=np.ones((x.size, 1)))
+    assert corr.method == "sandwich" and 0 < corr.temper < 0.5  # tau = 4 along axis 0

@@ -1,0 +1,88 @@
+"""Second-order control variate that makes a subsample log-likelihood track the full one.
+
+The sampler evaluates the likelihood on a stratified subsample for speed. Used alone,
+the subsample moves the posterior mode by about ``sqrt(n_eff / n_sub)`` posterior
+standard deviations, which is far outside the intervals when the data are nearly
+independent (``n_eff`` close to ``n``). Following the difference estimator of Quiroz,
+Kohn, Villani & Tran (JASA 2019) and Bardenet, Doucet & Holmes (JMLR 2017), we add the
+second-order Taylor expansion of ``l_full - l_sub`` around the maximum-likelihood point
+``z_hat``, computed once with exact derivatives (CasADi):
+
+    l_cv(z) = l_sub(z) + D0 + D1 . (z - z_hat) + (z - z_hat)^T D2 (z - z_hat) / 2,
+
+with ``D0, D1, D2`` the value, gradient and Hessian of ``l_full - l_sub`` at ``z_hat``
+in the sampler's unconstrained coordinates. ``l_cv`` equals ``l_full`` to second order:
+its error is the third-order remainder of the difference, negligible at the scale of a
+concentrated posterior, so the posterior is centred on the full-data likelihood while
+each step costs only the subsample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from sgdstat.backend import CASADI
+
+__all__ = ["QuadraticCorrection", "loglike_derivatives", "quadratic_correction"]
+
+
+def loglike_derivatives(likelihood, z) -> tuple[float, np.ndarray, np.ndarray]:
+    """Value, gradient (d,) and Hessian (d, d) of ``loglike(natural(z))`` at ``z`` (exact AD)."""
+    space = likelihood.space
+    zs = ca.MX.sym("z", space.ndim)
+    ll = likelihood.loglike(space.to_natural(zs, xp=CASADI), xp=CASADI)
+    hess, grad = ca.hessian(ll, zs)
+    f = ca.Function("ll_derivatives", [zs], [ll, grad, hess])
+    value, g, h = f(np.asarray(z, dtype=float))
+    h = np.asarray(h, dtype=float)
+    return float(value), np.asarray(g, dtype=float).ravel(), 0.5 * (h + h.T)
+
+
+@dataclass(frozen=True)
+class QuadraticCorrection:
+    """``c(z) = D0 + D1.(z - z_hat) + (z - z_hat)^T D2 (z - z_hat) / 2``.
+
+    Attributes
+    ----------
+    z_hat : ndarray, shape (d,)
+    d0 : float
+    d1 : ndarray, shape (d,)
+    d2 : ndarray, shape (d, d)
+    """
+
+    z_hat: np.ndarray
+    d0: float
+    d1: np.ndarray
+    d2: np.ndarray
+
+    def __call__(self, z) -> np.ndarray:
+        """Correction at ``z`` of shape (n, d) (or (d,)); returns shape (n,)."""
+        dz = np.atleast_2d(np.asarray(z, dtype=float)) - self.z_hat
+        return self.d0 + dz @ self.d1 + 0.5 * np.einsum("ni,ij,nj->n", dz, self.d2, dz)
+
+    def as_dict(self) -> dict:
+        """JSON-friendly summary (size of the correction terms)."""
+        return {
+            "d0": float(self.d0),
+            "d1_norm": float(np.linalg.norm(self.d1)),
+            "d2_norm": float(np.linalg.norm(self.d2)),
+        }
+
+
+def quadratic_correction(full, sub, z_hat) -> QuadraticCorrection:
+    """Control variate for ``sub`` (subsample likelihood) against ``full`` around ``z_hat``.
+
+    Parameters
+    ----------
+    full, sub : sgdstat.fit.likelihood.Likelihood
+        Likelihoods of all samples and of the subsample (same model, kind and space).
+    z_hat : array_like, shape (d,)
+        Expansion point, the maximum-likelihood point in unconstrained coordinates.
+    """
+    z_hat = np.asarray(z_hat, dtype=float)
+    vf, gf, hf = loglike_derivatives(full, z_hat)
+    vs, gs, hs = loglike_derivatives(sub, z_hat)
+    return QuadraticCorrection(z_hat=z_hat, d0=vf - vs, d1=gf - gs, d2=hf - hs)
