@@ -107,7 +107,7 @@ typedef int (*sgdstat_kernel)(const double**, double**, long long int*, double*,
 /* Evaluate kernel f on n samples. Input j is src[j] + i*stride[j] (stride 0: shared by all
    samples) or, when gather[j] >= 0, the K values src[j][rows[gather[j]][i*K + k]]. */
 int sgdstat_drive(sgdstat_kernel f, long long int n, int n_in, const double** src,
-                  const long long int* stride, const int* gather, const long long int** rows,
+                  const long long int* stride, const int* gather, const int** rows,
                   int K, int n_out, double** dst, const long long int* ostride,
                   long long int* iw, double* w) {
   const double* arg[SGDSTAT_MAXARG];
@@ -121,7 +121,7 @@ int sgdstat_drive(sgdstat_kernel f, long long int n, int n_in, const double** sr
       if (gather[j] < 0) {
         arg[j] = src[j] + i * stride[j];
       } else {
-        const long long int* r = rows[gather[j]] + i * K;
+        const int* r = rows[gather[j]] + i * K;
         for (k = 0; k < K; ++k) gbuf[j][k] = src[j][r[k]];
         arg[j] = gbuf[j];
       }
@@ -236,6 +236,7 @@ class CompiledBRDF:
         jac_in = [w, *(v for k in range(len(calls)) for v in (b[k], *cs[k])), q, dq, pv]
         kern = ca.Function("rho_k", val_in, [expr])
         kern_j = ca.Function("rho_kj", jac_in, [expr, jac])
+        self.n_ops = (kern.n_instructions(), kern_j.n_instructions())
         lib = ctypes.CDLL(self._compile([feat, pre, kern, kern_j], workdir, model))
         lib.sgdstat_drive.restype = ctypes.c_int
         pre_ext = ca.external("pre", os.path.join(workdir, f"{model}.so"))
@@ -259,8 +260,10 @@ class CompiledBRDF:
             table = get_table()
             a_, p_ = ca.SX.sym("a"), ca.SX.sym("p")
             cvec = table.coefficients(a_, p_, xp=CASADI)
-            self._coef = ca.Function(
-                "coef", [a_, p_], [cvec, *ca.horzsplit(ca.jacobian(cvec, ca.vertcat(a_, p_)))]
+            dcvec = ca.horzsplit(ca.jacobian(cvec, ca.vertcat(a_, p_)))
+            self._coef = (
+                ca.Function("coef", [a_, p_], [cvec]),
+                ca.Function("coef_jac", [a_, p_], [cvec, *dcvec]),
             )
             self._ia, self._ip = ia, ip
             self.coef = [np.zeros(table.n_u) for _ in range(3)]
@@ -301,8 +304,8 @@ class CompiledBRDF:
         if jacobian:
             self.dq[:] = np.asarray(dqv).T
         if self._coef is not None:
-            vals = self._coef(self.params[self._ia], self.params[self._ip])
-            for dst, v in zip(self.coef, vals[: 3 if jacobian else 1], strict=False):
+            vals = self._coef[jacobian](self.params[self._ia], self.params[self._ip])
+            for dst, v in zip(self.coef, [vals] if not jacobian else vals, strict=False):
                 dst[:] = np.asarray(v).ravel()
 
     def evaluate(self, params, *, jacobian=False):
@@ -323,7 +326,7 @@ def _padded_rows(mat, width):
 
     Returns
     -------
-    cols : ndarray of int64, shape (n, width)
+    cols : ndarray of int32, shape (n, width)
     weights : ndarray, shape (n, width)
         Padding entries have column 0 and weight 0.
     """
@@ -331,7 +334,7 @@ def _padded_rows(mat, width):
     nnz = np.diff(csr.indptr)
     if nnz.max() > width:
         raise ValueError(f"design rows have up to {nnz.max()} entries, expected <= {width}")
-    cols = np.zeros((csr.shape[0], width), dtype=np.int64)
+    cols = np.zeros((csr.shape[0], width), dtype=np.int32)
     weights = np.zeros((csr.shape[0], width))
     pos = np.arange(width)[None, :] < nnz[:, None]
     cols[pos] = csr.indices
@@ -340,12 +343,14 @@ def _padded_rows(mat, width):
 
 
 def _best(fun, repeat):
-    times = []
+    """Best wall-clock and best CPU time (this process) of ``repeat`` calls, seconds."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fun()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return np.array([min(wall), min(cpu)])
 
 
 def _numpy_fd_grad(model, params, ang):
@@ -388,7 +393,9 @@ def main(argv=None):
         models.insert(0, "beckmann")
     ang = merl_grid()
     n = ang[0].size
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"MERL valid grid: {n} samples; one thread; best of {args.repeat}")
+    print(f"machine: {os.cpu_count()} cores, load average {load} (timings scale with load)")
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for model in models:
@@ -404,22 +411,33 @@ def main(argv=None):
             t_ca = _best(lambda c=comp, p=params: c.evaluate(p), args.repeat)
             t_ca_g = _best(lambda c=comp, p=params: c.evaluate(p, jacobian=True), args.repeat)
             rows.append(
-                (model, t_np, t_np_g, t_ca, t_ca_g, comp.n_features, setup, val_err, jac_err)
+                (model, t_np, t_np_g, t_ca, t_ca_g, comp.n_features, comp.n_ops, setup)
+                + (val_err, jac_err)
             )
-    base = rows[0][1]
     ns = 1e9 / n
-    print(
-        f"{'model':9s} {'numpy rho':>10s} {'numpy r+g':>10s} {'casadi rho':>11s} "
-        f"{'casadi r+g':>11s} {'rho x':>7s} {'r+g x':>7s}  features setup_s  val_relerr jac_relerr"
-    )
-    for model, a, b, c, d, nf, setup, ve, je in rows:
-        print(
-            f"{model:9s} {a * ns:10.1f} {b * ns:10.1f} {c * ns:11.1f} {d * ns:11.1f} "
-            f"{base / c:7.2f} {base / d:7.2f}  {nf:8d} {setup:7.1f}  {ve:10.1e} {je:10.1e}"
-        )
+    for k, clock in enumerate(("wall-clock", "CPU time of this process")):
+        print(f"-- {clock} --")
+        _table([(r[0], *(t[k] for t in r[1:5]), *r[5:]) for r in rows], ns)
     print("ns/sample; 'rho x', 'r+g x' = NumPy Beckmann rho time / CasADi time (higher is faster);")
+    print("feat = angle-only features per sample; ops = kernel instructions (rho / rho+Jacobian);")
     print("numpy r+g uses forward differences (npar + 1 evaluations); casadi r+g is rho and the")
     print("exact Jacobian d rho / d params. Goals: casadi rho <= 30 ns, casadi r+g <= 150 ns.")
+    print("On a loaded machine the CPU-time table is the closer estimate of one free core.")
+
+
+def _table(rows, ns):
+    base = rows[0][1]
+    print(
+        f"{'model':9s} {'numpy rho':>10s} {'numpy r+g':>10s} {'casadi rho':>11s} "
+        f"{'casadi r+g':>11s} {'rho x':>7s} {'r+g x':>7s} feat  ops/sample setup_s "
+        "val_relerr jac_relerr"
+    )
+    for model, a, b, c, d, nf, ops, setup, ve, je in rows:
+        print(
+            f"{model:9s} {a * ns:10.1f} {b * ns:10.1f} {c * ns:11.1f} {d * ns:11.1f} "
+            f"{base / c:7.2f} {base / d:7.2f} {nf:4d} {ops[0]:4d}/{ops[1]:<5d} {setup:7.1f} "
+            f"{ve:10.1e} {je:10.1e}"
+        )
 
 
 if __name__ == "__main__":

@@ -119,9 +119,9 @@ def test_walker_broadcasting(model):
         )
 
 
-def _symbolic(model):
+def _symbolic(model, symbol=ca.SX):
     dist = get_distribution(model)
-    sym = {k: ca.SX.sym(k) for k in dist.param_names}
+    sym = {k: symbol.sym(k) for k in dist.param_names}
     return dist, sym, ca.vertcat(*[sym[k] for k in dist.param_names])
 
 
@@ -166,11 +166,12 @@ def test_casadi_symbolic_angles_match_numpy(model):
     np.testing.assert_allclose(got, brdf(model, cols, *ang), rtol=1e-12, atol=0)
 
 
+@pytest.mark.parametrize("symbol", [ca.SX, ca.MX], ids=["SX", "MX"])
 @pytest.mark.parametrize("model", MODELS)
-def test_casadi_numeric_angle_columns(model):
+def test_casadi_numeric_angle_columns(model, symbol):
     """Scalar symbolic parameters and (n,) numeric angles give an (n, 1) expression."""
     rng = np.random.default_rng(15)
-    dist, sym, pvec = _symbolic(model)
+    dist, sym, pvec = _symbolic(model, symbol)
     ang = _random_angles(rng, 300)
     expr = brdf(model, sym, *ang, xp=CASADI)
     assert expr.shape == (300, 1)
