@@ -1,0 +1,63 @@
+"""The control-variate subsample likelihood tracks the full likelihood near the optimum."""
+
+import numpy as np
+import pytest
+
+from sgdstat.dataset import subsample
+from sgdstat.fit.likelihood import Likelihood
+from sgdstat.fit.mle import fit_channel
+from sgdstat.posterior.control_variate import loglike_derivatives, quadratic_correction
+from sgdstat.synth import NoiseModel, synthesize
+
+
+@pytest.fixture(scope="module")
+def setting():
+    material = synthesize("ggx", "green-plastic", dims=(30, 30, 60), noise=NoiseModel(sigma=0.05),
+                          seed=3, name="green-plastic")
+    data = material.channel("red")
+    fit = fit_channel(data, "ggx", subsample=None)
+    full = Likelihood(data, "ggx")
+    sub = Likelihood(subsample(data, 3000, seed=1), "ggx", space=full.space)
+    return full, sub, np.asarray(fit.z), np.asarray(fit.covariance)
+
+
+def test_derivatives_match_finite_differences(setting):
+    """Exact gradient and Hessian against central differences one sd away from the optimum."""
+    full, _, z_hat, cov = setting
+    sd = np.sqrt(np.diag(cov))
+    z1 = z_hat + sd * np.linspace(-1.0, 1.0, z_hat.size)
+    value, grad, hess = loglike_derivatives(full, z1)
+
+    def ll(z):
+        nat = {k: np.array([[float(v)]]) for k, v in full.space.to_natural(z).items()}
+        return float(np.asarray(full.loglike(nat)).item())
+
+    def grad_fd(z, j, h):
+        e = np.zeros_like(z)
+        e[j] = h
+        return (ll(z + e) - ll(z - e)) / (2 * h)
+
+    assert value == pytest.approx(ll(z1), rel=1e-12)
+    for j in range(z1.size):
+        assert grad[j] == pytest.approx(grad_fd(z1, j, 1e-3 * sd[j]), rel=1e-5)
+    j, k = 0, z1.size - 1
+    e = np.zeros_like(z1)
+    e[k] = 1e-2 * sd[k]
+    mixed = (grad_fd(z1 + e, j, 1e-2 * sd[j]) - grad_fd(z1 - e, j, 1e-2 * sd[j])) / (2 * e[k])
+    assert hess[j, k] == pytest.approx(mixed, rel=1e-3)
+
+
+def test_corrected_subsample_tracks_full_likelihood(setting):
+    """Over the Laplace posterior bulk the corrected error is far below 1 nat; the raw one is not."""
+    full, sub, z_hat, cov = setting
+    corr = quadratic_correction(full, sub, z_hat)
+    rng = np.random.default_rng(0)
+    z = z_hat + rng.multivariate_normal(np.zeros(z_hat.size), cov, size=64)
+    nat = {k: np.asarray(v)[:, None] for k, v in full.space.to_natural(z).items()}
+    l_full = full.loglike(nat)
+    l_sub = sub.loglike(nat)
+    raw = l_sub + corr.d0 - l_full
+    raw_spread = np.ptp(raw)
+    cv_err = np.abs(l_sub + corr(z) - l_full)
+    assert raw_spread > 5.0, "the subsample alone must visibly distort the likelihood"
+    assert np.max(cv_err) < 0.05
