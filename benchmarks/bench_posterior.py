@@ -1,5 +1,8 @@
 """Benchmarks of the posterior sampler (not a test: numbers are printed, nothing asserted).
 
+Times are process CPU seconds (``time.process_time``), which equal wall seconds on an
+idle core and stay meaningful on a shared machine; the posterior also reports wall time.
+
 1. Log-posterior throughput, walker evaluations per second, of the batched
    ``LogPosterior`` (one call for all walkers) against a per-walker NumPy loop (one call
    per walker), in the same run, on an SGD channel of ``--n-sub`` samples. Goal: >= 10x.
@@ -50,14 +53,14 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict
     draws["sigma"] = np.full(nwalkers, 0.05)
     z = space.to_unconstrained(draws)
     post(z)  # warm-up (G1 table load)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(repeats):
         batched = post(z)
-    t_batch = (time.perf_counter() - t0) / repeats
-    t0 = time.perf_counter()
+    t_batch = (time.process_time() - t0) / repeats
+    t0 = time.process_time()
     for _ in range(repeats):
         looped = np.array([post(z[i : i + 1])[0] for i in range(nwalkers)])
-    t_loop = (time.perf_counter() - t0) / repeats
+    t_loop = (time.process_time() - t0) / repeats
     np.testing.assert_allclose(batched, looped, rtol=1e-10)
     return {
         "n_sub": len(like.weight),
@@ -85,9 +88,10 @@ def converged_posterior(data, truth, start: str, seed: int) -> dict:
         lap = laplace_approximation(like, nat)
         z, cov = lap.z, lap.covariance
     out[f"start_{start}_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = sample_posterior(data, "sgd", "gaussian_cbrt", z, cov, seed=seed)
     out["posterior_s"] = time.perf_counter() - t0
+    out["posterior_cpu_s"] = time.process_time() - c0  # one core: CPU time ~ wall when idle
     rep = res.report()
     out.update(
         converged=rep["converged"],
