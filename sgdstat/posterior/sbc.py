@@ -445,13 +445,13 @@ valid for any proper prior as long as the same one simulates and analyses)."""
 
 VARIANTS = {
     "iid": {"corr_sigma": 0.0, "scale": "none"},
-    "correlated_corrected": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "power"},
-    "correlated_uncorrected": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "none"},
-    "correlated_sandwich": {"corr_sigma": 0.02, "corr_length": 2.0, "scale": "sandwich"},
+    "correlated_corrected": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "power"},
+    "correlated_uncorrected": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "none"},
+    "correlated_sandwich": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "sandwich"},
 }
-"""The three SBC runs of the workflow: iid noise; spatially correlated noise (field sd
-0.02 in cube-root units, correlation length 2 bins) with and without the power-posterior
-correction."""
+"""The SBC runs of the workflow: iid noise; spatially correlated noise (field sd 0.01 in
+cube-root units, correlation length 1 bin) with the power-posterior correction, without
+it, and with the sandwich (HAC) temper."""
 
 
 def run_variant(
