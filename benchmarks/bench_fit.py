@@ -7,7 +7,9 @@ objective ``sum w r^2 / (2 W)``, and the best candidate of the multi-start desig
 ``s >= 0`` and box bounds on the rest (log m, log alpha as in IPOPT). Printed per case:
 CPU seconds of each (IPOPT including building the CasADi problem), time ratio
 scipy / ipopt and final-objective ratio ipopt / scipy (<= 1 means IPOPT is at least as
-good), plus the whole ``fit_channel`` (multi-start on 20,000 samples, polish, Laplace).
+good), plus the whole ``fit_channel`` (multi-start on 5,000 samples, polish on 50,000 then
+all samples, Laplace) for the three channels (the second and third reuse the cached
+full-data problem).
 
 Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]``;
 single core (set ``OMP_NUM_THREADS=1``). CPU time is reported because the machine may be
@@ -27,15 +29,15 @@ from sgdstat.dataset import subsample
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import IpoptProblem, fit_channel, start_points
 from sgdstat.fit.transforms import LOG_SCALE
-from sgdstat.reference import published_params
+from sgdstat.reference import CHANNELS, published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
 
-MATERIAL, CHANNEL = "alum-bronze", "green"
+MATERIAL = "alum-bronze"
 
 
-def _data(model):
-    truth = params_from_sgd(model, published_params(MATERIAL, CHANNEL))
-    return synthesize(model, truth, noise=NoiseModel(sigma=0.05), seed=0).channel(1)
+def _material(model):
+    truth = [params_from_sgd(model, published_params(MATERIAL, c)) for c in CHANNELS]
+    return synthesize(model, truth, noise=NoiseModel(sigma=0.05), seed=0)
 
 
 def _scipy_fit(lik, start):
@@ -88,7 +90,8 @@ def main(argv=None):
     parser.add_argument("--no-full-fit", action="store_true", help="skip the fit_channel timing")
     args = parser.parse_args(argv)
     for model in args.models:
-        data = _data(model)
+        material = _material(model)
+        data = material.channel(1)
         for size in args.sizes:
             d = data if size == "full" else subsample(data, int(size), seed=0)
             lik = Likelihood(d, model)
@@ -100,11 +103,12 @@ def main(argv=None):
                   f"scipy {t_sp:7.2f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
                   f"objective ipopt/scipy {f_ip / f_sp:.9f}", flush=True)
         if not args.no_full_fit:
-            t = time.process_time()
-            res = fit_channel(data, model)
-            print(f"{model:9s} fit_channel full n={res.n_samples}: {time.process_time() - t:.2f}"
-                  f" s CPU ({res.wall_time:.2f} s wall), {res.status}, objective "
-                  f"{res.objective:.9e}", flush=True)
+            for c, color in enumerate(CHANNELS):
+                t = time.process_time()
+                res = fit_channel(material.channel(c), model)
+                print(f"{model:9s} fit_channel {color:5s} n={res.n_samples}: "
+                      f"{time.process_time() - t:.2f} s CPU ({res.wall_time:.2f} s wall), "
+                      f"{res.status}, objective {res.objective:.9e}", flush=True)
 
 
 if __name__ == "__main__":

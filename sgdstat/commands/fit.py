@@ -37,8 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated channels: r,g,b / red,green,blue / 0,1,2")
     parser.add_argument("--likelihood", default="gaussian_cbrt", choices=KINDS,
                         help="likelihood kind (default gaussian_cbrt, see docs/likelihood.md)")
-    parser.add_argument("--subsample", type=int, default=20000, metavar="N",
-                        help="samples of the multi-start subsample (default 20000; 0: all)")
+    parser.add_argument("--subsample", type=int, default=5000, metavar="N",
+                        help="samples of the multi-start subsample (default 5000; 0: all)")
     parser.add_argument("--seed", type=int, default=0, help="subsample seed (default 0)")
     parser.add_argument("--grazing-cut", type=float, default=80.0, metavar="DEG",
                         help="keep theta_i, theta_o below DEG degrees (default 80)")
@@ -66,7 +66,7 @@ def parse_channels(text: str) -> list[int]:
 
 
 def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt",
-             subsample: int | None = 20000, seed: int = 0, grazing_cut_deg: float = 80.0,
+             subsample: int | None = 5000, seed: int = 0, grazing_cut_deg: float = 80.0,
              laplace: bool = True, report=None) -> dict:
     """Fit the channels of one MERL file.
 

@@ -78,7 +78,7 @@ def nll_hessian(likelihood, z) -> np.ndarray:
     return 0.5 * (h + h.T)
 
 
-def nll_box_derivatives(likelihood, natural: dict, obj_grad, obj_hess):
+def nll_box_derivatives(likelihood, natural: dict, obj_grad, obj_hess, *, objective=None):
     """Gradient and Hessian of ``-loglike`` in the full box coordinates from the objective's.
 
     Parameters
@@ -89,11 +89,15 @@ def nll_box_derivatives(likelihood, natural: dict, obj_grad, obj_hess):
     obj_grad, obj_hess : array_like, shapes (k,), (k, k)
         Gradient and Hessian of :meth:`Likelihood.objective` in the box coordinates the fit
         optimised: the model parameters for the Gaussian kinds, all names for Student-t.
+    objective : float, optional
+        The objective at ``natural`` when already known (Gaussian kinds).
 
     Returns
     -------
     grad, hess : ndarray, shapes (d,), (d, d)
-        In the box coordinates of all of ``space.names``. For the Gaussian kinds, with
+        In the box coordinates of all of ``space.names``. ``sigma`` is raised to the
+        space's ``margin`` (as :meth:`ParameterSpace.to_unconstrained` does). For the
+        Gaussian kinds, with
         ``S`` the objective, ``W`` the total weight and ``s = log sigma``,
         ``-loglike = W s + W S exp(-2 s) + W log(2 pi) / 2``, which gives the ``s`` rows
         in closed form.
@@ -103,8 +107,9 @@ def nll_box_derivatives(likelihood, natural: dict, obj_grad, obj_hess):
     w = likelihood.total_weight
     if likelihood.kind == "student_t_cbrt":
         return w * g, w * h
-    sig2 = float(natural["sigma"]) ** 2
-    objective = float(likelihood.objective(natural))
+    sig2 = max(float(natural["sigma"]), likelihood.space.margin) ** 2
+    if objective is None:
+        objective = float(likelihood.objective(natural))
     k = g.size
     grad = np.zeros(k + 1)
     hess = np.zeros((k + 1, k + 1))

@@ -212,29 +212,56 @@ class Likelihood:
             params = {k: _as_column(v) for k, v in params.items()}
         return self._brdf(self.model, params, self.theta_h, self.theta_d, self.phi_d, xp=xp)
 
-    def _residuals(self, natural, xp):
-        m = self.model_values(natural, xp=xp)
+    def _data(self, xp, data):
+        """``(target, weight, W)``: NumPy arrays, CasADi constants, or the given symbols."""
+        if data is not None:
+            return data
         if xp is NUMPY:
-            return self.target - self._transform(m, xp)
-        return ca.DM(self.target) - self._transform(m, xp)
+            return self.target, self.weight, self.total_weight
+        return ca.DM(self.target), ca.DM(self.weight), self.total_weight
+
+    def symbolic_data(self):
+        """CasADi symbols for the data-dependent columns and their numeric values.
+
+        Returns
+        -------
+        data : tuple
+            ``(target, weight, W)``: MX symbols of shapes (n, 1), (n, 1), (1, 1), to pass
+            as ``data=`` to :meth:`loglike` / :meth:`objective`. The geometry (angles)
+            stays numeric, so one expression serves every channel with the same samples.
+        symbol : casadi.MX
+            Their concatenation, shape (2n + 1, 1) (e.g. an NLP parameter).
+        values : ndarray, shape (2n + 1,)
+            The matching numbers for this likelihood: ``T(y)``, ``w``, ``W``.
+        """
+        target = ca.MX.sym("target", self.n)
+        weight = ca.MX.sym("weight", self.n)
+        total = ca.MX.sym("W")
+        values = np.concatenate([self.target, self.weight, [self.total_weight]])
+        return (target, weight, total), ca.vertcat(target, weight, total), values
+
+    def _residuals(self, natural, xp, data=None):
+        target = self._data(xp, data)[0]
+        return target - self._transform(self.model_values(natural, xp=xp), xp)
 
     def residuals(self, natural: dict) -> np.ndarray:
         """``T(y_i) - T(f_i)`` per sample (NumPy), shape (n,) (or (nw, n) for batched input)."""
         return self._residuals(natural, NUMPY)
 
-    def _wsum(self, per_sample, xp):
+    def _wsum(self, per_sample, xp, data=None):
         """``sum_i w_i a_i``: (nw, n) -> (nw,), (n,) -> scalar, CasADi (n,1) -> scalar."""
+        weight = self._data(xp, data)[1]
         if xp is NUMPY:
-            return per_sample @ self.weight
-        return ca.mtimes(ca.DM(self.weight).T, per_sample)
+            return per_sample @ weight
+        return ca.dot(weight, per_sample)
 
-    def weighted_sse(self, natural: dict, *, xp=NUMPY):
+    def weighted_sse(self, natural: dict, *, xp=NUMPY, data=None):
         """``sum_i w_i r_i^2`` (the model part of every kind's log-likelihood)."""
-        r = self._residuals(natural, xp)
-        return self._wsum(r * r, xp)
+        r = self._residuals(natural, xp, data)
+        return self._wsum(r * r, xp, data)
 
     # ----------------------------------------------------------- likelihoods
-    def loglike(self, natural: dict, *, xp=NUMPY):
+    def loglike(self, natural: dict, *, xp=NUMPY, data=None):
         """Weighted log-likelihood ``sum_i w_i log p(r_i | noise)``.
 
         Parameters
@@ -243,35 +270,38 @@ class Likelihood:
             Model and noise parameters (``space.names``): floats, NumPy arrays of shape
             (nw, 1) or (nw,) (one row per walker), or CasADi scalar expressions.
         xp : Namespace
+        data : tuple, optional
+            CasADi only: symbolic data columns from :meth:`symbolic_data`.
 
         Returns
         -------
         float, array of shape (nw,), or CasADi scalar
         """
+        total = self._data(xp, data)[2]
         flat = _as_flat if xp is NUMPY else _identity
         sigma = flat(natural["sigma"])
         if self.kind == "student_t_cbrt":
             nu = flat(natural["nu"])
-            r = self._residuals(natural, xp)
+            r = self._residuals(natural, xp, data)
             nu_col = _as_column(natural["nu"]) if xp is NUMPY else nu
             sig_col = _as_column(natural["sigma"]) if xp is NUMPY else sigma
-            tail = self._wsum(xp.log1p(r * r / (nu_col * sig_col * sig_col)), xp)
+            tail = self._wsum(xp.log1p(r * r / (nu_col * sig_col * sig_col)), xp, data)
             const = (lgamma((nu + 1.0) / 2.0, xp) - lgamma(nu / 2.0, xp)
                      - 0.5 * xp.log(nu * math.pi) - xp.log(sigma))
-            return self.total_weight * const - (nu + 1.0) / 2.0 * tail
-        sse = self.weighted_sse(natural, xp=xp)
-        return -0.5 * sse / (sigma * sigma) - self.total_weight * (
-            xp.log(sigma) + 0.5 * _LOG_2PI)
+            return total * const - (nu + 1.0) / 2.0 * tail
+        sse = self.weighted_sse(natural, xp=xp, data=data)
+        return -0.5 * sse / (sigma * sigma) - total * (xp.log(sigma) + 0.5 * _LOG_2PI)
 
-    def objective(self, natural: dict, *, xp=NUMPY):
+    def objective(self, natural: dict, *, xp=NUMPY, data=None):
         """Fit objective per unit weight (see the module docstring).
 
         Gaussian kinds: ``sum_i w_i r_i^2 / (2 W)`` (noise parameters ignored).
-        Student-t: ``-loglike / W``.
+        Student-t: ``-loglike / W``. ``data`` as for :meth:`loglike`.
         """
+        total = self._data(xp, data)[2]
         if self.kind == "student_t_cbrt":
-            return -self.loglike(natural, xp=xp) / self.total_weight
-        return self.weighted_sse(natural, xp=xp) / (2.0 * self.total_weight)
+            return -self.loglike(natural, xp=xp, data=data) / total
+        return self.weighted_sse(natural, xp=xp, data=data) / (2.0 * total)
 
     def gaussian_sigma(self, natural: dict) -> float:
         """Closed-form maximum-likelihood ``sigma = sqrt(sum w r^2 / W)`` (Gaussian kinds)."""

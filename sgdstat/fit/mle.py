@@ -9,10 +9,11 @@ Procedure of :func:`fit_channel` (documented in ``docs/likelihood.md``):
    derivative of the cube root, so it approximates the cube-root residual) gives
    ``rho_d, rho_s, F0, F1``, then projected onto the constraints.
 2. **Multi-start** on a stratified subsample (:func:`sgdstat.dataset.subsample`, default
-   ``subsample=20000``; all data when smaller): the candidates are ranked by their
+   ``subsample=5000``; all data when smaller): the candidates are ranked by their
    objective and IPOPT runs from the best :data:`N_STARTS`; the best optimum wins and the
    starts summary counts the runs within ``1e-6`` relative of it.
-3. **Polish** the best start on all samples (skipped when the subsample is the data).
+3. **Polish** the best optimum on a larger stratified subsample (``intermediate=50000``)
+   and then on all samples (warm-started IPOPT; skipped when the subsample is the data).
 4. **Noise parameters** (closed form for the Gaussian kinds, jointly optimised for
    Student-t) and the **Laplace** covariance (:mod:`sgdstat.fit.laplace`).
 
@@ -26,6 +27,7 @@ one vectorised MX expression whose data columns are numeric constants).
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import math
@@ -50,6 +52,7 @@ __all__ = [
     "IpoptProblem",
     "NEAR_ACTIVE",
     "refine_active",
+    "polish",
     "start_points",
     "linear_start",
     "fit_channel",
@@ -152,6 +155,8 @@ class FitResult:
         Delta-method standard errors in natural units.
     hessian_pd : bool or None
         Whether the negative log-likelihood Hessian in ``z`` was positive definite.
+    extra : dict
+        ``cpu_seconds`` per stage (setup, candidates, multistart, polish_<n>, laplace).
     """
 
     material: str
@@ -207,8 +212,26 @@ def to_jsonable(v):
 
 
 # ------------------------------------------------------------------------ NLP
+_SOLVERS: dict = {}
+_CACHE_SIZE = 6
+
+
+def _geometry_key(likelihood: Likelihood) -> str:
+    """Digest of the sample geometry (angles, ``cos_i``) and of the model and kind."""
+    h = hashlib.sha1()
+    for col in (likelihood.theta_h, likelihood.theta_d, likelihood.phi_d, likelihood.cos_i):
+        h.update(np.ascontiguousarray(col).tobytes())
+    return h.hexdigest()
+
+
 class IpoptProblem:
     """IPOPT over the box coordinates of ``likelihood.space`` restricted to ``names``.
+
+    The measured values and weights are the NLP's parameter vector and the angles are
+    numeric constants, so the CasADi problem (whose construction over a million samples
+    costs seconds) is built once per sample geometry, model, kind, bounds and options and
+    reused from a small in-process cache: the three channels of a MERL file, and files
+    on the same grid, share it.
 
     Parameters
     ----------
@@ -229,32 +252,54 @@ class IpoptProblem:
         self.index = [space.names.index(n) for n in self.names]
         lo, hi = space.box_bounds()
         self.lbx, self.ubx = lo[self.index], hi[self.index]
-        y = ca.MX.sym("y", len(self.names))
-        scale = ca.MX.sym("scale")
         fixed_y = space.to_box({n: (fixed or {}).get(n, 1.0) for n in space.names})
-        parts = [y[self.names.index(n)] if n in self.names else fixed_y[j]
-                 for j, n in enumerate(space.names)]
-        nat = space.box_to_natural(ca.vertcat(*parts), xp=CASADI)
-        f = likelihood.objective(nat, xp=CASADI)
-        self._f = ca.Function("f", [y], [f])
         lin = space.linear_constraint()
         if lin is not None and "F0" in self.names:
             row = np.array([lin[0][space.names.index(n)] for n in self.names])
-            g = ca.mtimes(ca.DM(row).T, y)
             self.A = row.reshape(1, -1)
             self.ubg, self.lbg = np.array([lin[1]]), np.array([-np.inf])
         else:
-            g = ca.MX(0, 1)
             self.A = np.zeros((0, len(self.names)))
             self.ubg = self.lbg = np.zeros(0)
-        opts = {"ipopt": {**_IPOPT_DEFAULTS, **(ipopt or {})}, "print_time": False}
-        self.solver = ca.nlpsol("fit", "ipopt", {"x": y, "p": scale, "f": f / scale, "g": g}, opts)
-        self._grad_f = self.solver.get_function("nlp_grad_f")
-        self._hess_l = self.solver.get_function("nlp_hess_l")
+        options = {**_IPOPT_DEFAULTS, **(ipopt or {})}
+        key = (space.model, space.kind, repr(sorted(space.bounds.items())), self.names,
+               tuple(np.round(fixed_y, 15)) if fixed else None,
+               repr(sorted(options.items())), _geometry_key(likelihood))
+        self._data = likelihood.symbolic_data()[2]
+        cached = _SOLVERS.get(key)
+        if cached is None:
+            cached = self._build(fixed_y, options)
+            _SOLVERS[key] = cached
+            while len(_SOLVERS) > _CACHE_SIZE:
+                _SOLVERS.pop(next(iter(_SOLVERS)))
+        self.solver, self._f, self._grad_f, self._hess_l = cached
+
+    def _build(self, fixed_y, options):
+        """The nlpsol and its derivative functions; the data enter as the NLP parameter."""
+        space = self.likelihood.space
+        y = ca.MX.sym("y", len(self.names))
+        scale = ca.MX.sym("scale")
+        data, data_sym, _ = self.likelihood.symbolic_data()
+        parts = [y[self.names.index(n)] if n in self.names else fixed_y[j]
+                 for j, n in enumerate(space.names)]
+        nat = space.box_to_natural(ca.vertcat(*parts), xp=CASADI)
+        f = self.likelihood.objective(nat, xp=CASADI, data=data)
+        g = ca.mtimes(ca.DM(self.A), y) if self.A.shape[0] else ca.MX(0, 1)
+        nlp = {"x": y, "p": ca.vertcat(scale, data_sym), "f": f / scale, "g": g}
+        solver = ca.nlpsol("fit", "ipopt", nlp, {"ipopt": options, "print_time": False})
+        return (solver, solver.get_function("nlp_f"), solver.get_function("nlp_grad_f"),
+                solver.get_function("nlp_hess_l"))
+
+    def _p(self, scale: float) -> np.ndarray:
+        return np.concatenate([[scale], self._data])
+
+    def objective(self, y) -> float:
+        """Objective (unscaled) at box coordinates ``y``."""
+        return float(self._f(np.asarray(y, float), self._p(1.0)))
 
     def gradient(self, y) -> np.ndarray:
         """Exact gradient of the (unscaled) objective at ``y``, shape (k,)."""
-        return np.asarray(self._grad_f(np.asarray(y, float), 1.0)[1]).reshape(-1)
+        return np.asarray(self._grad_f(np.asarray(y, float), self._p(1.0))[1]).reshape(-1)
 
     def hessian(self, y) -> np.ndarray:
         """Exact Hessian of the (unscaled) objective at ``y``, shape (k, k).
@@ -263,12 +308,9 @@ class IpoptProblem:
         ``lam_f = 1, lam_g = 0``; the constraints are linear, so this is the objective's.
         """
         lam_g = np.zeros(self.A.shape[0])
-        upper = np.asarray(ca.densify(self._hess_l(np.asarray(y, float), 1.0, 1.0, lam_g)))
+        upper = np.asarray(ca.densify(self._hess_l(np.asarray(y, float), self._p(1.0), 1.0,
+                                                   lam_g)))
         return upper + np.triu(upper, 1).T
-
-    def objective(self, y) -> float:
-        """Objective (unscaled) at box coordinates ``y``."""
-        return float(self._f(np.asarray(y, float)))
 
     def solve(self, y0, *, scale: float | None = None, lam_x=None, lam_g=None,
               pin: tuple = ()) -> dict:
@@ -317,7 +359,7 @@ class IpoptProblem:
             warm["lam_x0"] = np.asarray(lam_x, float) / scale
         if lam_g is not None:
             warm["lam_g0"] = np.asarray(lam_g, float) / scale
-        sol = self.solver(x0=y0, p=scale, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
+        sol = self.solver(x0=y0, p=self._p(scale), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
         st = self.solver.stats()
         y = np.asarray(sol["x"]).reshape(-1)
         lam_x = np.asarray(sol["lam_x"]).reshape(-1) * scale
@@ -462,11 +504,47 @@ def refine_active(problem: IpoptProblem, result: dict) -> dict:
             pins.append("F0-F1<=c")
     if not pins:
         return result
+    pins = list(result.get("pinned", ())) + pins
     again = problem.solve(y, scale=result["scale"], pin=tuple(pins))
     if again["success"] and again["objective"] < result["objective"]:
         again["pinned"] = pins
         return again
     return result
+
+
+def _pins_hold(problem: IpoptProblem, result: dict, pins) -> bool:
+    """Whether every pinned constraint's multiplier has the sign of an active constraint.
+
+    CasADi's convention: ``lam < 0`` at an active lower bound, ``> 0`` at an upper one.
+    """
+    tol = 1e-12 * result["scale"]
+    for item in pins:
+        if item == "F0-F1<=c":
+            lam = float(result["lam_g"][0])
+            ok = lam >= -tol
+        else:
+            lam = float(result["lam_x"][problem.names.index(item[:-4])])
+            ok = lam <= tol if item.endswith(">=lo") else lam >= -tol
+        if not ok:
+            return False
+    return True
+
+
+def polish(problem: IpoptProblem, previous: dict) -> dict:
+    """Warm-started solve from a previous stage's result, keeping its pinned constraints.
+
+    The pins of ``previous`` (see :func:`refine_active`) are kept when their multipliers
+    still have the sign of an active constraint, otherwise the solve is repeated free;
+    then :func:`refine_active` looks for newly near-active constraints.
+    """
+    pins = tuple(previous.get("pinned", ()))
+    kw = {"scale": previous["scale"], "lam_x": previous["lam_x"], "lam_g": previous["lam_g"]}
+    res = problem.solve(previous["y"], pin=pins, **kw)
+    if pins and res["success"] and _pins_hold(problem, res, pins):
+        res["pinned"] = list(pins)
+    elif pins:
+        res = problem.solve(previous["y"], **kw)
+    return refine_active(problem, res)
 
 
 def _converged(status: str, kkt: float, scale: float) -> bool:
@@ -534,7 +612,8 @@ def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None) -> t
 
 
 def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds=None,
-                subsample: int | None = 20000, seed: int = 0, grid: dict | None = None,
+                subsample: int | None = 5000, intermediate: int | None = 50000,
+                seed: int = 0, grid: dict | None = None,
                 n_starts: int = N_STARTS, laplace: bool = True, ipopt: dict | None = None) -> FitResult:
     """Maximum-likelihood fit of one channel (procedure in the module docstring).
 
@@ -547,7 +626,11 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     bounds : dict, optional
         Bound overrides (:func:`~sgdstat.fit.transforms.parameter_space`).
     subsample : int or None, optional
-        Samples of the stratified multi-start subsample (None or >= n: all samples).
+        Samples of the stratified multi-start subsample (default 5000; None or >= n: all
+        samples, no polish).
+    intermediate : int or None, optional
+        Samples of a second stratified subsample on which the best start is polished
+        before all samples (default 50000; skipped when None or not between the two).
     seed : int, optional
         Seed of the subsample.
     grid : dict, optional
@@ -572,7 +655,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     """
     from sgdstat.dataset import subsample as stratified
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     space = parameter_space(model, kind, bounds)
     full = Likelihood(channel_data, model, kind, space=space)
     if subsample is not None and subsample < full.n:
@@ -580,10 +663,12 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     else:
         sub = full
     names = _opt_names(full)
+    clock = {"setup": time.process_time() - cpu0}
     starts = start_points(sub, grid)
     n_candidates = len(starts)
     ranked = np.argsort([sub.objective(s) for s in starts], kind="stable")
     starts = [starts[i] for i in ranked[:n_starts]]
+    clock["candidates"] = time.process_time() - cpu0 - sum(clock.values())
     prob = IpoptProblem(sub, names, ipopt=ipopt)
     runs = [refine_active(prob, prob.solve(space.to_box(s)[prob.index])) for s in starts]
     objs = np.array([r["objective"] if math.isfinite(r["objective"]) else np.inf for r in runs])
@@ -599,16 +684,30 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         "objectives": objs.tolist(),
         "best_start": {k: float(v) for k, v in starts[ib].items()},
     }
+    clock["multistart"] = time.process_time() - cpu0 - sum(clock.values())
     final, final_prob = best, prob
+    stages = []
+    if sub is not full and intermediate is not None and sub.n < intermediate < full.n:
+        mid = Likelihood(stratified(channel_data, intermediate, seed=seed), model, kind,
+                         space=space)
+        stages.append(mid)
     if sub is not full:
-        final_prob = IpoptProblem(full, names, ipopt={**_POLISH_OPTIONS, **(ipopt or {})})
-        final = refine_active(final_prob, final_prob.solve(
-            best["y"], scale=best["scale"], lam_x=best["lam_x"], lam_g=best["lam_g"]))
+        stages.append(full)
+    polish_options = {**_POLISH_OPTIONS, **(ipopt or {})}
+    for lik in stages:
+        final_prob = IpoptProblem(lik, names, ipopt=polish_options)
+        final = polish(final_prob, final)
+        clock[f"polish_{lik.n}"] = time.process_time() - cpu0 - sum(clock.values())
     nat = _natural_from(final_prob, final["y"], starts[ib])
-    if kind != "student_t_cbrt":
-        nat["sigma"] = full.gaussian_sigma(nat)
-    objective = float(full.objective(nat))
-    loglike = float(full.loglike(nat)) if nat["sigma"] > 0 else math.inf
+    y_opt = space.to_box(nat)[final_prob.index]
+    objective = final_prob.objective(y_opt)
+    w = full.total_weight
+    if kind == "student_t_cbrt":
+        loglike = -w * objective
+    else:
+        nat["sigma"] = math.sqrt(max(2.0 * objective, 0.0))
+        loglike = (-w * (math.log(nat["sigma"]) + 0.5 * math.log(2 * math.pi) + 0.5)
+                   if nat["sigma"] > 0 else math.inf)
     result = FitResult(
         material=str(getattr(channel_data, "material", "") or ""),
         channel=_channel_name(channel_data),
@@ -622,15 +721,16 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     if laplace:
         from sgdstat.fit.laplace import laplace_approximation, nll_box_derivatives
 
-        y_opt = full.space.to_box(nat)[final_prob.index]
         deriv = nll_box_derivatives(full, nat, final_prob.gradient(y_opt),
-                                    final_prob.hessian(y_opt))
+                                    final_prob.hessian(y_opt), objective=objective)
         lap = laplace_approximation(full, nat, box_derivatives=deriv)
         result.z = lap.z.tolist()
         result.covariance = lap.covariance.tolist()
         result.std_errors = dict(zip(space.names, lap.std_errors.tolist()))
         result.hessian_pd = lap.positive_definite
+        clock["laplace"] = time.process_time() - cpu0 - sum(clock.values())
     result.wall_time = time.perf_counter() - t0
+    result.extra["cpu_seconds"] = clock
     if not result.success:
         warnings.warn(f"{full.label}: IPOPT did not converge ({result.status}); result returned "
                       "with its status", FitConvergenceWarning, stacklevel=2)
