@@ -113,3 +113,26 @@ def test_rerun_redoes_only_unfinished_jobs(tmp_path):
     (tmp_path / targets[1]).unlink()  # as if the run had been interrupted before this job
     dry = run(tmp_path, *targets, "-n", "--configfile", str(cfg)).stdout
     assert "material=red-fabric" in dry and "material=green-plastic" not in dry
+
+
+def test_two_runs_give_identical_tables(tmp_path):
+    """The same config gives byte-identical tables (every random step is seeded)."""
+    config = {
+        "materials": ["green-plastic"],
+        "synthetic": {"grid": [8, 8, 16]},
+        "fit": {"models": ["sgd", "ggx"], "subsample": 0},
+        "posterior": {"nwalkers": 16, "max_steps": 1500, "subsample": 0},
+        "g1": {"draws": 20},
+        "render": {"enabled": False},
+    }
+    tables = ["sgd_params.csv", "g1_params.csv", "ggx_params.csv", "model_comparison.csv"]
+    outputs = []
+    for name in ("a", "b"):
+        workdir = tmp_path / name
+        workdir.mkdir()
+        cfg = workdir / "config.yaml"
+        cfg.write_text(yaml.safe_dump(config))
+        run(workdir, *(f"results/tables/{t}" for t in tables), "--configfile", str(cfg))
+        outputs.append([(workdir / "results" / "tables" / t).read_bytes() for t in tables])
+    for table, first, second in zip(tables, *outputs, strict=True):
+        assert first == second, f"{table} differs between two runs of the same config"
