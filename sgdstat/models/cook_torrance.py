@@ -51,8 +51,8 @@ class _Geometry:
         if _is_symbolic(theta_h, theta_d, phi_d):
             cos_i, cos_o = cos_theta_io(theta_h, theta_d, phi_d, xp=xp)
             self.vis = xp.minimum(cos_i, cos_o) > 0
-            ci = xp.where(self.vis, cos_i, 1.0)
-            co = xp.where(self.vis, cos_o, 1.0)
+            ci = xp.where(self.vis, xp.minimum(cos_i, 1.0), 1.0)
+            co = xp.where(self.vis, xp.minimum(cos_o, 1.0), 1.0)
             self.theta_h, self.cos_d = theta_h, xp.cos(theta_d)
             self.theta_i, self.theta_o = xp.arccos(ci), xp.arccos(co)
             self.inv_cc = 1.0 / (ci * co)
@@ -62,8 +62,9 @@ class _Geometry:
             th, td, pd = (a.reshape(-1) for a in np.broadcast_arrays(th, td, pd))
         cos_i, cos_o = cos_theta_io(th, td, pd)
         vis = np.minimum(cos_i, cos_o) > 0
-        ci = np.where(vis, cos_i, 1.0)
-        co = np.where(vis, cos_o, 1.0)
+        # rounding can give cosines a few ulp above 1 (e.g. theta_i = 0): clip before arccos
+        ci = np.where(vis, np.minimum(cos_i, 1.0), 1.0)
+        co = np.where(vis, np.minimum(cos_o, 1.0), 1.0)
         cols = (th, np.cos(td), np.arccos(ci), np.arccos(co), 1.0 / (ci * co), vis)
         if xp is CASADI:
             import casadi as ca

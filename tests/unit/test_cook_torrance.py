@@ -208,3 +208,17 @@ def test_casadi_gradient_matches_finite_differences(model, seed, numeric_angle_f
             np.max(err - 1e-6 * np.abs(fd)),
         )
         assert np.all(J[j][~vis] == 0), name
+
+
+def test_normal_incidence_is_finite():
+    """At theta_i = 0 rounding gives cos theta_i a few ulp above 1; the BRDF stays finite."""
+    from sgdstat.predictive import incidence_plane
+
+    theta_o = np.linspace(-1.5, 1.5, 301)
+    th, td, pd = incidence_plane(0.0, theta_o)
+    for model, params in [
+        ("sgd", dict(rho_d=0.1, rho_s=0.5, alpha=0.01, p=0.5, F0=0.1, F1=0.0)),
+        ("beckmann", dict(rho_d=0.1, rho_s=0.5, m=0.1, F0=0.1, F1=0.0)),
+        ("ggx", dict(rho_d=0.1, rho_s=0.5, alpha=0.1, F0=0.1, F1=0.0)),
+    ]:
+        assert np.all(np.isfinite(brdf(model, params, th, td, pd))), model
