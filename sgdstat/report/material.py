@@ -319,10 +319,7 @@ def _lobe_panels(inputs: MaterialInputs, *, kind, angles_deg, n_draws, seed, pos
         panels[channel] = {}
         for ti in angles_deg:
             theta_o = theta_o_grid(ti)
-            # At theta_i = 0 exactly, cos theta_i recomputed from the Rusinkiewicz angles
-            # (sgdstat.geometry.cos_theta_io) can round to 1 + 2e-16 and the BRDF to NaN;
-            # a light 1e-3 degrees off the normal avoids it and is invisible in the plot.
-            th, td, pd_ = incidence_plane(np.radians(max(ti, 1e-3)), np.radians(theta_o))
+            th, td, pd_ = incidence_plane(np.radians(ti), np.radians(theta_o))
             cur = {
                 "theta_o_deg": theta_o,
                 "data": material.lookup(th, td, pd_)[c],
