@@ -48,7 +48,7 @@ def _scipy_fit(lik, start):
 
     def to_nat(v):
         nat = {}
-        for n, x in zip(names, v):
+        for n, x in zip(names, v, strict=True):
             nat[n] = math.exp(x) if n in LOG_SCALE else x
         nat["F1"] = nat["F0"] - c + v[names.index("F1")]
         return nat

@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         laplace=not args.no_laplace, report=lambda m: progress(NAME, m))
     out = Path(args.out)
     out.write_text(json.dumps(to_jsonable(result), indent=2) + "\n")
-    for name, ch in result["channels"].items():
+    for ch in result["channels"].values():
         for message in ch["warnings"]:
             progress(NAME, f"warning: {message}")
     progress(NAME, f"wrote {out}")

@@ -384,7 +384,7 @@ class IpoptProblem:
 
 # ---------------------------------------------------------------------- starts
 def _basis(likelihood: Likelihood, shape: dict):
-    """Columns of the model at fixed lobe ``shape``: ``f = A @ (rho_d, rho_s, rho_s F0, rho_s F1)``."""
+    """Model columns at a fixed lobe ``shape``: ``f = A @ (rho_d, rho_s, rho_s F0, rho_s F1)``."""
     from sgdstat.models.cook_torrance import diffuse, specular
 
     L = likelihood
@@ -461,7 +461,7 @@ def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]
     keys = list(grid)
     out = []
     for combo in itertools.product(*(grid[k] for k in keys)):
-        shape = {k: float(np.clip(v, *L.space.bounds[k])) for k, v in zip(keys, combo)}
+        shape = {k: float(np.clip(v, *L.space.bounds[k])) for k, v in zip(keys, combo, strict=True)}
         nat = linear_start(L, shape)
         nat["sigma"] = max(L.gaussian_sigma(nat), 1e-12)
         if "nu" in L.space.names:
@@ -614,7 +614,8 @@ def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None) -> t
 def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds=None,
                 subsample: int | None = 5000, intermediate: int | None = 50000,
                 seed: int = 0, grid: dict | None = None,
-                n_starts: int = N_STARTS, laplace: bool = True, ipopt: dict | None = None) -> FitResult:
+                n_starts: int = N_STARTS, laplace: bool = True,
+                ipopt: dict | None = None) -> FitResult:
     """Maximum-likelihood fit of one channel (procedure in the module docstring).
 
     Parameters
@@ -726,7 +727,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         lap = laplace_approximation(full, nat, box_derivatives=deriv)
         result.z = lap.z.tolist()
         result.covariance = lap.covariance.tolist()
-        result.std_errors = dict(zip(space.names, lap.std_errors.tolist()))
+        result.std_errors = dict(zip(space.names, lap.std_errors.tolist(), strict=True))
         result.hessian_pd = lap.positive_definite
         clock["laplace"] = time.process_time() - cpu0 - sum(clock.values())
     result.wall_time = time.perf_counter() - t0

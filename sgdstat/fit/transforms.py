@@ -359,7 +359,8 @@ def parameter_space(model: str, kind: str = "gaussian_cbrt", bounds: dict | None
     if model not in MODEL_PARAMS:
         raise ValueError(f"unknown model {model!r}; expected one of {sorted(MODEL_PARAMS)}")
     if kind not in NOISE_PARAMS:
-        raise ValueError(f"unknown likelihood kind {kind!r}; expected one of {sorted(NOISE_PARAMS)}")
+        raise ValueError(
+            f"unknown likelihood kind {kind!r}; expected one of {sorted(NOISE_PARAMS)}")
     names = MODEL_PARAMS[model] + NOISE_PARAMS[kind]
     merged = dict(DEFAULT_BOUNDS)
     for key, val in (bounds or {}).items():

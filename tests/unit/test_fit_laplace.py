@@ -38,7 +38,8 @@ def test_hessian_routes_agree_with_finite_differences(channel, kind):
         for j in range(d):
             ei, ej = np.eye(d)[i] * eps, np.eye(d)[j] * eps
             fd[i, j] = (_nll_numpy(lik, z + ei + ej) - _nll_numpy(lik, z + ei - ej)
-                        - _nll_numpy(lik, z - ei + ej) + _nll_numpy(lik, z - ei - ej)) / (4 * eps**2)
+                        - _nll_numpy(lik, z - ei + ej)
+                        + _nll_numpy(lik, z - ei - ej)) / (4 * eps**2)
     scale = np.max(np.abs(h_ad))
     np.testing.assert_allclose(h_ad, fd, rtol=1e-4, atol=1e-6 * scale)
     names = space.model_names if kind == "gaussian_cbrt" else space.names

@@ -1,4 +1,4 @@
-"""ParameterSpace: round trips, constraints, boundary handling, Jacobians (vs finite differences)."""
+"""ParameterSpace: round trips, constraints, boundaries, Jacobians vs finite differences."""
 
 from __future__ import annotations
 
