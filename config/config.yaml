@@ -25,7 +25,7 @@ materials:
 # MERL grid, with multiplicative noise.
 synthetic:
   model: sgd              # model that generates the data: sgd, beckmann or ggx
-  grid: [90, 90, 180]     # n_theta_h, n_theta_d, n_phi_d (MERL standard: 90 90 180)
+  grid: [45, 45, 90]      # n_theta_h, n_theta_d, n_phi_d; MERL's own is 90 90 180 (8x the samples, see config/benchmark_100.yaml)
   noise: lognormal        # lognormal, student-t or none
   sigma: 0.05             # log-scale noise sd (5% multiplicative noise)
   dof: 5.0                # Student-t degrees of freedom (noise: student-t)
@@ -44,13 +44,13 @@ data:
 fit:
   models: [sgd, beckmann, ggx]   # models fitted to every material and channel
   likelihood: gaussian_cbrt      # gaussian_cbrt, student_t_cbrt or gaussian_log (ln(1 + rho cos theta_i), Loew et al. 2012)
-  subsample: 50000               # samples used by the multi-start search (0: all); the best start is polished on all samples
+  subsample: 20000               # samples used by the multi-start search (0: all); the best start is polished on all samples
   seed: 7                        # seed of the subsample
 
 # Posterior sampling with emcee (see docs/posterior.md).
 posterior:
   model: sgd              # model whose posterior is sampled (sgd, beckmann or ggx)
-  subsample: 20000        # samples used by the sampler (stratified over theta_h, counts keep the scale)
+  subsample: 4000         # samples per likelihood evaluation (stratified over theta_h; a control variate corrects it to all samples)
   correction: power       # honest-scale correction: power (coarsened posterior, temper n_eff/n) or none
   nwalkers: 32            # emcee walkers
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau

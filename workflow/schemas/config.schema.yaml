@@ -29,7 +29,7 @@ properties:
         items: {type: integer, minimum: 1}
         minItems: 3
         maxItems: 3
-        default: [90, 90, 180]
+        default: [45, 45, 90]
       noise: {type: string, enum: [lognormal, student-t, none], default: lognormal}
       sigma: {type: number, minimum: 0, default: 0.05}
       dof: {type: number, exclusiveMinimum: 0, default: 5.0}
@@ -57,7 +57,7 @@ properties:
         uniqueItems: true
         default: [sgd, beckmann, ggx]
       likelihood: {type: string, enum: [gaussian_cbrt, student_t_cbrt, gaussian_log], default: gaussian_cbrt}
-      subsample: {type: integer, minimum: 0, default: 50000}
+      subsample: {type: integer, minimum: 0, default: 20000}
       seed: {type: integer, minimum: 0, default: 7}
   posterior:
     type: object
@@ -65,7 +65,7 @@ properties:
     default: {}
     properties:
       model: {type: string, enum: [sgd, beckmann, ggx], default: sgd}
-      subsample: {type: integer, minimum: 0, default: 20000}
+      subsample: {type: integer, minimum: 0, default: 4000}
       correction: {type: string, enum: [power, none], default: power}
       nwalkers: {type: integer, minimum: 4, default: 32}
       max_steps: {type: integer, minimum: 100, default: 20000}
