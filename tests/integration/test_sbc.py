@@ -27,7 +27,7 @@ from sgdstat.posterior.sbc import binomial_band, run_variant
 NREPS = 40
 MODEL_PARAMS = ["rho_d", "rho_s", "alpha", "F0", "F1"]
 IID = dict(
-    replications=NREPS, grid=(6, 6, 12), seed=5, model="ggx", nsteps=800, burn=300, progress=False
+    replications=NREPS, grid=(6, 6, 12), seed=5, model="ggx", nsteps=1400, burn=400, progress=False
 )
 CORRELATED = dict(
     replications=NREPS, grid=(10, 10, 8), seed=6, model="ggx", nsteps=700, burn=200, progress=False
