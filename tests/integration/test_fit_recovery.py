@@ -109,9 +109,10 @@ def test_laplace_standard_errors_cover_the_truth():
     """In >= 95 % of 60 noisy fits every model parameter is within 3 Laplace standard
     errors of the truth (20 rows x 3 seeds, SGD, reduced grid)."""
     hits, total, misses = 0, 0, []
-    for material, channel in _coverage_rows():
+    for row, (material, channel) in enumerate(_coverage_rows()):
         truth = params_from_sgd("sgd", published_params(material, channel))
-        for seed in range(3):
+        for rep in range(3):
+            seed = 1000 * row + rep  # a separate noise draw for every fit
             mat = _cbrt_gaussian_data("sgd", truth, 0.01, seed, (16, 16, 32))
             res = fit_channel(mat.channel(0), "sgd", subsample=None)
             total += 1
@@ -120,6 +121,7 @@ def test_laplace_standard_errors_cover_the_truth():
                 hits += 1
             else:
                 misses.append((material, channel, seed, {k: round(x, 2) for k, x in z.items()}))
+    print(f"\ncoverage: {hits} of {total} fits have every parameter within 3 SE; misses {misses}")
     assert total == 60
     assert hits >= 0.95 * total, misses
 
