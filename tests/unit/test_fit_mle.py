@@ -120,3 +120,12 @@ def test_linear_start_is_exact_at_the_true_shape():
         start = linear_start(Likelihood(data, "ggx"), {"alpha": truth["alpha"]})
     for k in ("rho_d", "rho_s", "F0", "F1"):
         assert start[k] == pytest.approx(truth[k], rel=1e-7, abs=1e-9), k
+
+
+def test_log_likelihood_kind_recovers_noise_free_truth():
+    """The Löw et al. log-transform kind recovers the truth like the default."""
+    truth = {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.15, "F0": 0.05, "F1": 0.0}
+    data = synthesize("ggx", truth, dims=(12, 12, 24), noise=NoiseModel(kind="none")).channel(0)
+    res = fit_channel(data, "ggx", "gaussian_log", subsample=None, laplace=False)
+    assert res.success
+    assert_recovered("ggx", res, truth, data)
