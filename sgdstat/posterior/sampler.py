@@ -116,15 +116,21 @@ class LogPosterior:
         Has ``log_prob(natural) -> array[n]`` (``-inf`` outside its support).
     temper : float, optional
         Power applied to the likelihood, in (0, 1] (default 1).
+    correction : callable, optional
+        ``correction(z) -> array[n]`` added to the log-likelihood before tempering, e.g.
+        the control variate of :mod:`sgdstat.posterior.control_variate` that makes a
+        subsample likelihood track the full one.
     """
 
-    def __init__(self, loglike: Callable, space, prior, *, temper: float = 1.0):
+    def __init__(self, loglike: Callable, space, prior, *, temper: float = 1.0,
+                 correction: Callable | None = None):
         if not 0 < temper <= 1:
             raise ValueError(f"temper must be in (0, 1], got {temper}")
         self.loglike = loglike
         self.space = space
         self.prior = prior
         self.temper = float(temper)
+        self.correction = correction
 
     @property
     def names(self) -> tuple:
@@ -153,9 +159,14 @@ class LogPosterior:
         if np.any(ok):
             sub = {k: np.broadcast_to(v, ok.shape)[ok][:, None] for k, v in natural.items()}
             ll = np.asarray(self.loglike(sub), dtype=float).reshape(-1)
+            if self.correction is not None:
+                ll = ll + np.asarray(self.correction(z[ok]), dtype=float).reshape(-1)
             out[ok] = base[ok] + self.temper * ll
         out[~np.isfinite(out)] = -np.inf
         return out
+
+
+_CORR_EIG_FLOOR = 1e-6
 
 
 def start_inside(space, prior, z):
@@ -196,8 +207,10 @@ def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, ma
     mean : array[ndim]
         Mode (maximum-likelihood point) in unconstrained coordinates.
     cov : array[ndim, ndim]
-        Laplace covariance in the same coordinates (symmetrised; a small jitter is
-        added when it is not positive definite).
+        Laplace covariance in the same coordinates (symmetrised). The eigenvalues of
+        its correlation matrix are floored at ``1e-6`` of the largest, so that the
+        walkers span every direction (emcee rejects a linearly dependent ensemble, as a
+        near-singular Laplace covariance of a weakly identified channel would give).
     nwalkers : int
     log_prob_fn : callable
         ``array[n, ndim] -> array[n]``.
@@ -219,19 +232,17 @@ def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, ma
     cov = 0.5 * (cov + cov.T)
     if not np.isfinite(log_prob_fn(mean[None, :])[0]):
         raise ValueError("log density at the starting mode is not finite")
-    jitter = 0.0
-    while True:
-        try:
-            chol = np.linalg.cholesky(cov + jitter * np.eye(mean.size))
-            break
-        except np.linalg.LinAlgError:
-            jitter = max(1e-12, 10 * jitter) * max(1.0, float(np.max(np.abs(np.diag(cov)))))
-    walkers = mean + rng.standard_normal((nwalkers, mean.size)) @ chol.T
+    sd = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    corr = cov / np.outer(sd, sd)
+    evals, evecs = np.linalg.eigh(corr)
+    evals = np.maximum(evals, _CORR_EIG_FLOOR * np.max(evals))
+    root = sd[:, None] * (evecs * np.sqrt(evals))
+    walkers = mean + rng.standard_normal((nwalkers, mean.size)) @ root.T
     bad = ~np.isfinite(log_prob_fn(walkers))
     for _ in range(max_tries):
         if not np.any(bad):
             return walkers
-        walkers[bad] = mean + rng.standard_normal((int(bad.sum()), mean.size)) @ chol.T
+        walkers[bad] = mean + rng.standard_normal((int(bad.sum()), mean.size)) @ root.T
         bad = ~np.isfinite(log_prob_fn(walkers))
     while np.any(bad):
         walkers[bad] = mean + 0.5 * (walkers[bad] - mean)
@@ -510,8 +521,10 @@ def sample_posterior(
     (:func:`sgdstat.dataset.subsample`) of ``n_sub = clip(subsample_factor * n_eff,
     n_sub_min, n_sub_max)`` samples (at most all), whose ``count`` keeps the total weight
     equal to the full data's, so ``temper * loglike_sub`` estimates
-    ``temper * loglike_full`` (the subsampling error of the mode is about
-    ``sqrt(n_eff / n_sub)`` posterior standard deviations, see ``docs/posterior.md``);
+    ``temper * loglike_full``, and a second-order control variate around ``fit_z``
+    (:mod:`sgdstat.posterior.control_variate`) removes the subsampling error of the mode
+    and curvature (alone it would move the mode by about ``sqrt(n_eff / n_sub)`` posterior
+    standard deviations);
     (3) walkers start from ``N(fit_z, fit_cov / temper)`` inside the support
     (:func:`start_inside`, then :func:`laplace_walkers`);
     (4) :func:`run_ensemble`; (5) natural draws, derived ``K`` and the summary table.
@@ -544,6 +557,7 @@ def sample_posterior(
     """
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood, sample_weights
+    from sgdstat.posterior.control_variate import quadratic_correction
     from sgdstat.posterior.priors import Prior
     from sgdstat.posterior.scale import residual_jacobian, scale_correction
     from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
@@ -561,8 +575,11 @@ def sample_posterior(
     )
     n_sub = int(np.clip(np.ceil(subsample_factor * corr.n_eff), n_sub_min, n_sub_max))
     sub = subsample(data, min(n_sub, len(data)), seed=seed)
-    like = Likelihood(sub, model, kind)
-    post = LogPosterior(like.loglike, space, Prior(space.names, prior_config), temper=corr.temper)
+    like = Likelihood(sub, model, kind, space=space)
+    cv = quadratic_correction(full, like, fit_z) if len(sub) < len(data) else None
+    post = LogPosterior(
+        like.loglike, space, Prior(space.names, prior_config), temper=corr.temper, correction=cv
+    )
     init = laplace_walkers(
         start_inside(space, post.prior, fit_z),
         np.asarray(fit_cov, dtype=float) / corr.temper,

@@ -133,3 +133,12 @@ def test_settings_from_workflow_config():
     assert s["config"].criteria.min_tau_multiple == 60
     prior = Prior(("rho_d", "rho_s", "F0", "F1"), s["prior_config"])
     assert prior.marginals["rho_s"].scale == 0.5 and prior.fresnel.f0_max == 3.0
+
+
+def test_laplace_walkers_span_all_directions_for_a_near_singular_covariance():
+    from emcee.ensemble import walkers_independent
+
+    a = np.array([1.0, 1.0 + 1e-13, 2.0])
+    cov = np.outer(a, a) + np.diag([0.0, 0.0, 1e-30])  # rank one plus nothing
+    w = laplace_walkers(np.zeros(3), cov, 32, std_normal, seed=3)
+    assert walkers_independent(w)
