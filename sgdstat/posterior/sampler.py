@@ -122,8 +122,15 @@ class LogPosterior:
         subsample likelihood track the full one.
     """
 
-    def __init__(self, loglike: Callable, space, prior, *, temper: float = 1.0,
-                 correction: Callable | None = None):
+    def __init__(
+        self,
+        loglike: Callable,
+        space,
+        prior,
+        *,
+        temper: float = 1.0,
+        correction: Callable | None = None,
+    ):
         if not 0 < temper <= 1:
             raise ValueError(f"temper must be in (0, 1], got {temper}")
         self.loglike = loglike
@@ -427,7 +434,11 @@ def run_ensemble(
             if diag.converged:
                 break
         nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
-        state = sampler.run_mcmc(state, nsteps, progress=False, skip_initial_state_check=resumed)
+        # emcee checks the linear independence of the initial walkers; later chunks
+        # continue a chain and are not checked again (a run must not stop mid-way)
+        state = sampler.run_mcmc(
+            state, nsteps, progress=False, skip_initial_state_check=resumed or it > 0
+        )
         if hasattr(backend, "flush"):
             backend.flush()
     chain = backend.get_chain()
