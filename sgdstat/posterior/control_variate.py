@@ -15,6 +15,13 @@ in the sampler's unconstrained coordinates. ``l_cv`` equals ``l_full`` to second
 its error is the third-order remainder of the difference, negligible at the scale of a
 concentrated posterior, so the posterior is centred on the full-data likelihood while
 each step costs only the subsample.
+
+The expansion is only valid near ``z_hat``; far away an unbounded quadratic could create
+spurious modes at infinity. The correction is therefore tapered by a smooth weight of
+the posterior Mahalanobis radius ``r = sqrt(dz^T C^-1 dz)`` (``C`` the Laplace
+covariance of the tempered posterior): full for ``r <= r_inner`` (default 8, far
+outside the posterior bulk of a 7-parameter model, whose ``r`` rarely exceeds 5), and
+falling smoothly (``cos^2``) to the constant ``D0`` at ``r_outer`` (default 16).
 """
 
 from __future__ import annotations
@@ -57,11 +64,23 @@ class QuadraticCorrection:
     d0: float
     d1: np.ndarray
     d2: np.ndarray
+    precision: np.ndarray | None = None
+    r_inner: float = 8.0
+    r_outer: float = 16.0
+
+    def taper(self, dz) -> np.ndarray:
+        """Weight in [0, 1] of the non-constant terms at offsets ``dz`` (n, d)."""
+        if self.precision is None:
+            return np.ones(dz.shape[0])
+        r = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", dz, self.precision, dz), 0.0))
+        t = np.clip((r - self.r_inner) / (self.r_outer - self.r_inner), 0.0, 1.0)
+        return np.cos(0.5 * np.pi * t) ** 2
 
     def __call__(self, z) -> np.ndarray:
         """Correction at ``z`` of shape (n, d) (or (d,)); returns shape (n,)."""
         dz = np.atleast_2d(np.asarray(z, dtype=float)) - self.z_hat
-        return self.d0 + dz @ self.d1 + 0.5 * np.einsum("ni,ij,nj->n", dz, self.d2, dz)
+        local = dz @ self.d1 + 0.5 * np.einsum("ni,ij,nj->n", dz, self.d2, dz)
+        return self.d0 + self.taper(dz) * local
 
     def as_dict(self) -> dict:
         """JSON-friendly summary (size of the correction terms)."""
@@ -72,7 +91,7 @@ class QuadraticCorrection:
         }
 
 
-def quadratic_correction(full, sub, z_hat) -> QuadraticCorrection:
+def quadratic_correction(full, sub, z_hat, cov=None) -> QuadraticCorrection:
     """Control variate for ``sub`` (subsample likelihood) against ``full`` around ``z_hat``.
 
     Parameters
@@ -81,8 +100,18 @@ def quadratic_correction(full, sub, z_hat) -> QuadraticCorrection:
         Likelihoods of all samples and of the subsample (same model, kind and space).
     z_hat : array_like, shape (d,)
         Expansion point, the maximum-likelihood point in unconstrained coordinates.
+    cov : array_like, shape (d, d), optional
+        Covariance of the posterior around ``z_hat`` (the Laplace covariance divided by
+        the temper factor), which sets the taper radius; None: no taper.
     """
     z_hat = np.asarray(z_hat, dtype=float)
     vf, gf, hf = loglike_derivatives(full, z_hat)
     vs, gs, hs = loglike_derivatives(sub, z_hat)
-    return QuadraticCorrection(z_hat=z_hat, d0=vf - vs, d1=gf - gs, d2=hf - hs)
+    precision = None
+    if cov is not None:
+        w, v = np.linalg.eigh(0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T))
+        w = np.maximum(w, 1e-12 * max(float(w.max()), 1e-300))
+        precision = (v / w) @ v.T
+    return QuadraticCorrection(
+        z_hat=z_hat, d0=vf - vs, d1=gf - gs, d2=hf - hs, precision=precision
+    )

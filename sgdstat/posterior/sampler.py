@@ -587,7 +587,9 @@ def sample_posterior(
     n_sub = int(np.clip(np.ceil(subsample_factor * corr.n_eff), n_sub_min, n_sub_max))
     sub = subsample(data, min(n_sub, len(data)), seed=seed)
     like = Likelihood(sub, model, kind, space=space)
-    cv = quadratic_correction(full, like, fit_z) if len(sub) < len(data) else None
+    cv = None
+    if len(sub) < len(data):
+        cv = quadratic_correction(full, like, fit_z, np.asarray(fit_cov, float) / corr.temper)
     post = LogPosterior(
         like.loglike, space, Prior(space.names, prior_config), temper=corr.temper, correction=cv
     )

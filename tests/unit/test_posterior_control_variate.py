@@ -61,3 +61,18 @@ def test_corrected_subsample_tracks_full_likelihood(setting):
     cv_err = np.abs(l_sub + corr(z) - l_full)
     assert raw_spread > 5.0, "the subsample alone must visibly distort the likelihood"
     assert np.max(cv_err) < 0.05
+
+
+def test_taper_keeps_the_bulk_and_bounds_the_tails(setting):
+    """Inside r_inner the tapered correction equals the quadratic; far out it is constant."""
+    full, sub, z_hat, cov = setting
+    plain = quadratic_correction(full, sub, z_hat)
+    tapered = quadratic_correction(full, sub, z_hat, cov)
+    rng = np.random.default_rng(1)
+    bulk = z_hat + rng.multivariate_normal(np.zeros(z_hat.size), cov, size=32)
+    np.testing.assert_allclose(tapered(bulk), plain(bulk), rtol=0, atol=1e-9)
+    direction = np.linalg.cholesky(cov) @ np.ones(z_hat.size) / np.sqrt(z_hat.size)
+    far = z_hat + np.outer([20.0, 50.0, 1e3], direction)
+    np.testing.assert_allclose(tapered(far), tapered.d0, rtol=0, atol=1e-12)
+    mid = z_hat + np.outer(np.linspace(8.0, 16.0, 50), direction)
+    assert np.all(np.isfinite(tapered(mid)))
