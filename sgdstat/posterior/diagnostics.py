@@ -130,9 +130,13 @@ def burn_and_thin(tau, nsteps: int, criteria: ConvergenceCriteria) -> tuple[int,
     -------
     burn, thin : int
         ``burn = ceil(burn_tau * tau_max)`` (capped at ``nsteps // 2``) and
-        ``thin = max(1, floor(thin_tau * tau_min))``.
+        ``thin = max(1, floor(thin_tau * tau_min))``. A non-finite ``tau`` (a walker
+        that never moved) gives ``burn = nsteps // 2`` and ``thin`` from the finite ones.
     """
     tau = np.asarray(tau, dtype=float)
+    finite = tau[np.isfinite(tau)]
+    if finite.size < tau.size:  # a stuck walker: autocorrelation undefined, burn half
+        return nsteps // 2, max(1, int(np.floor(criteria.thin_tau * np.min(finite, initial=2.0))))
     burn = min(int(np.ceil(criteria.burn_tau * np.max(tau))), nsteps // 2)
     thin = max(1, int(np.floor(criteria.thin_tau * np.min(tau))))
     return burn, thin

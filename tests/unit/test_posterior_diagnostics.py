@@ -56,3 +56,11 @@ def test_burn_and_thin_rules():
 def test_name_count_must_match():
     with pytest.raises(ValueError, match="names"):
         diagnose(iid_chain(ndim=2), np.full(16, 0.4), ("a",))
+
+
+def test_stuck_walker_is_flagged_not_raised():
+    chain = iid_chain(nsteps=1000, nwalkers=8, ndim=2, seed=3)
+    chain[:, 0, 1] = 0.5  # walker 0 never moves in parameter b
+    d = diagnose(chain, np.full(8, 0.3), ("a", "b"))
+    assert not d.converged and "not finite" in d.reason
+    assert d.burn == 500
