@@ -51,7 +51,7 @@ fit:
 posterior:
   model: sgd              # model whose posterior is sampled (sgd, beckmann or ggx)
   subsample: 4000         # samples per likelihood evaluation (stratified over theta_h; a control variate corrects it to all samples)
-  correction: power       # honest-scale correction: power (coarsened posterior, temper n_eff/n) or none
+  correction: power       # honest-scale correction: power (coarsened posterior, temper n_eff/n), sandwich (temper from the score covariance) or none
   nwalkers: 32            # emcee walkers
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
   tau_factor: 50          # converged when the chain is at least this many tau_max long
@@ -81,5 +81,5 @@ sbc:
   replications: 200       # simulated datasets per variant (iid, correlated with and without correction)
   model: ggx              # model simulated and fitted (ggx: fast fits; sgd works too, about 20x slower)
   likelihood: gaussian_cbrt
-  grid: [16, 16, 32]      # reduced MERL grid of the simulated data
+  grid: [6, 6, 12]        # reduced MERL grid of the simulated data (small: 200 replications x 4 variants)
   seed: 19

@@ -15,7 +15,7 @@ from sgdstat.dataset import Material
 from sgdstat.reference import CHANNELS, published_materials, published_params
 from sgdstat.workflow_config import channel_kwargs
 
-__all__ = ["LIKELIHOOD_KINDS", "fit_material", "sample_channel", "sampler_config"]
+__all__ = ["LIKELIHOOD_KINDS", "fit_material", "sample_channel"]
 
 LIKELIHOOD_KINDS = ("gaussian_cbrt", "student_t_cbrt", "gaussian_log")
 """Likelihood kinds of :class:`sgdstat.fit.likelihood.Likelihood` the workflow offers."""
@@ -90,19 +90,6 @@ def fit_material(
     return out
 
 
-def sampler_config(posterior: Mapping):
-    """:class:`~sgdstat.posterior.sampler.SamplerConfig` of a ``posterior`` config section."""
-    from sgdstat.posterior.sampler import SamplerConfig
-
-    return SamplerConfig.from_config(
-        {
-            "nwalkers": int(posterior.get("nwalkers", 32)),
-            "max_steps": int(posterior.get("max_steps", 20000)),
-            "criteria": {"min_tau_multiple": float(posterior.get("tau_factor", 50.0))},
-        }
-    )
-
-
 def sample_channel(
     material: Material,
     fit: Mapping,
@@ -134,9 +121,8 @@ def sample_channel(
     -------
     sgdstat.posterior.sampler.PosteriorResult
     """
-    from sgdstat.posterior.sampler import sample_posterior
+    from sgdstat.posterior.sampler import sample_posterior, settings_from_config
 
-    posterior = dict(posterior or {})
     entry = fit["channels"][channel]
     if entry.get("z") is None or entry.get("covariance") is None:
         raise ValueError(
@@ -144,18 +130,16 @@ def sample_channel(
             "covariance to start the sampler from"
         )
     cd = material.channel(channel, **channel_kwargs(data or {}))
-    n_max = int(posterior.get("subsample", 20000)) or len(cd)
+    settings = settings_from_config(posterior or {})
+    settings["n_sub_max"] = settings["n_sub_max"] or len(cd)
     return sample_posterior(
         cd,
         fit["model"],
         fit["kind"],
         entry["z"],
         entry["covariance"],
-        prior_config=posterior.get("priors") or None,
-        scale=posterior.get("correction", "power"),
-        n_sub_min=min(5000, n_max),
-        n_sub_max=n_max,
-        config=sampler_config(posterior),
+        n_sub_min=min(5000, settings["n_sub_max"]),
         seed=seed,
         backend_path=backend_path,
+        **settings,
     )

@@ -1,5 +1,5 @@
 # Simulation-based calibration (Talts et al. 2018): `snakemake --cores 2 sbc`.
-SBC_VARIANTS = ["iid", "correlated_corrected", "correlated_uncorrected"]
+SBC_VARIANTS = ["iid", "correlated_corrected", "correlated_uncorrected", "correlated_sandwich"]
 
 
 rule sbc_variant:

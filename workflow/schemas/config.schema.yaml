@@ -66,7 +66,7 @@ properties:
     properties:
       model: {type: string, enum: [sgd, beckmann, ggx], default: sgd}
       subsample: {type: integer, minimum: 0, default: 4000}
-      correction: {type: string, enum: [power, none], default: power}
+      correction: {type: string, enum: [power, sandwich, none], default: power}
       nwalkers: {type: integer, minimum: 4, default: 32}
       max_steps: {type: integer, minimum: 100, default: 20000}
       tau_factor: {type: number, minimum: 1, default: 50}
@@ -107,5 +107,5 @@ properties:
         items: {type: integer, minimum: 2}
         minItems: 3
         maxItems: 3
-        default: [16, 16, 32]
+        default: [6, 6, 12]
       seed: {type: integer, minimum: 0, default: 19}
