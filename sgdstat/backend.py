@@ -53,6 +53,7 @@ class Namespace:
     maximum: Callable[[Any, Any], Any]
     minimum: Callable[[Any, Any], Any]
     matvec: Callable[[Any, Any], Any]
+    cube_root: Callable[[Any], Any]
     pi: float = float(np.pi)
 
     def clip(self, x, lo, hi):
@@ -61,9 +62,7 @@ class Namespace:
 
     def cbrt(self, x):
         """Real cube root, odd-symmetric (defined for negative ``x``)."""
-        ax = self.abs(x)
-        r = self.where(ax > 0, self.exp(self.log(self.where(ax > 0, ax, 1.0)) / 3.0), 0.0)
-        return self.where(x < 0, -r, r)
+        return self.cube_root(x)
 
 
 def _np_matvec(a, x):
@@ -90,7 +89,15 @@ NUMPY = Namespace(
     maximum=np.maximum,
     minimum=np.minimum,
     matvec=_np_matvec,
+    cube_root=np.cbrt,
 )
+
+
+def _ca_cbrt(x):
+    """Real cube root for CasADi (no native cbrt): exp(log|x|/3) with the sign of x."""
+    ax = ca.fabs(x)
+    r = ca.if_else(ax > 0, ca.exp(ca.log(ca.if_else(ax > 0, ax, 1.0)) / 3.0), 0.0)
+    return ca.if_else(x < 0, -r, r)
 
 
 def _ca_matvec(a, x):
@@ -126,6 +133,7 @@ CASADI = Namespace(
     maximum=ca.fmax,
     minimum=ca.fmin,
     matvec=_ca_matvec,
+    cube_root=_ca_cbrt,
 )
 
 
