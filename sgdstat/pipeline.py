@@ -31,9 +31,11 @@ def fit_material(
     *,
     data: Mapping | None = None,
     kind: str = "gaussian_cbrt",
-    subsample: int = 50000,
+    subsample: int = 20000,
     seed: int = 0,
     channels: Iterable[str] = CHANNELS,
+    laplace: bool = True,
+    report=_progress,
 ) -> dict:
     """Maximum-likelihood fits of one model to the channels of one material.
 
@@ -51,13 +53,19 @@ def fit_material(
         Seed of the subsample.
     channels : iterable of str
         Channel names to fit.
+    laplace : bool
+        Compute the Laplace covariance and standard errors (needed by the sampler).
+    report : callable
+        ``report(message)`` for progress lines (default: stderr).
 
     Returns
     -------
     dict
-        ``{"material", "model", "kind", "channels": {name: FitResult.to_dict()}}``; for a
-        material of the published table each channel also holds
-        ``objective_at_published``, our objective at the published SGD parameters.
+        ``{"material", "model", "kind", "data", "channels": {name: FitResult.to_dict()}}``;
+        for a material of the published table each channel also holds
+        ``objective_at_published``: the same objective (same likelihood kind, noise
+        profiled) at the published SGD parameters, so a global fit has an objective at
+        most that.
     """
     from sgdstat.fit import Likelihood, fit_channel, objective_at
 
@@ -65,24 +73,26 @@ def fit_material(
         raise ValueError(f"likelihood must be one of {LIKELIHOOD_KINDS}, got {kind!r}")
     kwargs = channel_kwargs(data or {})
     published = material.name in published_materials()
-    out = {"material": material.name, "model": model, "kind": kind, "channels": {}}
+    out = {"material": material.name, "model": model, "kind": kind, "data": kwargs,
+           "channels": {}}
     for channel in channels:
         cd = material.channel(channel, **kwargs)
-        _progress(f"{material.name} {channel}: fitting {model} to {len(cd)} samples")
+        report(f"{material.name} {channel}: fitting {model} to {len(cd)} samples")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            result = fit_channel(cd, model, kind, subsample=subsample or None, seed=seed)
+            result = fit_channel(cd, model, kind, subsample=subsample or None, seed=seed,
+                                 laplace=laplace)
         entry = result.to_dict()
         entry["warnings"] = [str(w.message) for w in caught]
         for msg in entry["warnings"]:
-            _progress(f"{material.name} {channel}: warning: {msg}")
-        if published and model == "sgd":
+            report(f"{material.name} {channel}: warning: {msg}")
+        if published:
             obj, noise = objective_at(
                 Likelihood(cd, "sgd", kind), published_params(material.name, channel)
             )
             entry["objective_at_published"] = obj
             entry["noise_at_published"] = noise
-        _progress(
+        report(
             f"{material.name} {channel}: {result.status}, objective {result.objective:.6g}, "
             f"{result.wall_time:.1f} s"
         )

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import warnings
 from pathlib import Path
 
 from sgdstat.commands import UserError, progress
@@ -85,36 +84,21 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt
     Returns
     -------
     dict
-        ``{"file", "material", "model", "likelihood", "grazing_cut_deg", "channels":
-        {name: FitResult.to_dict() + objective_at_published (when published)}}``.
+        ``{"file", **sgdstat.pipeline.fit_material(...)}``: ``material``, ``model``,
+        ``kind``, ``data`` (the cuts), ``channels``: {name: FitResult.to_dict() +
+        objective_at_published (when published)}.
     """
     from sgdstat.dataset import Material
-    from sgdstat.fit.likelihood import Likelihood
-    from sgdstat.fit.mle import FitConvergenceWarning, fit_channel, objective_at
-    from sgdstat.reference import CHANNELS, published_materials, published_params
+    from sgdstat.pipeline import fit_material
+    from sgdstat.reference import CHANNELS
 
-    material = Material.from_file(path)
-    published = material.name in published_materials()
-    out = {"file": str(path), "material": material.name, "model": model, "likelihood": kind,
-           "grazing_cut_deg": grazing_cut_deg, "channels": {}}
-    for c in channels:
-        data = material.channel(c, grazing_cut_deg=grazing_cut_deg)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", FitConvergenceWarning)
-            res = fit_channel(data, model, kind, subsample=subsample or None, seed=seed,
-                              laplace=laplace)
-        entry = res.to_dict()
-        entry["warnings"] = [str(w.message) for w in caught]
-        if published:
-            lik = Likelihood(data, "sgd", kind)
-            value, noise = objective_at(lik, published_params(material.name, c))
-            entry["objective_at_published"] = value
-            entry["noise_at_published"] = noise
-        out["channels"][CHANNELS[c]] = entry
-        if report is not None:
-            report(f"{material.name} {CHANNELS[c]}: {res.status}, objective {res.objective:.6g}"
-                   f" ({res.wall_time:.1f} s)")
-    return out
+    result = fit_material(
+        Material.from_file(path), model, data={"grazing_cut_deg": grazing_cut_deg},
+        kind=kind, subsample=subsample or 0, seed=seed,
+        channels=[CHANNELS[c] for c in channels], laplace=laplace,
+        report=report or (lambda message: None),
+    )
+    return {"file": str(path), **result}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,8 +12,14 @@ from sgdstat.synth import NoiseModel, synthesize
 
 @pytest.fixture(scope="module")
 def setting():
-    material = synthesize("ggx", "green-plastic", dims=(30, 30, 60), noise=NoiseModel(sigma=0.05),
-                          seed=3, name="green-plastic")
+    material = synthesize(
+        "ggx",
+        "green-plastic",
+        dims=(30, 30, 60),
+        noise=NoiseModel(sigma=0.05),
+        seed=3,
+        name="green-plastic",
+    )
     data = material.channel("red")
     fit = fit_channel(data, "ggx", subsample=None)
     full = Likelihood(data, "ggx")
@@ -48,7 +54,7 @@ def test_derivatives_match_finite_differences(setting):
 
 
 def test_corrected_subsample_tracks_full_likelihood(setting):
-    """Over the Laplace posterior bulk the corrected error is far below 1 nat; the raw one is not."""
+    """Over the Laplace posterior bulk the corrected error is far below 1 nat, the raw is not."""
     full, sub, z_hat, cov = setting
     corr = quadratic_correction(full, sub, z_hat)
     rng = np.random.default_rng(0)

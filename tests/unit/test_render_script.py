@@ -19,7 +19,10 @@ GGX = [dict(rho_d=0.1, rho_s=0.2 + 0.05 * c, alpha=0.1, F0=0.5, F1=0.0) for c in
 
 
 def _fit_file(path, model, params):
-    fit = {"model": model, "channels": {c: {"params": p} for c, p in zip(CHANNELS, params, strict=True)}}
+    fit = {
+        "model": model,
+        "channels": {c: {"params": p} for c, p in zip(CHANNELS, params, strict=True)},
+    }
     path.write_text(json.dumps(fit))
     return str(path)
 
@@ -36,11 +39,16 @@ def test_render_script_writes_images_and_stats(tmp_path, monkeypatch):
     smk = SimpleNamespace(
         input=SimpleNamespace(
             data=str(tmp_path / "m.binary"),
-            fits=[_fit_file(tmp_path / "sgd.json", "sgd", SGD), _fit_file(tmp_path / "ggx.json", "ggx", GGX)],
+            fits=[
+                _fit_file(tmp_path / "sgd.json", "sgd", SGD),
+                _fit_file(tmp_path / "ggx.json", "ggx", GGX),
+            ],
             summaries=summaries,
         ),
         params=SimpleNamespace(render=dict(enabled=True, size=16, spp=4, lighting="sky", seed=1)),
-        output=SimpleNamespace(stats=str(tmp_path / "delta_e.csv"), images=str(tmp_path / "images")),
+        output=SimpleNamespace(
+            stats=str(tmp_path / "delta_e.csv"), images=str(tmp_path / "images")
+        ),
         log=[str(tmp_path / "render.log")],
         wildcards=SimpleNamespace(material="m"),
         config={"posterior": {"model": "sgd"}},

@@ -11,7 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 import yaml
 
 from sgdstat.merl_io import write_merl
@@ -76,7 +75,9 @@ def test_bad_config_value_is_named(tmp_path):
 def test_missing_merl_material_is_named(tmp_path):
     folder = tmp_path / "empty"
     folder.mkdir()
-    cfg = write_config(tmp_path / "c.yaml", source="merl", merl_dir=str(folder), materials=["chrome"])
+    cfg = write_config(
+        tmp_path / "c.yaml", source="merl", merl_dir=str(folder), materials=["chrome"]
+    )
     proc = run(tmp_path, "--configfile", str(cfg), "-n", check=False)
     assert proc.returncode != 0
     assert "chrome" in proc.stdout + proc.stderr
