@@ -15,10 +15,7 @@ from sgdstat.dataset import Material
 from sgdstat.reference import CHANNELS, published_materials, published_params
 from sgdstat.workflow_config import channel_kwargs
 
-__all__ = ["LIKELIHOOD_KINDS", "fit_material", "sample_channel"]
-
-LIKELIHOOD_KINDS = ("gaussian_cbrt", "student_t_cbrt", "gaussian_log")
-"""Likelihood kinds of :class:`sgdstat.fit.likelihood.Likelihood` the workflow offers."""
+__all__ = ["fit_material", "sample_channel"]
 
 
 def _progress(msg: str) -> None:
@@ -46,7 +43,7 @@ def fit_material(
     data : mapping, optional
         The ``data`` config section (cuts, weights; :func:`channel_kwargs`).
     kind : str
-        Likelihood kind (:data:`LIKELIHOOD_KINDS`).
+        Likelihood kind (:data:`sgdstat.fit.likelihood.KINDS`).
     subsample : int
         Multi-start subsample size (0: all samples).
     seed : int
@@ -67,10 +64,10 @@ def fit_material(
         profiled) at the published SGD parameters, so a global fit has an objective at
         most that.
     """
-    from sgdstat.fit import Likelihood, fit_channel, objective_at
+    from sgdstat.fit import KINDS, Likelihood, fit_channel, objective_at
 
-    if kind not in LIKELIHOOD_KINDS:
-        raise ValueError(f"likelihood must be one of {LIKELIHOOD_KINDS}, got {kind!r}")
+    if kind not in KINDS:
+        raise ValueError(f"likelihood must be one of {KINDS}, got {kind!r}")
     kwargs = channel_kwargs(data or {})
     published = material.name in published_materials()
     out = {"material": material.name, "model": model, "kind": kind, "data": kwargs,
@@ -83,7 +80,7 @@ def fit_material(
             result = fit_channel(cd, model, kind, subsample=subsample or None, seed=seed,
                                  laplace=laplace)
         entry = result.to_dict()
-        entry["warnings"] = [str(w.message) for w in caught]
+        entry["warnings"] = list(dict.fromkeys(str(w.message) for w in caught))
         for msg in entry["warnings"]:
             report(f"{material.name} {channel}: warning: {msg}")
         if published:
