@@ -13,6 +13,7 @@ Angles in radians; everything broadcasts and takes ``xp``.
 from __future__ import annotations
 
 from sgdstat.backend import NUMPY
+from sgdstat.models.microfacet import upper_cos2_sin2
 
 __all__ = ["beckmann_D", "beckmann_lambda", "beckmann_G1"]
 
@@ -36,12 +37,7 @@ def beckmann_D(theta_m, m, xp=NUMPY):
     D : array_like
         Broadcast shape of the inputs.
     """
-    c = xp.cos(theta_m)
-    up = c > 0
-    c = xp.where(up, c, 1.0)
-    s = xp.sin(theta_m)
-    c2 = c * c
-    s2 = s * s
+    up, c2, s2 = upper_cos2_sin2(theta_m, xp)
     m2 = m * m
     val = xp.exp(-s2 / (c2 * m2)) / (xp.pi * m2 * c2 * c2)
     return xp.where(up, val, 0.0)

@@ -14,6 +14,7 @@ Angles in radians; everything broadcasts and takes ``xp``.
 from __future__ import annotations
 
 from sgdstat.backend import NUMPY
+from sgdstat.models.microfacet import upper_cos2_sin2
 
 __all__ = ["ggx_D", "ggx_lambda", "ggx_G1"]
 
@@ -34,13 +35,9 @@ def ggx_D(theta_m, alpha, xp=NUMPY):
     D : array_like
         Broadcast shape of the inputs.
     """
-    c = xp.cos(theta_m)
-    up = c > 0
-    c = xp.where(up, c, 1.0)
-    s = xp.sin(theta_m)
-    c2 = c * c
+    up, c2, s2 = upper_cos2_sin2(theta_m, xp)
     a2 = alpha * alpha
-    den = a2 * c2 + s * s
+    den = a2 * c2 + s2
     val = a2 / (xp.pi * den * den)
     return xp.where(up, val, 0.0)
 

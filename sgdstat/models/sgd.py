@@ -37,6 +37,7 @@ import numpy as np
 from scipy import integrate, special
 
 from sgdstat.backend import NUMPY
+from sgdstat.models.microfacet import upper_cos2_sin2
 
 __all__ = ["sgd_K", "sgd_P22", "sgd_D", "sgd_P2", "sgd_lambda", "sgd_G1", "sgd_lambda_quad"]
 
@@ -167,12 +168,8 @@ def sgd_D(theta_m, alpha, p, xp=NUMPY):
     -----
     Supplemental material of Bagher et al. (2012), "The SGD normal distribution function".
     """
-    c = xp.cos(theta_m)
-    up = c > 0
-    c = xp.where(up, c, 1.0)
-    s = xp.sin(theta_m)
-    c2 = c * c
-    val = sgd_P22(s * s / c2, alpha, p, xp=xp) / (xp.pi * c2 * c2)
+    up, c2, s2 = upper_cos2_sin2(theta_m, xp)
+    val = sgd_P22(s2 / c2, alpha, p, xp=xp) / (xp.pi * c2 * c2)
     return xp.where(up, val, 0.0)
 
 
