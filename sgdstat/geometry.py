@@ -26,6 +26,7 @@ from sgdstat.backend import NUMPY
 __all__ = [
     "cos_theta_io",
     "dirs_from_half_diff",
+    "half_diff_above",
     "half_diff_from_dirs",
     "spherical_to_dir",
 ]
@@ -92,6 +93,34 @@ def half_diff_from_dirs(wi, wo):
     d = _rotate_y(_rotate_z(wi, -phi_h), -theta_h)
     theta_d, phi_d = _polar(d)
     return theta_h, theta_d, phi_d, phi_h
+
+
+def half_diff_above(wi, wo):
+    """Rusinkiewicz angles of direction pairs, with pairs below the horizon masked.
+
+    Pairs where ``wi`` or ``wo`` is at or below the horizon get the angles of the normal
+    pair (so ``wi + wo`` never vanishes); callers zero their values with ``above``.
+
+    Parameters
+    ----------
+    wi, wo : array_like, shape ``(..., 3)``
+        Unit incoming and outgoing directions (broadcastable).
+
+    Returns
+    -------
+    above : ndarray of bool, shape ``(...)``
+        ``wi_z > 0`` and ``wo_z > 0``.
+    theta_h, theta_d, phi_d : ndarray, shape ``(...)``
+        As :func:`half_diff_from_dirs`.
+    """
+    wi = np.asarray(wi, float)
+    wo = np.asarray(wo, float)
+    above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
+    up = np.array([0.0, 0.0, 1.0])
+    theta_h, theta_d, phi_d, _ = half_diff_from_dirs(
+        np.where(above[..., None], wi, up), np.where(above[..., None], wo, up)
+    )
+    return above, theta_h, theta_d, phi_d
 
 
 def dirs_from_half_diff(theta_h, theta_d, phi_d, phi_h=0.0):

@@ -46,7 +46,7 @@ def incidence_plane(material, theta_i_deg=THETA_I_DEG, n_out: int = 361):
 
     Directions ``i = (sin theta_i, 0, cos theta_i)`` and ``o = (-sin theta_o, 0,
     cos theta_o)`` with signed ``theta_o`` in ``(-90, 90)`` degrees (``theta_o = theta_i``
-    is the mirror direction), converted with :func:`sgdstat.geometry.half_diff_from_dirs`
+    is the mirror direction), converted with :func:`sgdstat.predictive.incidence_plane`
     and looked up with :meth:`sgdstat.dataset.Material.lookup`.
 
     Parameters
@@ -63,16 +63,13 @@ def incidence_plane(material, theta_i_deg=THETA_I_DEG, n_out: int = 361):
     values : ndarray, shape (3, m, n_out), 1/sr
         NaN where the bin is invalid.
     """
-    from sgdstat.geometry import half_diff_from_dirs
+    from sgdstat.predictive import incidence_plane as plane_angles
 
     edge = 90.0 * (1 - 1e-6)
     theta_o = np.radians(np.linspace(-edge, edge, n_out))
-    theta_i = np.radians(np.asarray(theta_i_deg, float))[:, None]
-    zeros = np.zeros(np.broadcast_shapes(theta_i.shape, theta_o.shape))
-    wi = np.stack([np.sin(theta_i) + zeros, zeros, np.cos(theta_i) + zeros], axis=-1)
-    wo = np.stack([-np.sin(theta_o) + zeros, zeros, np.cos(theta_o) + zeros], axis=-1)
-    th, td, pd, _ = half_diff_from_dirs(wi, wo)
-    return np.degrees(theta_o), material.lookup(th, td, pd)
+    theta_i = np.radians(np.asarray(theta_i_deg, float))
+    values = [material.lookup(*plane_angles(ti, theta_o)) for ti in theta_i]
+    return np.degrees(theta_o), np.stack(values, axis=1)
 
 
 def format_summary(summary: dict) -> str:

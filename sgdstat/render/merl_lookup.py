@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sgdstat.geometry import half_diff_from_dirs
+from sgdstat.geometry import half_diff_above
 
 __all__ = ["MerlTable", "bin_coordinates"]
 
@@ -161,13 +161,6 @@ class MerlTable:
         f : ndarray, shape (..., 3)
             BRDF in 1/sr; 0 below the horizon and where no neighbouring bin is valid.
         """
-        wi = np.asarray(wi, dtype=float)
-        wo = np.asarray(wo, dtype=float)
-        above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
-        # keep wi + wo away from 0 for pairs that are discarded anyway
-        up = np.array([0.0, 0.0, 1.0])
-        theta_h, theta_d, phi_d, _ = half_diff_from_dirs(
-            np.where(above[..., None], wi, up), np.where(above[..., None], wo, up)
-        )
+        above, theta_h, theta_d, phi_d = half_diff_above(wi, wo)
         f, _ = self.lookup(theta_h, theta_d, phi_d)
         return np.where(above[..., None], f, 0.0)

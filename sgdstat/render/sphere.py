@@ -51,7 +51,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from sgdstat.geometry import half_diff_from_dirs
+from sgdstat.geometry import half_diff_above
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.distributions import get_distribution
 from sgdstat.models.ggx import ggx_D
@@ -308,7 +308,7 @@ class AnalyticBRDF:
     Notes
     -----
     Calling the object evaluates :func:`sgdstat.models.cook_torrance.brdf` on the
-    Rusinkiewicz angles of :func:`sgdstat.geometry.half_diff_from_dirs`, with the three
+    Rusinkiewicz angles of :func:`sgdstat.geometry.half_diff_above`, with the three
     channels' parameters stacked on a last axis of size 3.
     """
 
@@ -326,13 +326,7 @@ class AnalyticBRDF:
 
     def __call__(self, wi, wo):
         """BRDF in 1/sr, shape (..., 3), of unit local direction pairs (shape (..., 3))."""
-        wi = np.asarray(wi, dtype=float)
-        wo = np.asarray(wo, dtype=float)
-        above = (wi[..., 2] > 0) & (wo[..., 2] > 0)
-        up = np.array([0.0, 0.0, 1.0])
-        theta_h, theta_d, phi_d, _ = half_diff_from_dirs(
-            np.where(above[..., None], wi, up), np.where(above[..., None], wo, up)
-        )
+        above, theta_h, theta_d, phi_d = half_diff_above(wi, wo)
         f = brdf(
             self.model, self._stacked, theta_h[..., None], theta_d[..., None], phi_d[..., None]
         )

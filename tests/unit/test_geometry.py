@@ -79,3 +79,17 @@ def test_specular_configuration():
     wi, wo = dirs_from_half_diff(0.0, 0.4, 1.1)
     assert wi[2] == pytest.approx(np.cos(0.4), abs=1e-15)
     np.testing.assert_allclose(wo, [-wi[0], -wi[1], wi[2]], atol=1e-15)
+
+
+def test_half_diff_above_masks_pairs_below_the_horizon():
+    from sgdstat.geometry import half_diff_above, half_diff_from_dirs, spherical_to_dir
+
+    rng = np.random.default_rng(7)
+    wi = spherical_to_dir(rng.uniform(0, np.pi, 500), rng.uniform(0, 2 * np.pi, 500))
+    wo = spherical_to_dir(rng.uniform(0, np.pi, 500), rng.uniform(0, 2 * np.pi, 500))
+    above, th, td, pd = half_diff_above(wi, wo)
+    np.testing.assert_array_equal(above, (wi[:, 2] > 0) & (wo[:, 2] > 0))
+    ref = half_diff_from_dirs(wi[above], wo[above])
+    for got, want in zip((th, td, pd), ref[:3], strict=True):
+        np.testing.assert_array_equal(got[above], want)
+    assert np.all(th[~above] == 0.0) and np.all(td[~above] == 0.0)
