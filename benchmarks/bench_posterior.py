@@ -6,8 +6,10 @@ idle core and stay meaningful on a shared machine; the posterior also reports wa
 1. Log-posterior throughput, walker evaluations per second, of the batched
    ``LogPosterior`` (one call for all walkers) against a per-walker NumPy loop (one call
    per walker), in the same run, on an SGD channel of ``--n-sub`` samples. Goal: >= 10x.
-2. Wall time of a converged SGD posterior for one channel at default settings
-   (:func:`sgdstat.posterior.sampler.sample_posterior`, power correction), on synthetic
+2. Wall time of a converged SGD posterior for one channel at the workflow's default
+   settings (the ``posterior`` section of ``config/config.yaml``: subsample, walkers,
+   chain length, power correction, as ``sgdstat.pipeline.sample_channel`` passes them to
+   :func:`sgdstat.posterior.sampler.sample_posterior`), on synthetic
    data from the published parameters of ``--material`` on ``--grid``. The start is the
    maximum-likelihood fit (``--start mle``, timed separately) or the Laplace
    approximation at the true parameters (``--start truth``, isolates the sampler).
@@ -24,8 +26,11 @@ import argparse
 import json
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def synthetic_channel(material: str, grid, seed: int):
@@ -71,11 +76,19 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict
     }
 
 
+def default_posterior_section() -> dict:
+    """The ``posterior`` section of the workflow's ``config/config.yaml`` (its defaults)."""
+    import yaml
+
+    with open(ROOT / "config" / "config.yaml") as fh:
+        return dict(yaml.safe_load(fh)["posterior"])
+
+
 def converged_posterior(data, truth, start: str, seed: int) -> dict:
     from sgdstat.fit.laplace import laplace_approximation
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.fit.mle import fit_channel
-    from sgdstat.posterior.sampler import sample_posterior
+    from sgdstat.posterior.sampler import sample_posterior, settings_from_config
 
     out = {"n_samples": len(data)}
     t0 = time.perf_counter()
@@ -88,8 +101,11 @@ def converged_posterior(data, truth, start: str, seed: int) -> dict:
         lap = laplace_approximation(like, nat)
         z, cov = lap.z, lap.covariance
     out[f"start_{start}_s"] = time.perf_counter() - t0
+    settings = settings_from_config(default_posterior_section())
+    settings["n_sub_max"] = settings["n_sub_max"] or len(data)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = sample_posterior(data, "sgd", "gaussian_cbrt", z, cov, seed=seed)
+    res = sample_posterior(data, "sgd", "gaussian_cbrt", z, cov, seed=seed,
+                           n_sub_min=min(5000, settings["n_sub_max"]), **settings)
     out["posterior_s"] = time.perf_counter() - t0
     out["posterior_cpu_s"] = time.process_time() - c0  # one core: CPU time ~ wall when idle
     rep = res.report()
@@ -108,7 +124,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--material", default="red-plastic")
     ap.add_argument("--grid", type=int, nargs=3, default=[90, 90, 180])
-    ap.add_argument("--n-sub", type=int, default=5000)
+    ap.add_argument("--n-sub", type=int, default=4000)
     ap.add_argument("--nwalkers", type=int, default=32)
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--start", choices=["mle", "truth"], default="truth")

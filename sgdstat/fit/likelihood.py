@@ -123,13 +123,6 @@ def sample_weights(channel_data) -> np.ndarray:
     return w
 
 
-def _model_function(model: str):
-    """The Cook-Torrance evaluator ``brdf(model, params, theta_h, theta_d, phi_d, *, xp)``."""
-    from sgdstat.models.cook_torrance import brdf
-
-    return brdf
-
-
 class Likelihood:
     """Weighted likelihood of one channel's samples under a Cook-Torrance model.
 
@@ -194,7 +187,7 @@ class Likelihood:
         self.weight = w
         self.total_weight = float(w.sum())
         self.n = int(w.size)
-        self._brdf = _model_function(self.model)
+        self._geometry = None
         self.target = self._transform(self.value, NUMPY)
 
     # ---------------------------------------------------------------- pieces
@@ -207,10 +200,16 @@ class Likelihood:
     def model_values(self, natural: dict, *, xp=NUMPY):
         """Model BRDF at the samples (1/sr): (n,) for floats, (nw, n) for (nw, 1) arrays,
         (n, 1) expression for CasADi scalars."""
+        from sgdstat.models.cook_torrance import Geometry, brdf_at
+
         params = {k: natural[k] for k in self.space.model_names}
-        if xp is NUMPY:
-            params = {k: _as_column(v) for k, v in params.items()}
-        return self._brdf(self.model, params, self.theta_h, self.theta_d, self.phi_d, xp=xp)
+        if xp is not NUMPY:
+            return brdf_at(self.model, params,
+                           Geometry(self.theta_h, self.theta_d, self.phi_d, xp), xp=xp)
+        if self._geometry is None:
+            self._geometry = Geometry(self.theta_h, self.theta_d, self.phi_d, NUMPY)
+        params = {k: _as_column(v) for k, v in params.items()}
+        return brdf_at(self.model, params, self._geometry, xp=NUMPY)
 
     def _data(self, xp, data):
         """``(target, weight, W)``: NumPy arrays, CasADi constants, or the given symbols."""

@@ -31,7 +31,7 @@ from sgdstat.geometry import cos_theta_io, half_diff_from_dirs
 from sgdstat.models.distributions import get_distribution
 from sgdstat.models.fresnel import fresnel
 
-__all__ = ["brdf", "brdf_dirs", "specular", "diffuse", "visible"]
+__all__ = ["Geometry", "brdf", "brdf_at", "brdf_dirs", "specular", "diffuse", "visible"]
 
 
 def _is_symbolic(*values):
@@ -40,8 +40,11 @@ def _is_symbolic(*values):
     return any(isinstance(v, (ca.SX, ca.MX)) for v in values)
 
 
-class _Geometry:
+class Geometry:
     """Per-sample data of one set of angles: horizon mask and the guarded cosines.
+
+    Build it once for angles that are evaluated many times (a likelihood's samples) and
+    pass it to :func:`brdf_at`.
 
     Numeric angles are reduced with NumPy once (for ``xp=CASADI`` they are then turned
     into ``(n, 1)`` constant columns); symbolic angles are handled with ``xp``.
@@ -86,7 +89,7 @@ def visible(theta_h, theta_d, phi_d, *, xp=NUMPY):
     -------
     mask : array_like of bool (NumPy) or 0/1 expression (CasADi)
     """
-    return _Geometry(theta_h, theta_d, phi_d, xp).vis
+    return Geometry(theta_h, theta_d, phi_d, xp).vis
 
 
 def _specular(dist, params, geo, xp):
@@ -123,7 +126,7 @@ def specular(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NU
     array_like
         0 where ``cos theta_i <= 0`` or ``cos theta_o <= 0``.
     """
-    return _specular(get_distribution(model), params, _Geometry(theta_h, theta_d, phi_d, xp), xp)
+    return _specular(get_distribution(model), params, Geometry(theta_h, theta_d, phi_d, xp), xp)
 
 
 def diffuse(params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY):
@@ -169,9 +172,13 @@ def brdf(model, params: Mapping[str, Any], theta_h, theta_d, phi_d, *, xp=NUMPY)
     >>> float(brdf("beckmann", p, 0.0, 0.3, 0.0)) > 0.1 / np.pi
     True
     """
-    geo = _Geometry(theta_h, theta_d, phi_d, xp)
-    spec = _specular(get_distribution(model), params, geo, xp)
-    return xp.where(geo.vis, params["rho_d"] / xp.pi, 0.0) + spec
+    return brdf_at(model, params, Geometry(theta_h, theta_d, phi_d, xp), xp=xp)
+
+
+def brdf_at(model, params: Mapping[str, Any], geometry: Geometry, *, xp=NUMPY):
+    """:func:`brdf` on a precomputed :class:`Geometry` (built with the same ``xp``)."""
+    spec = _specular(get_distribution(model), params, geometry, xp)
+    return xp.where(geometry.vis, params["rho_d"] / xp.pi, 0.0) + spec
 
 
 def brdf_dirs(model, params: Mapping[str, Any], wi, wo, *, xp=NUMPY):

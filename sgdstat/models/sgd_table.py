@@ -357,6 +357,7 @@ class G1Table:
         ).ravel()
         self._design_cache: OrderedDict = OrderedDict()
         self._ca_fn: ca.Function | None = None
+        self._last_coefficients: tuple | None = None
         self._lock = threading.Lock()
 
     def __getstate__(self):
@@ -462,13 +463,21 @@ class G1Table:
         if xp is NUMPY:
             a, pp = np.broadcast_arrays(np.asarray(alpha, float), np.asarray(p, float))
             shape = a.shape
+            # G1(theta_i) and G1(theta_o) of one Cook-Torrance evaluation share (alpha, p)
+            key = (shape, a.tobytes(), pp.tobytes())
+            last = self._last_coefficients
+            if last is not None and last[0] == key:
+                return last[1]
             (sa, wa), (sp, wp) = self._param_weights(a.ravel(), pp.ravel())
             out = np.zeros((self.n_u, a.size))
             for r in range(_ORDER):
                 for q in range(_ORDER):
                     out += self.coef[:, sa + r, sp + q] * (wa[:, r] * wp[:, q])
             out[-1] = 1.0
-            return out.reshape((self.n_u,) + shape)
+            out = out.reshape((self.n_u,) + shape)
+            out.flags.writeable = False
+            self._last_coefficients = (key, out)
+            return out
         return self._casadi_coefficients()(alpha, p)
 
     def _casadi_coefficients(self) -> ca.Function:
