@@ -472,8 +472,8 @@ def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]
 
 # ------------------------------------------------------------------------ fit
 NEAR_ACTIVE = 1e-3
-"""Slack (natural units, relative to ``max(1, |bound|)``) below which :func:`refine_active`
-tries a constraint at equality."""
+"""Slack (in the box coordinates IPOPT works in, e.g. ``log alpha``; relative to
+``max(1, |bound|)``) below which :func:`refine_active` tries a constraint at equality."""
 
 
 def refine_active(problem: IpoptProblem, result: dict) -> dict:
@@ -485,21 +485,16 @@ def refine_active(problem: IpoptProblem, result: dict) -> dict:
     slowly. Bounds and the Fresnel constraint whose slack is below :data:`NEAR_ACTIVE`
     (but not already 0) are pinned and IPOPT re-run from the projected point.
     """
-    L = problem.likelihood
-    space = L.space
     y = result["y"]
-    nat = space.box_to_natural(np.concatenate([y, np.ones(space.ndim - y.size)])
-                               if y.size < space.ndim else y)
     pins = []
-    for n in problem.names:
-        lo, hi = space.bounds[n]
-        x = float(nat[n])
+    for j, n in enumerate(problem.names):
+        lo, hi, x = float(problem.lbx[j]), float(problem.ubx[j]), float(y[j])
         for side, slack, b in ((">=lo", x - lo, lo), ("<=hi", hi - x, hi)):
             if math.isfinite(b) and 0 < slack <= NEAR_ACTIVE * max(1.0, abs(b)):
                 pins.append(n + side)
-    c = space.fresnel_max
-    if c is not None and "F0" in problem.names:
-        slack = c - (float(nat["F0"]) - float(nat["F1"]))
+    if problem.A.shape[0]:
+        c = float(problem.ubg[0])
+        slack = c - float(problem.A[0] @ y)
         if 0 < slack <= NEAR_ACTIVE * max(1.0, abs(c)):
             pins.append("F0-F1<=c")
     if not pins:
