@@ -81,5 +81,5 @@ sbc:
   replications: 200       # simulated datasets per variant (iid, correlated with and without correction)
   model: ggx              # model simulated and fitted (ggx: fast fits; sgd works too, about 20x slower)
   likelihood: gaussian_cbrt
-  grid: [6, 6, 12]        # reduced MERL grid of the simulated data (small: 200 replications x 4 variants)
+  grid: [12, 12, 24]      # reduced MERL grid of the simulated data (about 2,300 valid samples inside the cut)
   seed: 19

@@ -54,6 +54,7 @@ class Namespace:
     minimum: Callable[[Any, Any], Any]
     matvec: Callable[[Any, Any], Any]
     cube_root: Callable[[Any], Any]
+    node_sum: Callable[..., Any]
     pi: float = float(np.pi)
 
     def clip(self, x, lo, hi):
@@ -67,6 +68,16 @@ class Namespace:
 
 def _np_matvec(a, x):
     return a @ x
+
+
+def _np_node_sum(nodes, weights, f, *like):
+    ndim = max((np.ndim(v) for v in like), default=0)
+    values = f(np.asarray(nodes, float).reshape((-1,) + (1,) * ndim))
+    return np.tensordot(np.asarray(weights, float), values, axes=1)
+
+
+def _ca_node_sum(nodes, weights, f, *like):
+    return ca.dot(ca.DM(np.asarray(weights, float)), f(ca.DM(np.asarray(nodes, float))))
 
 
 NUMPY = Namespace(
@@ -90,6 +101,7 @@ NUMPY = Namespace(
     minimum=np.minimum,
     matvec=_np_matvec,
     cube_root=np.cbrt,
+    node_sum=_np_node_sum,
 )
 
 
@@ -134,6 +146,7 @@ CASADI = Namespace(
     minimum=ca.fmin,
     matvec=_ca_matvec,
     cube_root=_ca_cbrt,
+    node_sum=_ca_node_sum,
 )
 
 

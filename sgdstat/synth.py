@@ -182,9 +182,9 @@ def material_params(model: str, material: str) -> list[dict[str, float]]:
 
 
 def gaussian_random_field(
-    shape: tuple[int, int], corr_length: float, sigma: float, rng: np.random.Generator
+    shape: tuple[int, ...], corr_length: float, sigma: float, rng: np.random.Generator
 ) -> np.ndarray:
-    """A stationary Gaussian random field on a 2-D grid with Gaussian correlation.
+    """A stationary Gaussian random field on a grid of any dimension, Gaussian correlation.
 
     Circulant embedding: white noise is filtered by FFT with the square root of the
     spectrum of the target covariance ``sigma^2 exp(-r^2 / (2 L^2))`` on a grid padded by
@@ -195,26 +195,28 @@ def gaussian_random_field(
     Parameters
     ----------
     shape : tuple of int
-        ``(n0, n1)`` grid size.
+        Grid size, e.g. ``(n0, n1)`` or ``(n0, n1, n2)``.
     corr_length : float
-        ``L`` in bins (> 0).
+        ``L`` in bins (> 0), the same along every axis.
     sigma : float
         Marginal standard deviation.
     rng : numpy.random.Generator
 
     Returns
     -------
-    ndarray, shape (n0, n1)
+    ndarray, shape ``shape``
     """
     pad = int(np.ceil(4.0 * corr_length))
-    m0, m1 = shape[0] + pad, shape[1] + pad
-    d0 = np.minimum(np.arange(m0), m0 - np.arange(m0))
-    d1 = np.minimum(np.arange(m1), m1 - np.arange(m1))
-    cov = np.exp(-(d0[:, None] ** 2 + d1[None, :] ** 2) / (2.0 * corr_length**2))
-    spectrum = np.maximum(np.fft.rfft2(cov).real, 0.0)
-    white = rng.standard_normal((m0, m1))
-    field = np.fft.irfft2(np.sqrt(spectrum) * np.fft.rfft2(white), s=(m0, m1))
-    return sigma * field[: shape[0], : shape[1]]
+    padded = tuple(int(n) + pad for n in shape)
+    r2 = np.zeros(padded)
+    for axis, m in enumerate(padded):
+        d = np.minimum(np.arange(m), m - np.arange(m)).astype(float)
+        r2 = r2 + (d**2).reshape([-1 if a == axis else 1 for a in range(len(padded))])
+    axes = tuple(range(len(padded)))
+    spectrum = np.fft.rfftn(np.exp(-r2 / (2.0 * corr_length**2)), axes=axes).real
+    white = np.fft.rfftn(rng.standard_normal(padded), axes=axes)
+    field = np.fft.irfftn(np.sqrt(np.maximum(spectrum, 0.0)) * white, s=padded, axes=axes)
+    return sigma * field[tuple(slice(0, int(n)) for n in shape)]
 
 
 def _per_channel(params) -> list[Mapping[str, float]]:

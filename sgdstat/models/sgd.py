@@ -82,14 +82,14 @@ def _upper_gamma_1mp(alpha, p, xp):
     r = xp.sqrt(_TAU_MAX / alpha)
     vmax = xp.log(r + xp.sqrt(1.0 + r * r))
     log_alpha = xp.log(alpha)
-    total = 0.0
-    for s, w in zip(_NODES, _WEIGHTS, strict=True):
-        e = xp.exp(float(s) * vmax)
+
+    def integrand(s):
+        e = xp.exp(s * vmax)
         cosh2 = 0.25 * (e + 1.0 / e) ** 2
         sinh_2v = 0.5 * (e * e - 1.0 / (e * e))
-        t = alpha * cosh2
-        total = total + float(w) * xp.exp(-t - p * (log_alpha + xp.log(cosh2))) * sinh_2v
-    return total * alpha * vmax
+        return xp.exp(-alpha * cosh2 - p * (log_alpha + xp.log(cosh2))) * sinh_2v
+
+    return xp.node_sum(_NODES, _WEIGHTS, integrand, alpha, p) * alpha * vmax
 
 
 def sgd_K(alpha, p, xp=NUMPY):

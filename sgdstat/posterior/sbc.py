@@ -17,8 +17,9 @@ model on a reduced MERL grid with the synthetic generator
 (:func:`sgdstat.synth.synthesize`, ``NoiseModel(kind="none")``), adds the likelihood's own
 noise in its transformed space (``T(y) = T(f) + sigma * eps``, ``eps ~ N(0, 1)``, so the
 assumed and the simulating noise are the same model) and optionally a spatially
-correlated component from :func:`sgdstat.synth.gaussian_random_field` (shared by the
-``phi_d`` of a ``(theta_h, theta_d)`` bin), fits the maximum likelihood, and samples the
+correlated component from :func:`sgdstat.synth.gaussian_random_field` over the three
+grid axes (``corr_axes = 2``: over ``(theta_h, theta_d)`` only, shared by the ``phi_d``
+of a bin), fits the maximum likelihood, and samples the
 posterior started from the Laplace approximation, with or without the power-posterior
 correction (:mod:`sgdstat.posterior.scale`).
 
@@ -279,7 +280,11 @@ class BRDFSimulation:
         Standard deviation of the correlated component, in transformed units
         (0: none).
     corr_length : float
-        Its correlation length in ``(theta_h, theta_d)`` bins.
+        Its correlation length in bins.
+    corr_axes : int
+        Grid axes the correlated field spans: 3 (``theta_h, theta_d, phi_d``) or 2
+        (``theta_h, theta_d``, constant along ``phi_d``: every ``phi_d`` bin of a
+        ``(theta_h, theta_d)`` cell shares one value).
     scale : {"none", "power"}
         Likelihood scale correction used by the posterior.
     nsteps, burn : int
@@ -293,6 +298,7 @@ class BRDFSimulation:
     grazing_cut_deg: float = 80.0
     corr_sigma: float = 0.0
     corr_length: float = 3.0
+    corr_axes: int = 3
     scale: str = "none"
     nsteps: int = 2000
     burn: int = 500
@@ -326,8 +332,11 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
     data = clean.channel(0, grazing_cut_deg=sim.grazing_cut_deg)
     noise = truth["sigma"] * rng.standard_normal(len(data))
     if sim.corr_sigma > 0:
-        g = gaussian_random_field(tuple(sim.dims[:2]), sim.corr_length, sim.corr_sigma, rng)
-        noise = noise + g[data.i, data.j]
+        if sim.corr_axes not in (2, 3):
+            raise ValueError(f"corr_axes must be 2 or 3, got {sim.corr_axes!r}")
+        dims = tuple(sim.dims[: sim.corr_axes])
+        g = gaussian_random_field(dims, sim.corr_length, sim.corr_sigma, rng)
+        noise = noise + g[(data.i, data.j, data.k)[: sim.corr_axes]]
     value = _inverse(sim.kind, _forward(sim.kind, data.value, data.cos_i) + noise, data.cos_i)
     return data.take(np.arange(len(data)), value=value)
 
@@ -449,9 +458,10 @@ VARIANTS = {
     "correlated_uncorrected": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "none"},
     "correlated_sandwich": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "sandwich"},
 }
-"""The SBC runs of the workflow: iid noise; spatially correlated noise (field sd 0.01 in
-cube-root units, correlation length 1 bin) with the power-posterior correction, without
-it, and with the sandwich (HAC) temper."""
+"""The SBC runs of the workflow: iid noise; spatially correlated noise (a 3-D
+Gaussian-correlated field over ``(theta_h, theta_d, phi_d)`` bins, sd 0.01 in cube-root
+units, correlation length 1 bin, added to the iid noise) with the power-posterior
+correction, without it, and with the sandwich (HAC) temper."""
 
 
 def run_variant(

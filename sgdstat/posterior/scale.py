@@ -10,17 +10,21 @@ grid. Following the coarsened / power posterior of Miller & Dunson (2019, JASA 1
 
 the fraction of effectively independent samples. ``n_eff`` comes from the
 autocorrelation of the maximum-likelihood residuals on the (theta_h, theta_d, phi_d)
-grid: per axis ``a`` the empirical lag-``l`` autocorrelation ``rho_a(l)`` (pairs of
-occupied cells ``l`` apart along ``a``, no wrap-around), the integrated correlation
-length ``tau_a = 1 + 2 sum_{l=1}^{W_a} rho_a(l)`` summed up to the last lag before
-``rho_a`` first drops to zero or below (Geyer's initial positive sequence, truncated
-at ``max_lag``), and
+grid. Per axis ``a`` the empirical lag-``l`` autocorrelation ``rho_a(l)`` (pairs of
+occupied cells ``l`` apart along ``a``, no wrap-around) gives the window ``W_a``: the
+number of lags before ``rho_a`` first drops to zero or below (Geyer's initial positive
+sequence, truncated at ``max_lag``) and the reported correlation length
+``tau_a = 1 + 2 sum_{l=1}^{W_a} rho_a(l)``. Then
 
-    n_eff = n / prod_a max(1, tau_a).
+    n_eff = n / max(1, kappa),   kappa = sum_{|l_a| <= W_a} rho(l),
 
-For a separable stationary field the variance of a sample mean is
-``sigma**2 / n * prod_a tau_a``, so ``n_eff`` is the number of iid samples with the same
-information about a location parameter. The estimate should use residuals at the
+the sum of the empirical 3-D autocorrelation over the box of lags (every direction,
+by FFT; :func:`integrated_autocorrelation`). For a stationary field the variance of a
+sample mean is ``sigma**2 / n * kappa``, so ``n_eff`` is the number of iid samples with
+the same information about a location parameter. For a separable field ``kappa`` is
+``prod_a tau_a``; for iid noise plus a correlated field (the usual case: measurement
+noise and a smooth misfit) the product underestimates it, because the iid part dilutes
+each axis's correlation separately. The estimate should use residuals at the
 native grid resolution (every sample of the channel, not a subsample). Methods:
 ``"none"`` (temper 1), ``"power"`` (above) and ``"sandwich"``: the same power posterior
 with ``temper = 1 / lambda_max``, ``lambda_max`` the largest generalised eigenvalue of
@@ -46,6 +50,7 @@ __all__ = [
     "ScaleCorrection",
     "axis_autocorrelation",
     "correlation_lengths",
+    "integrated_autocorrelation",
     "scale_correction",
 ]
 
@@ -127,15 +132,19 @@ def correlation_lengths(
     array[3]
         ``tau_a = 1 + 2 * sum of rho_a(l)`` over the initial positive lags, in grid cells.
     """
-    field, mask = _field(residuals, indices, shape)
-    taus = np.empty(3)
+    positive = _initial_positive(*_field(residuals, indices, shape), max_lag)
+    return np.array([1.0 + 2.0 * float(np.sum(rho)) for rho in positive])
+
+
+def _initial_positive(field, mask, max_lag) -> list:
+    """Per axis, ``rho_a(1), rho_a(2), ...`` up to the last lag before the first ``<= 0``."""
+    out = []
     for axis in range(3):
         lag_max = max_lag if max_lag is not None else max(1, field.shape[axis] // 2)
         rho = axis_autocorrelation(field, mask, axis, lag_max)[1:]
         stop = np.flatnonzero(~(rho > 0))
-        positive = rho[: stop[0]] if stop.size else rho
-        taus[axis] = 1.0 + 2.0 * float(np.sum(positive))
-    return taus
+        out.append(rho[: stop[0]] if stop.size else rho)
+    return out
 
 
 @dataclass(frozen=True)
@@ -208,6 +217,49 @@ def residual_jacobian(likelihood, z, names=None, *, step: float = 1e-6) -> np.nd
     return ((r[0::2] - r[1::2]) / (2 * step)).T
 
 
+def _lag_window(pad, bandwidth) -> np.ndarray:
+    """0/1 array over circular lags of a padded grid: 1 where ``|lag_a| <= b_a`` per axis."""
+    window = np.ones(pad)
+    for axis, (m, b) in enumerate(zip(pad, bandwidth, strict=True)):
+        lag = np.minimum(np.arange(m), m - np.arange(m))
+        window = window * (lag <= b).reshape([-1 if i == axis else 1 for i in range(len(pad))])
+    return window
+
+
+def integrated_autocorrelation(residuals, indices, *, shape, bandwidth) -> float:
+    """Sum of the empirical 3-D autocorrelation of residuals over a box of lags.
+
+    ``kappa = sum_{|l_a| <= b_a} rho(l)`` with ``rho(l)`` the mean product of centred
+    residuals over the occupied pairs ``l`` apart (any direction, by FFT, no wrap-around)
+    divided by their mean square. For a stationary field the variance of a sample mean is
+    ``sigma**2 / n * kappa`` (for all lags inside the box), separable or not: e.g. iid
+    noise plus a correlated field, whose per-axis correlation lengths multiply to less.
+
+    Parameters
+    ----------
+    residuals : array[n]
+    indices : array[n, 3] of int
+    shape : tuple of 3 int
+    bandwidth : sequence of 3 int
+        Largest lag per axis (0: that axis contributes lag 0 only).
+
+    Returns
+    -------
+    float
+        ``kappa`` (1 for iid residuals up to noise).
+    """
+    field, mask = _field(residuals, indices, shape)
+    bandwidth = tuple(int(b) for b in bandwidth)
+    pad = tuple(n + b for n, b in zip(field.shape, bandwidth, strict=True))
+    f = np.fft.rfftn(field, s=pad, axes=(0, 1, 2))
+    m = np.fft.rfftn(mask, s=pad, axes=(0, 1, 2))
+    prod = np.fft.irfftn(f * np.conj(f), s=pad, axes=(0, 1, 2))
+    pairs = np.rint(np.fft.irfftn(m * np.conj(m), s=pad, axes=(0, 1, 2)))
+    var = np.sum(field**2) / np.sum(mask)
+    use = (_lag_window(pad, bandwidth) > 0) & (pairs > 0)
+    return float(np.sum(prod[use] / pairs[use]) / var)
+
+
 def long_run_inflation(scores, indices, *, shape, bandwidth) -> np.ndarray:
     """Generalised eigenvalues of the long-run against the short-run score covariance.
 
@@ -239,10 +291,7 @@ def long_run_inflation(scores, indices, *, shape, bandwidth) -> np.ndarray:
         np.add.at(fields[a], idx, scores[:, a])
     pad = tuple(n + b for n, b in zip(shape, bandwidth, strict=True))
     spec = np.fft.rfftn(fields, s=pad, axes=(1, 2, 3))
-    window = np.ones(pad)
-    for axis, (m, b) in enumerate(zip(pad, bandwidth, strict=True)):
-        lag = np.minimum(np.arange(m), m - np.arange(m))
-        window = window * (lag <= b).reshape([-1 if i == axis else 1 for i in range(3)])
+    window = _lag_window(pad, bandwidth)
     h = scores.T @ scores
     j = np.empty((k, k))
     for a in range(k):
@@ -291,16 +340,20 @@ def scale_correction(
         raise ValueError(f"unknown scale method {method!r}; expected one of {METHODS}")
     if indices is None:
         raise ValueError("the power posterior needs the grid indices of the residuals")
-    taus = correlation_lengths(residuals, indices, shape=shape, max_lag=max_lag)
+    field, mask = _field(residuals, indices, shape)
+    grid = field.shape
+    positive = _initial_positive(field, mask, max_lag)
+    taus = np.array([1.0 + 2.0 * float(np.sum(rho)) for rho in positive])
     if method == "power":
-        factor = float(np.prod(np.maximum(taus, 1.0)))
+        band = [min(g - 1, rho.size) for g, rho in zip(grid, positive, strict=True)]
+        factor = max(1.0, integrated_autocorrelation(residuals, indices, shape=grid,
+                                                     bandwidth=band))
     else:
         if jacobian is None:
             raise ValueError("the sandwich correction needs the residual Jacobian")
         r = np.asarray(residuals, dtype=float).reshape(-1)
         w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
         scores = (w * r)[:, None] * np.asarray(jacobian, dtype=float)
-        grid = tuple(shape) if shape is not None else tuple(np.max(indices, axis=0) + 1)
         band = [min(g - 1, int(np.ceil(2 * (t - 1)))) for g, t in zip(grid, taus, strict=True)]
         factor = max(
             1.0, float(np.max(long_run_inflation(scores, indices, shape=grid, bandwidth=band)))

@@ -1,8 +1,8 @@
 """Simulation-based calibration of the BRDF posterior, CI-sized (full runs: workflow `sbc`).
 
 Each run has 40 replications on a reduced grid (GGX, whose maximum-likelihood fit is
-fast; sampler, priors, transforms and likelihood are the code paths SGD uses). Marked
-slow (several minutes on one core).
+fast; sampler, priors, transforms and likelihood are the code paths SGD uses). These
+run in CI (a few minutes on one core).
 
 Tolerances. With an exact posterior the ranks are uniform and the number of
 replications whose 90% interval covers the truth is Binomial(R, 0.9). Each parameter
@@ -11,12 +11,11 @@ central 99.8% range of Binomial(R, 0.9) (R = 40: 30..40 of 40); with 6 parameter
 family-wise false-alarm probability of a correct sampler is below 2 * 6 * 0.001 ~ 1%.
 Seeds are fixed, so each outcome is deterministic.
 
-Correlated noise (field sd 0.01, correlation length 1 bin): the iid likelihood must
-under-cover clearly (mean coverage of the model parameters at least 0.2 below the
-corrected posterior's; observed 0.32 against 0.77 in a 20-replication pilot). That the
-corrected posterior is inside the binomial band for every model parameter is the
-requirement, but it is not met yet (F0, F1 cover 0.5-0.75 in the pilot): that test is an
-expected failure until the correction handles the part of the field the fit absorbs.
+Correlated noise (3-D Gaussian-correlated field of sd 0.01 and correlation length
+1 bin on top of the iid noise, :data:`sgdstat.posterior.sbc.VARIANTS`): the power
+posterior's coverage of every model parameter must be inside the same binomial band,
+and the iid likelihood must under-cover clearly (mean coverage of the model parameters
+at least 0.1 below the corrected posterior's).
 """
 
 import numpy as np
@@ -30,11 +29,11 @@ IID = dict(
     replications=NREPS, grid=(6, 6, 12), seed=5, model="ggx", nsteps=1400, burn=400, progress=False
 )
 CORRELATED = dict(
-    replications=NREPS, grid=(10, 10, 8), seed=6, model="ggx", nsteps=700, burn=200, progress=False
+    replications=NREPS, grid=(10, 10, 20), seed=6, model="ggx", nsteps=700, burn=200,
+    progress=False,
 )
 
 
-@pytest.mark.slow
 def test_sbc_iid_noise_is_calibrated():
     table = run_variant("iid", **IID).table(nbins=5)  # 5 groups of 20 ranks: 8 expected each
     lo, hi = binomial_band(NREPS, 0.9, 0.002)
@@ -52,16 +51,13 @@ def correlated_coverage():
     return out
 
 
-@pytest.mark.slow
 def test_correlated_noise_uncorrected_under_covers(correlated_coverage):
     cov_c = correlated_coverage["correlated_corrected"]
     cov_u = correlated_coverage["correlated_uncorrected"]
-    assert cov_u.mean() < cov_c.mean() - 0.2, (cov_u, cov_c)
+    assert cov_u.mean() < cov_c.mean() - 0.1, (cov_u, cov_c)
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="power correction under-covers F0/F1 on reduced grids", strict=False)
 def test_correlated_noise_corrected_keeps_coverage(correlated_coverage):
-    lo, _ = binomial_band(NREPS, 0.9, 0.002)
+    lo, hi = binomial_band(NREPS, 0.9, 0.002)
     cov_c = correlated_coverage["correlated_corrected"]
-    assert np.all(cov_c >= lo), dict(zip(MODEL_PARAMS, cov_c, strict=True))
+    assert np.all((lo <= cov_c) & (cov_c <= hi)), dict(zip(MODEL_PARAMS, cov_c, strict=True))

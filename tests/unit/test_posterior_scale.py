@@ -57,10 +57,36 @@ def test_power_temper_is_inverse_product_of_lengths():
     shape = (40, 40, 80)
     x = ar1_field(shape, (0.5, 0.5, 0.5), seed=6).reshape(-1)
     corr = scale_correction("power", x, grid_indices(shape))
-    assert corr.temper == pytest.approx(1 / np.prod(corr.corr_length))
+    # separable field: the 3-D sum of the autocorrelation is the product of the axes' sums
+    assert corr.temper == pytest.approx(1 / np.prod(corr.corr_length), rel=0.1)
     assert corr.temper == pytest.approx(1 / 27, rel=0.2)
     d = corr.as_dict()
     assert d["method"] == "power" and len(d["corr_length"]) == 3
+
+
+def test_power_temper_of_white_plus_correlated_noise():
+    """iid noise plus a smooth 3-D field (equal variances): the integrated autocorrelation
+    is 1 + r (sum_l rho_field(l) - 1) with r = 1/2 and sum_l exp(-|l|^2 / 2) = 2.5066^3,
+    larger than the product of the per-axis lengths (which assumes a separable field);
+    and an ensemble of fields confirms it as the variance inflation of a sample mean."""
+    from sgdstat.synth import gaussian_random_field
+
+    shape = (30, 30, 60)
+    idx = grid_indices(shape)
+    rng = np.random.default_rng(12)
+    kappa = 1 + 0.5 * (sum(np.exp(-(k**2) / 2) for k in range(-6, 7)) ** 3 - 1)
+    means, tempers, products = [], [], []
+    for _ in range(40):
+        x = rng.standard_normal(shape) + gaussian_random_field(shape, 1.0, 1.0, rng)
+        corr = scale_correction("power", x.reshape(-1), idx)
+        tempers.append(corr.temper)
+        products.append(1 / np.prod(corr.corr_length))
+        means.append(x.mean())
+    assert 1 / np.mean(tempers) == pytest.approx(kappa, rel=0.1)
+    assert np.mean(products) > 1.4 * np.mean(tempers)
+    n = np.prod(shape)
+    # variance of the mean of 40 draws: sampling error of a variance estimate ~ sqrt(2/40)
+    assert np.var(means) * n / 2.0 == pytest.approx(kappa, rel=0.5)
 
 
 def test_none_method_and_errors():

@@ -144,6 +144,17 @@ def test_random_field_covariance_over_many_draws():
     assert np.corrcoef(a, b)[0, 1] == pytest.approx(np.exp(-0.5), abs=0.03)
 
 
+def test_random_field_3d_covariance_over_many_draws():
+    # the same ensemble route on a 3-D grid, lag L along each axis in turn
+    rng = np.random.default_rng(10)
+    draws = np.array([gaussian_random_field((14, 12, 16), 2.0, 0.5, rng) for _ in range(400)])
+    assert np.var(draws[:, 7, 6, 8]) == pytest.approx(0.25, rel=0.2)
+    for axis in range(3):
+        a = np.take(draws, np.arange(0, 10), axis=axis + 1).ravel()
+        b = np.take(draws, np.arange(2, 12), axis=axis + 1).ravel()
+        assert np.corrcoef(a, b)[0, 1] == pytest.approx(np.exp(-0.5), abs=0.03)
+
+
 def test_dropout_rate_and_invalid_marking():
     rate = 0.2
     noise = NoiseModel(sigma=0.05, dropout=rate)

@@ -107,5 +107,5 @@ properties:
         items: {type: integer, minimum: 2}
         minItems: 3
         maxItems: 3
-        default: [6, 6, 12]
+        default: [12, 12, 24]
       seed: {type: integer, minimum: 0, default: 19}
