@@ -83,3 +83,5 @@ sbc:
   likelihood: gaussian_cbrt
   grid: [12, 12, 24]      # reduced MERL grid of the simulated data (about 2,300 valid samples inside the cut)
   seed: 19
+  # iid noise; correlated noise with the power correction, without it, with the sandwich temper
+  variants: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]

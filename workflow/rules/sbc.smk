@@ -1,5 +1,6 @@
 # Simulation-based calibration (Talts et al. 2018): `snakemake --cores 2 sbc`.
-SBC_VARIANTS = ["iid", "correlated_corrected", "correlated_uncorrected", "correlated_sandwich"]
+SBC_ALL_VARIANTS = ["iid", "correlated_corrected", "correlated_uncorrected", "correlated_sandwich"]
+SBC_VARIANTS = config["sbc"]["variants"]
 
 
 rule sbc_variant:
@@ -12,7 +13,7 @@ rule sbc_variant:
     benchmark:
         "results/benchmarks/sbc/{variant}.tsv"
     wildcard_constraints:
-        variant="|".join(SBC_VARIANTS),
+        variant="|".join(SBC_ALL_VARIANTS),
     params:
         sbc=config["sbc"],
         posterior=config["posterior"],

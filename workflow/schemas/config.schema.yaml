@@ -109,3 +109,11 @@ properties:
         maxItems: 3
         default: [12, 12, 24]
       seed: {type: integer, minimum: 0, default: 19}
+      variants:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items:
+          type: string
+          enum: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
+        default: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
