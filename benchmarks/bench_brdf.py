@@ -16,7 +16,9 @@ Timed paths, each the best of ``--repeat`` runs, in ns per sample:
   sub-expression of the angles only ("features", evaluated once per data set, not
   timed, as in a fit) and every sub-expression of the parameters only (e.g. the SGD
   normalisation K, evaluated once per call with its Jacobian and chained by hand).
-  The per-sample remainder and its Jacobian are generated as C (``CodeGenerator``),
+  Extracted quantities that only divide, and parameters that divide per-sample values
+  (``tan^2 theta_h / alpha``), are stored as reciprocals, so the SGD kernel has no
+  division left (one ``exp`` and one ``log`` per sample). The per-sample remainder and its Jacobian are generated as C (``CodeGenerator``),
   compiled with gcc ``-O3 -march=native -ffp-contract=off`` (no FMA contraction: with
   it the sign of ``cos theta_i ~ 1e-17`` at a few grazing bins differs from NumPy's)
   and run by a small C loop over the samples (``ctypes``; inputs and outputs are NumPy
@@ -98,6 +100,51 @@ class _DeferredG1(Distribution):
         g = ca.SX.sym(f"g1_{len(self.calls)}")
         self.calls.append((theta, g))
         return g
+
+
+def _n_divisions(expr) -> int:
+    f = ca.Function("count", ca.symvar(expr), [expr])
+    return sum(f.instruction_id(k) == ca.OP_DIV for k in range(f.n_instructions()))
+
+
+def _reciprocal_features(expr, wsyms, wexprs):
+    """Store ``1 / w`` instead of an extracted sub-expression ``w`` where that removes
+    per-sample divisions.
+
+    A per-sample division costs several multiplications; an angle-only feature or a
+    parameter-only quantity that only appears as a denominator (``cos^4 theta_h``,
+    ``cos_i cos_o``, ``pi / K``) is replaced by its reciprocal (CasADi simplifies
+    ``x / (1 / v)`` to ``x * v``); the Jacobian of a parameter-only quantity follows
+    from its new expression.
+    """
+    wexprs = list(wexprs)
+    best = _n_divisions(expr)
+    for k, w in enumerate(wsyms):
+        trial = ca.substitute(expr, w, 1.0 / w)
+        n = _n_divisions(trial)
+        if n < best:
+            expr, best, wexprs[k] = trial, n, 1.0 / wexprs[k]
+    return expr, wexprs
+
+
+def _reciprocal_parameters(expr, sym):
+    """Write a parameter ``a`` as ``1 / s`` where that removes per-sample divisions.
+
+    ``x / a`` (``alpha + tan^2 / alpha`` in the SGD lobe) becomes ``x * s``; ``s = 1 / a``
+    is then a parameter-only quantity. Returns the expression, the new symbols ``s`` and
+    their expressions ``1 / a``.
+    """
+    best = _n_divisions(expr)
+    inv_syms, inv_exprs = [], []
+    for name, a in sym.items():
+        s = ca.SX.sym(f"inv_{name}")
+        trial = ca.substitute(expr, a, 1.0 / s)
+        n = _n_divisions(trial)
+        if n < best:
+            expr, best = trial, n
+            inv_syms.append(s)
+            inv_exprs.append(1.0 / a)
+    return expr, inv_syms, inv_exprs
 
 
 _DRIVER_C = r"""
@@ -207,11 +254,20 @@ class CompiledBRDF:
         calls = getattr(traced, "calls", [])
         # angle-only sub-expressions: computed once per data set
         expr, wsyms, wexprs = ca.extract_parametric(expr, ang)
+        expr, wexprs = _reciprocal_features(expr, wsyms, wexprs)
         w = ca.vertcat(*wsyms)
         self.n_features = w.numel()
         feat = ca.Function("feat", [ang], [ca.vertcat(*wexprs, *(t for t, _ in calls))])
         # parameter-only sub-expressions: once per evaluation, chained by hand
         (expr,), qsyms, qexprs = ca.extract_parametric([expr], pv)
+        expr, inv_syms, inv_exprs = _reciprocal_parameters(expr, sym)
+        if inv_syms:
+            inv = ca.vertcat(*inv_syms)
+            (expr,), q2syms, q2exprs = ca.extract_parametric([expr], ca.vertcat(pv, inv))
+            qsyms = list(qsyms) + list(q2syms) + inv_syms
+            qexprs = list(qexprs) + [ca.substitute(q, inv, ca.vertcat(*inv_exprs))
+                                     for q in q2exprs] + inv_exprs
+        expr, qexprs = _reciprocal_features(expr, qsyms, qexprs)
         q = ca.vertcat(*qsyms) if qsyms else ca.SX(0, 1)
         self.n_param_only = q.numel()
         qx = ca.vertcat(*qexprs) if qexprs else ca.SX(0, 1)
