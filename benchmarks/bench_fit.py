@@ -7,9 +7,11 @@ objective ``sum w r^2 / (2 W)``, and the best candidate of the multi-start desig
 ``s >= 0`` and box bounds on the rest (log m, log alpha as in IPOPT). Printed per case:
 CPU seconds of each (IPOPT including building the CasADi problem), time ratio
 scipy / ipopt and final-objective ratio ipopt / scipy (<= 1 means IPOPT is at least as
-good), plus the whole ``fit_channel`` (multi-start on 5,000 samples, polish on 50,000 then
-all samples, Laplace) for the three channels (the second and third reuse the cached
-full-data problem).
+good); at full resolution also the staged IPOPT path that ``fit_channel`` uses after its
+multi-start (IPOPT on a 50,000-sample stratified subsample, then the warm-started polish
+on all samples) from the same start, plus the whole ``fit_channel`` (multi-start on
+5,000 samples, polish on 50,000 then all samples, Laplace) for the three channels (the
+second and third reuse the cached full-data problem).
 
 Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]``;
 single core (set ``OMP_NUM_THREADS=1``). CPU time is reported because the machine may be
@@ -27,7 +29,14 @@ from scipy.optimize import least_squares
 
 from sgdstat.dataset import subsample
 from sgdstat.fit.likelihood import Likelihood
-from sgdstat.fit.mle import IpoptProblem, fit_channel, start_points
+from sgdstat.fit.mle import (
+    _POLISH_OPTIONS,
+    IpoptProblem,
+    fit_channel,
+    polish,
+    refine_active,
+    start_points,
+)
 from sgdstat.fit.transforms import LOG_SCALE
 from sgdstat.reference import CHANNELS, published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
@@ -83,6 +92,19 @@ def _ipopt_fit(lik, start):
     return sol["objective"], time.process_time() - t, sol["iterations"], sol["status"]
 
 
+def _staged_fit(data, model, start, seed=0):
+    """What ``fit_channel`` does after its multi-start: IPOPT on a 50,000-sample stratified
+    subsample from ``start``, then the warm-started polish on all samples (with the
+    near-active refinement). Returns (objective on all samples, cpu seconds)."""
+    t = time.process_time()
+    mid = Likelihood(subsample(data, 50000, seed=seed), model)
+    prob = IpoptProblem(mid, mid.space.model_names)
+    res = refine_active(prob, prob.solve(mid.space.to_box(start)[prob.index]))
+    full = Likelihood(data, model)
+    final = polish(IpoptProblem(full, full.space.model_names, ipopt=_POLISH_OPTIONS), res)
+    return final["objective"], time.process_time() - t
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", default=["beckmann", "sgd"])
@@ -102,6 +124,11 @@ def main(argv=None):
             print(f"{model:9s} n={lik.n:8d}  ipopt {t_ip:7.2f} s ({it} it, {status})  "
                   f"scipy {t_sp:7.2f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
                   f"objective ipopt/scipy {f_ip / f_sp:.9f}", flush=True)
+            if d.n > 50000:
+                f_st, t_st = _staged_fit(d, model, start)
+                print(f"{model:9s} n={lik.n:8d}  staged ipopt (50,000 then all) {t_st:7.2f} s  "
+                      f"time scipy/staged {t_sp / t_st:6.2f}  "
+                      f"objective staged/scipy {f_st / f_sp:.9f}", flush=True)
         if not args.no_full_fit:
             for c, color in enumerate(CHANNELS):
                 t = time.process_time()
