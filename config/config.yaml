@@ -81,7 +81,7 @@ sbc:
   replications: 200       # simulated datasets per variant (iid, correlated with and without correction)
   model: ggx              # model simulated and fitted (ggx: fast fits; sgd works too, about 20x slower)
   likelihood: gaussian_cbrt
-  grid: [12, 12, 24]      # reduced MERL grid of the simulated data (about 2,300 valid samples inside the cut)
+  grid: [12, 12, 24]      # reduced MERL grid of the simulated data (about 2,400 valid samples inside the cut)
   seed: 19
   # iid noise; correlated noise with the power correction, without it, with the sandwich temper
   variants: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
