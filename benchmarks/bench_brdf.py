@@ -18,11 +18,13 @@ Timed paths, each the best of ``--repeat`` runs, in ns per sample:
   normalisation K, evaluated once per call with its Jacobian and chained by hand).
   Extracted quantities that only divide, and parameters that divide per-sample values
   (``tan^2 theta_h / alpha``), are stored as reciprocals, so the SGD kernel has no
-  division left (one ``exp`` and one ``log`` per sample). The per-sample remainder and its Jacobian are generated as C (``CodeGenerator``),
-  compiled with gcc ``-O3 -march=native -ffp-contract=off`` (no FMA contraction: with
-  it the sign of ``cos theta_i ~ 1e-17`` at a few grazing bins differs from NumPy's)
-  and run by a small C loop over the samples (``ctypes``; inputs and outputs are NumPy
-  memory, shared inputs are not replicated, unlike ``Function.map``'s ``reduce_in``).
+  division left (one ``exp`` and one ``log`` per sample). The per-sample remainder and
+  its Jacobian are generated as C (``CodeGenerator``), compiled with gcc ``-O3
+  -march=native -ffp-contract=off`` (no FMA contraction: with it the sign of
+  ``cos theta_i ~ 1e-17`` at a few grazing bins differs from NumPy's) and run by a C loop
+  over the samples generated for each kernel's inputs (``ctypes``; inputs and outputs are
+  NumPy memory, shared inputs are not replicated, unlike ``Function.map``'s
+  ``reduce_in``).
   The gradient path returns rho and the full Jacobian ``d rho / d params`` (n x npar).
   For SGD the table G1 (:mod:`sgdstat.models.sgd_table`) needs numeric angles: the
   traced formula gets a placeholder symbol per G1 factor, replaced in the kernel by
@@ -147,38 +149,40 @@ def _reciprocal_parameters(expr, sym):
     return expr, inv_syms, inv_exprs
 
 
-_DRIVER_C = r"""
-#define SGDSTAT_MAXARG 64
-typedef int (*sgdstat_kernel)(const double**, double**, long long int*, double*, int);
+def _driver_source(fun: ca.Function, layout, width: int) -> str:
+    """C loop calling the generated kernel ``fun`` on ``n`` samples, specialised to its inputs.
 
-/* Evaluate kernel f on n samples. Input j is src[j] + i*stride[j] (stride 0: shared by all
-   samples) or, when gather[j] >= 0, the K values src[j][rows[gather[j]][i*K + k]]. */
-int sgdstat_drive(sgdstat_kernel f, long long int n, int n_in, const double** src,
-                  const long long int* stride, const int* gather, const int** rows,
-                  int K, int n_out, double** dst, const long long int* ostride,
-                  long long int* iw, double* w) {
-  const double* arg[SGDSTAT_MAXARG];
-  double* res[SGDSTAT_MAXARG];
-  double gbuf[SGDSTAT_MAXARG][8];
-  long long int i;
-  int j, k;
-  if (n_in > SGDSTAT_MAXARG || n_out > SGDSTAT_MAXARG || K > 8) return 2;
-  for (i = 0; i < n; ++i) {
-    for (j = 0; j < n_in; ++j) {
-      if (gather[j] < 0) {
-        arg[j] = src[j] + i * stride[j];
-      } else {
-        const int* r = rows[gather[j]] + i * K;
-        for (k = 0; k < K; ++k) gbuf[j][k] = src[j][r[k]];
-        arg[j] = gbuf[j];
-      }
-    }
-    for (j = 0; j < n_out; ++j) res[j] = dst[j] + i * ostride[j];
-    if (f(arg, res, iw, w, 0)) return 1;
-  }
-  return 0;
-}
-"""
+    ``layout[j]`` says where input ``j`` comes from: ``"sample"`` (``src[j] + i * nnz``),
+    ``"shared"`` (``src[j]`` for every sample) or ``("gather", k)`` (the ``width`` values
+    ``src[j][rows[k][i * width + t]]``). Strides and widths are compile-time constants and
+    the kernel is called by name in the same translation unit, so the compiler can
+    inline it; no per-sample loop over inputs remains.
+    """
+    name = fun.name()
+    gathers = [j for j, how in enumerate(layout) if isinstance(how, tuple)]
+    row_sets = sorted({layout[j][1] for j in gathers})
+    out = [
+        f"int sgdstat_drive_{name}(long long int n, const double** src, const int** rows,",
+        "                          double** dst, long long int* iw, double* w) {",
+        f"  const double* arg[{len(layout)}];",
+        f"  double* res[{fun.n_out()}];",
+        f"  double g[{max(1, len(gathers))}][{width}];",
+        "  long long int i;",
+        "  (void)rows;",
+    ]
+    out += [f"  arg[{j}] = src[{j}];" for j, how in enumerate(layout) if how == "shared"]
+    out.append("  for (i = 0; i < n; ++i) {")
+    out += [f"    const int* r{k} = rows[{k}] + i * {width};" for k in row_sets]
+    for j, how in enumerate(layout):
+        if how == "sample":
+            out.append(f"    arg[{j}] = src[{j}] + i * {fun.nnz_in(j)};")
+        elif isinstance(how, tuple):
+            m, k = gathers.index(j), how[1]
+            out += [f"    g[{m}][{t}] = src[{j}][r{k}[{t}]];" for t in range(width)]
+            out.append(f"    arg[{j}] = g[{m}];")
+    out += [f"    res[{o}] = dst[{o}] + i * {fun.nnz_out(o)};" for o in range(fun.n_out())]
+    out += [f"    if ({name}(arg, res, iw, w, 0)) return 1;", "  }", "  return 0;", "}", ""]
+    return "\n".join(out)
 
 
 class _Kernel:
@@ -186,36 +190,26 @@ class _Kernel:
 
     def __init__(self, lib, fun: ca.Function):
         self.lib, self.name = lib, fun.name()
-        self.fn = ctypes.cast(getattr(lib, self.name), ctypes.c_void_p)
         sz = [ctypes.c_longlong() for _ in range(4)]
         getattr(lib, f"{self.name}_work")(*(ctypes.byref(x) for x in sz))
-        if sz[0].value > 64 or sz[1].value > 64:
-            raise RuntimeError(f"{self.name}: too many arguments for the driver")
         self.iw = np.zeros(max(1, sz[2].value), dtype=np.int64)
         self.w = np.zeros(max(1, sz[3].value))
-        self.sizes_in = [fun.nnz_in(j) for j in range(fun.n_in())]
-        self.sizes_out = [fun.nnz_out(j) for j in range(fun.n_out())]
 
-    def bind(self, n, inputs, outputs, rows=(), K=0):
-        """Prepare a call; ``inputs[j]`` is ``(array, "sample" | "shared" | ("gather", r))``."""
+    def bind(self, n, inputs, outputs, rows=()):
+        """Prepare a call; ``inputs[j]`` is ``(array, how)`` with ``how`` as in the layout of
+        :func:`_driver_source` the library was compiled with."""
         n_in, n_out = len(inputs), len(outputs)
-        src = (ctypes.c_void_p * n_in)()
-        stride = (ctypes.c_longlong * n_in)()
-        gather = (ctypes.c_int * n_in)()
-        for j, (arr, how) in enumerate(inputs):
-            src[j] = arr.ctypes.data
-            stride[j] = self.sizes_in[j] if how == "sample" else 0
-            gather[j] = how[1] if isinstance(how, tuple) else -1
+        src = (ctypes.c_void_p * n_in)(*(arr.ctypes.data for arr, _ in inputs))
         dst = (ctypes.c_void_p * n_out)(*(o.ctypes.data for o in outputs))
-        ostride = (ctypes.c_longlong * n_out)(*self.sizes_out)
         rws = (ctypes.c_void_p * max(1, len(rows)))(*(r.ctypes.data for r in rows))
-        keep = (inputs, outputs, rows, src, stride, gather, dst, ostride, rws)
-        drive, fn = self.lib.sgdstat_drive, self.fn
+        keep = (inputs, outputs, rows, src, dst, rws)
+        drive = getattr(self.lib, f"sgdstat_drive_{self.name}")
+        drive.restype = ctypes.c_int
         iw, w = self.iw.ctypes.data, self.w.ctypes.data
-        args = (fn, ctypes.c_longlong(n), n_in, src, stride, gather, rws, K, n_out, dst, ostride)
+        args = (ctypes.c_longlong(n), src, rws, dst, ctypes.c_void_p(iw), ctypes.c_void_p(w))
 
         def run():
-            if drive(*args, ctypes.c_void_p(iw), ctypes.c_void_p(w)):
+            if drive(*args):
                 raise RuntimeError(f"{self.name} failed")
             return keep
 
@@ -293,8 +287,14 @@ class CompiledBRDF:
         kern = ca.Function("rho_k", val_in, [expr])
         kern_j = ca.Function("rho_kj", jac_in, [expr, jac])
         self.n_ops = (kern.n_instructions(), kern_j.n_instructions())
-        lib = ctypes.CDLL(self._compile([feat, pre, kern, kern_j], workdir, model))
-        lib.sgdstat_drive.restype = ctypes.c_int
+        tables = [("gather", k) for k in range(len(calls))]
+        layouts = {
+            "feat": ["sample"],
+            "rho_k": ["sample", *(h for t in tables for h in ("sample", t)), "shared", "shared"],
+            "rho_kj": ["sample", *(h for t in tables for h in ("sample", t, t, t)),
+                       "shared", "shared", "shared"],
+        }
+        lib = ctypes.CDLL(self._compile([feat, pre, kern, kern_j], workdir, model, layouts))
         pre_ext = ca.external("pre", os.path.join(workdir, f"{model}.so"))
 
         angles = np.ascontiguousarray(np.stack([theta_h, theta_d, phi_d], axis=1))
@@ -333,21 +333,23 @@ class CompiledBRDF:
                 tab_jac += [(self.coef[j], ("gather", k)) for j in range(3)]
         shared = [(self.q, "shared"), (self.params, "shared")]
         feats = [(self.features, "sample")]
-        self._rho = _Kernel(lib, kern).bind(n, feats + tab_val + shared, [self.rho], rows, K)
+        self._rho = _Kernel(lib, kern).bind(n, feats + tab_val + shared, [self.rho], rows)
         jac_inputs = (
             feats + tab_jac + [(self.q, "shared"), (self.dq, "shared"), (self.params, "shared")]
         )
-        self._rho_jac = _Kernel(lib, kern_j).bind(n, jac_inputs, [self.rho, self.jac], rows, K)
+        self._rho_jac = _Kernel(lib, kern_j).bind(n, jac_inputs, [self.rho, self.jac], rows)
 
     @staticmethod
-    def _compile(functions, workdir, stem):
+    def _compile(functions, workdir, stem, layouts):
         cg = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
         for f in functions:
             cg.add(f)
         cg.generate(workdir + os.sep)
         src = os.path.join(workdir, f"{stem}.c")
         with open(src, "a") as fh:
-            fh.write(_DRIVER_C)
+            for f in functions:
+                if f.name() in layouts:
+                    fh.write(_driver_source(f, layouts[f.name()], _TABLE_NNZ))
         lib = os.path.join(workdir, f"{stem}.so")
         flags = ["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"]
         subprocess.check_call(["gcc", *flags, src, "-o", lib, "-lm"])
