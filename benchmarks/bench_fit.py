@@ -124,7 +124,7 @@ def main(argv=None):
             print(f"{model:9s} n={lik.n:8d}  ipopt {t_ip:7.2f} s ({it} it, {status})  "
                   f"scipy {t_sp:7.2f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
                   f"objective ipopt/scipy {f_ip / f_sp:.9f}", flush=True)
-            if d.n > 50000:
+            if len(d) > 50000:
                 f_st, t_st = _staged_fit(d, model, start)
                 print(f"{model:9s} n={lik.n:8d}  staged ipopt (50,000 then all) {t_st:7.2f} s  "
                       f"time scipy/staged {t_sp / t_st:6.2f}  "
