@@ -476,19 +476,20 @@ NEAR_ACTIVE = 1e-3
 ``max(1, |bound|)``) below which :func:`refine_active` tries a constraint at equality."""
 
 
-def refine_active(problem: IpoptProblem, result: dict) -> dict:
-    """Re-solve with nearly active constraints held at equality; keep the lower objective.
-
-    An interior-point solution stays a distance ``~ mu / lambda`` from an active bound,
-    and when the bound is active with a zero multiplier (the unconstrained optimum lies
-    on it, e.g. noise-free data from a row with ``F0 - F1 = 1``) it converges to it only
-    slowly. Bounds and the Fresnel constraint whose slack is below :data:`NEAR_ACTIVE`
-    (but not already 0) are pinned and IPOPT re-run from the projected point.
-    """
-    y = result["y"]
+def _near_active(problem: IpoptProblem, y, natural: bool) -> list[str]:
+    """Constraints with a slack in ``(0, NEAR_ACTIVE * max(1, |bound|)]`` at box point ``y``:
+    measured in IPOPT's box coordinates, or (``natural``) in natural units."""
+    space = problem.likelihood.space
+    if natural:
+        full = space.to_box({n: 1.0 for n in space.names})
+        full[problem.index] = y
+        nat = space.box_to_natural(full)
     pins = []
     for j, n in enumerate(problem.names):
-        lo, hi, x = float(problem.lbx[j]), float(problem.ubx[j]), float(y[j])
+        if natural:
+            (lo, hi), x = space.bounds[n], float(nat[n])
+        else:
+            lo, hi, x = float(problem.lbx[j]), float(problem.ubx[j]), float(y[j])
         for side, slack, b in ((">=lo", x - lo, lo), ("<=hi", hi - x, hi)):
             if math.isfinite(b) and 0 < slack <= NEAR_ACTIVE * max(1.0, abs(b)):
                 pins.append(n + side)
@@ -497,14 +498,37 @@ def refine_active(problem: IpoptProblem, result: dict) -> dict:
         slack = c - float(problem.A[0] @ y)
         if 0 < slack <= NEAR_ACTIVE * max(1.0, abs(c)):
             pins.append("F0-F1<=c")
-    if not pins:
-        return result
-    pins = list(result.get("pinned", ())) + pins
-    again = problem.solve(y, scale=result["scale"], pin=tuple(pins))
-    if again["success"] and again["objective"] < result["objective"]:
-        again["pinned"] = pins
-        return again
-    return result
+    return pins
+
+
+def refine_active(problem: IpoptProblem, result: dict) -> dict:
+    """Re-solve with nearly active constraints held at equality; keep the lower objective.
+
+    An interior-point solution stays a distance ``~ mu / lambda`` from an active bound,
+    and when the bound is active with a zero multiplier (the unconstrained optimum lies
+    on it, e.g. noise-free data from a row with ``F0 - F1 = 1``) it converges to it only
+    slowly. Bounds and the Fresnel constraint whose slack is below :data:`NEAR_ACTIVE`
+    (but not already 0) are pinned and IPOPT re-run from the projected point. Two
+    candidate sets are tried: slacks in IPOPT's box coordinates (``log alpha``: a small
+    alpha is not near its bound) and in natural units (a lobe narrower than the grid
+    only fixes ``rho_s / m**2``, and the objective keeps decreasing towards the roughness
+    bound, whatever the distance in ``log m``); the best successful re-solve wins.
+    """
+    y = result["y"]
+    held = list(result.get("pinned", ()))
+    best = result
+    tried = set()
+    for natural in (False, True):
+        pins = _near_active(problem, y, natural)
+        key = tuple(sorted(pins))
+        if not pins or key in tried:
+            continue
+        tried.add(key)
+        again = problem.solve(y, scale=result["scale"], pin=tuple(held + pins))
+        if again["success"] and again["objective"] < best["objective"]:
+            again["pinned"] = held + pins
+            best = again
+    return best
 
 
 def _pins_hold(problem: IpoptProblem, result: dict, pins) -> bool:
