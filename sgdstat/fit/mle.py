@@ -472,8 +472,8 @@ def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]
 
 # ------------------------------------------------------------------------ fit
 NEAR_ACTIVE = 1e-3
-"""Slack (in the box coordinates IPOPT works in, e.g. ``log alpha``; relative to
-``max(1, |bound|)``) below which :func:`refine_active` tries a constraint at equality."""
+"""Slack (relative to ``max(1, |bound|)``; measured both in IPOPT's box coordinates and in
+natural units, see :func:`refine_active`) below which a constraint is tried at equality."""
 
 
 def _near_active(problem: IpoptProblem, y, natural: bool) -> list[str]:
