@@ -54,13 +54,12 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sgdstat.backend import CASADI  # noqa: E402
+from sgdstat.fit.kernel import TABLE_NNZ, DeferredG1, padded_rows  # noqa: E402
 from sgdstat.geometry import cos_theta_io  # noqa: E402
 from sgdstat.models.cook_torrance import brdf  # noqa: E402
-from sgdstat.models.distributions import Distribution, get_distribution  # noqa: E402
+from sgdstat.models.distributions import get_distribution  # noqa: E402
 
 __all__ = ["merl_grid", "CompiledBRDF", "main"]
-
-_TABLE_NNZ = 4  # non-zeros per design row of the cubic B-spline G1 table
 
 PARAMS = {
     "beckmann": dict(rho_d=0.12, rho_s=0.45, m=0.15, F0=0.6, F1=0.1),
@@ -84,24 +83,6 @@ def merl_grid():
     ci, co = cos_theta_io(th, td, pd)
     keep = (ci > 0) & (co > 0)
     return th[keep], td[keep], pd[keep]
-
-
-class _DeferredG1(Distribution):
-    """A distribution whose G1 returns a fresh symbol and records the angle it was asked for."""
-
-    def __init__(self, base: Distribution):
-        self.base = base
-        self.name, self.lobe_names = base.name, base.lobe_names
-        self.roughness_name = base.roughness_name
-        self.calls: list[tuple[ca.SX, ca.SX]] = []
-
-    def _D(self, theta_m, *lobe, xp):
-        return self.base._D(theta_m, *lobe, xp=xp)
-
-    def _G1(self, theta, *lobe, xp):
-        g = ca.SX.sym(f"g1_{len(self.calls)}")
-        self.calls.append((theta, g))
-        return g
 
 
 def _n_divisions(expr) -> int:
@@ -243,7 +224,7 @@ class CompiledBRDF:
         sym = {k: ca.SX.sym(k) for k in self.names}
         pv = ca.vertcat(*(sym[k] for k in self.names))
         ang = ca.SX.sym("ang", 3)
-        traced = _DeferredG1(dist) if dist.name == "sgd" else dist
+        traced = DeferredG1(dist) if dist.name == "sgd" else dist
         expr = brdf(traced, sym, ang[0], ang[1], ang[2], xp=CASADI)
         calls = getattr(traced, "calls", [])
         # angle-only sub-expressions: computed once per data set
@@ -269,7 +250,7 @@ class CompiledBRDF:
         pre = ca.Function("pre", [pv], [qx, ca.jacobian(qx, pv)])
 
         # table G1 factors: g_k = b_k . c[rows_k], b_k the design weights of sample k
-        K = _TABLE_NNZ
+        K = TABLE_NNZ
         b = [ca.SX.sym(f"b{k}", K) for k in range(len(calls))]
         cs = [[ca.SX.sym(f"c{k}_{j}", K) for j in range(3)] for k in range(len(calls))]
         g = ca.vertcat(*(s for _, s in calls)) if calls else ca.SX(0, 1)
@@ -325,7 +306,7 @@ class CompiledBRDF:
             self.coef = [np.zeros(table.n_u) for _ in range(3)]
             self.weights = []
             for k in range(len(calls)):
-                cols, wts = _padded_rows(table.design(out[:, self.n_features + k]), K)
+                cols, wts = padded_rows(table.design(out[:, self.n_features + k]), K)
                 rows.append(np.ascontiguousarray(cols))
                 self.weights.append(np.ascontiguousarray(wts))
                 tab_val += [(self.weights[k], "sample"), (self.coef[0], ("gather", k))]
@@ -349,7 +330,7 @@ class CompiledBRDF:
         with open(src, "a") as fh:
             for f in functions:
                 if f.name() in layouts:
-                    fh.write(_driver_source(f, layouts[f.name()], _TABLE_NNZ))
+                    fh.write(_driver_source(f, layouts[f.name()], TABLE_NNZ))
         lib = os.path.join(workdir, f"{stem}.so")
         flags = ["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"]
         subprocess.check_call(["gcc", *flags, src, "-o", lib, "-lm"])
@@ -377,27 +358,6 @@ class CompiledBRDF:
             return self.rho, self.jac
         self._rho()
         return self.rho
-
-
-def _padded_rows(mat, width):
-    """Column indices and weights of a CSR matrix with at most ``width`` entries per row.
-
-    Returns
-    -------
-    cols : ndarray of int32, shape (n, width)
-    weights : ndarray, shape (n, width)
-        Padding entries have column 0 and weight 0.
-    """
-    csr = mat.tocsr()
-    nnz = np.diff(csr.indptr)
-    if nnz.max() > width:
-        raise ValueError(f"design rows have up to {nnz.max()} entries, expected <= {width}")
-    cols = np.zeros((csr.shape[0], width), dtype=np.int32)
-    weights = np.zeros((csr.shape[0], width))
-    pos = np.arange(width)[None, :] < nnz[:, None]
-    cols[pos] = csr.indices
-    weights[pos] = csr.data
-    return cols, weights
 
 
 def _best(fun, repeat):

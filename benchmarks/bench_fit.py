@@ -5,17 +5,21 @@ Same data, objective and start for both: noisy synthetic MERL data of a publishe
 objective ``sum w r^2 / (2 W)``, and the best candidate of the multi-start design
 (linear start). SciPy gets the same feasible set by writing ``F1 = F0 - 1 + s`` with
 ``s >= 0`` and box bounds on the rest (log m, log alpha as in IPOPT). Printed per case:
-CPU seconds of each (IPOPT including building the CasADi problem), time ratio
+CPU seconds of each (IPOPT including setting up its objective: the compiled engine's
+per-sample features, or the symbolic engine's CasADi expression), time ratio
 scipy / ipopt and final-objective ratio ipopt / scipy (<= 1 means IPOPT is at least as
 good); at full resolution also the staged IPOPT path that ``fit_channel`` uses after its
 multi-start (IPOPT on a 50,000-sample stratified subsample, then the warm-started polish
 on all samples) from the same start, plus the whole ``fit_channel`` (multi-start on
-5,000 samples, polish on 50,000 then all samples, Laplace) for the three channels (the
-second and third reuse the cached full-data problem).
+5,000 samples, polish on 50,000 then all samples, Laplace) for the three channels.
 
-Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]``;
-single core (set ``OMP_NUM_THREADS=1``). CPU time is reported because the machine may be
-shared.
+``--engine`` picks the IPOPT objective (:data:`sgdstat.fit.mle.ENGINES`; default
+``auto``: the compiled C kernel when gcc works). The compiled library is built once
+per machine and cached on disk; a first run includes that (under a second).
+
+Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]
+[--engine symbolic]``; single core (set ``OMP_NUM_THREADS=1``). CPU time is reported
+because the machine may be shared.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from sgdstat.dataset import subsample
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import (
     _POLISH_OPTIONS,
+    ENGINES,
     IpoptProblem,
     fit_channel,
     polish,
@@ -85,23 +90,24 @@ def _scipy_fit(lik, start):
     return float(lik.objective(to_nat(out.x))), time.process_time() - t, out.nfev
 
 
-def _ipopt_fit(lik, start):
+def _ipopt_fit(lik, start, engine):
     t = time.process_time()
-    prob = IpoptProblem(lik, lik.space.model_names)
+    prob = IpoptProblem(lik, lik.space.model_names, engine=engine)
     sol = prob.solve(lik.space.to_box(start)[prob.index])
     return sol["objective"], time.process_time() - t, sol["iterations"], sol["status"]
 
 
-def _staged_fit(data, model, start, seed=0):
+def _staged_fit(data, model, start, engine, seed=0):
     """What ``fit_channel`` does after its multi-start: IPOPT on a 50,000-sample stratified
     subsample from ``start``, then the warm-started polish on all samples (with the
     near-active refinement). Returns (objective on all samples, cpu seconds)."""
     t = time.process_time()
     mid = Likelihood(subsample(data, 50000, seed=seed), model)
-    prob = IpoptProblem(mid, mid.space.model_names)
+    prob = IpoptProblem(mid, mid.space.model_names, engine=engine)
     res = refine_active(prob, prob.solve(mid.space.to_box(start)[prob.index]))
     full = Likelihood(data, model)
-    final = polish(IpoptProblem(full, full.space.model_names, ipopt=_POLISH_OPTIONS), res)
+    final = polish(IpoptProblem(full, full.space.model_names, ipopt=_POLISH_OPTIONS,
+                                engine=engine), res)
     return final["objective"], time.process_time() - t
 
 
@@ -110,6 +116,8 @@ def main(argv=None):
     parser.add_argument("--models", nargs="+", default=["beckmann", "sgd"])
     parser.add_argument("--sizes", nargs="+", default=["50000", "full"])
     parser.add_argument("--no-full-fit", action="store_true", help="skip the fit_channel timing")
+    parser.add_argument("--engine", default="auto", choices=ENGINES,
+                        help="IPOPT objective engine (default auto: compiled when gcc works)")
     args = parser.parse_args(argv)
     for model in args.models:
         material = _material(model)
@@ -119,20 +127,20 @@ def main(argv=None):
             lik = Likelihood(d, model)
             starts = start_points(lik)
             start = min(starts, key=lik.objective)
-            f_ip, t_ip, it, status = _ipopt_fit(lik, start)
+            f_ip, t_ip, it, status = _ipopt_fit(lik, start, args.engine)
             f_sp, t_sp, nfev = _scipy_fit(lik, start)
             print(f"{model:9s} n={lik.n:8d}  ipopt {t_ip:7.2f} s ({it} it, {status})  "
                   f"scipy {t_sp:7.2f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
                   f"objective ipopt/scipy {f_ip / f_sp:.9f}", flush=True)
             if len(d) > 50000:
-                f_st, t_st = _staged_fit(d, model, start)
+                f_st, t_st = _staged_fit(d, model, start, args.engine)
                 print(f"{model:9s} n={lik.n:8d}  staged ipopt (50,000 then all) {t_st:7.2f} s  "
                       f"time scipy/staged {t_sp / t_st:6.2f}  "
                       f"objective staged/scipy {f_st / f_sp:.9f}", flush=True)
         if not args.no_full_fit:
             for c, color in enumerate(CHANNELS):
                 t = time.process_time()
-                res = fit_channel(material.channel(c), model)
+                res = fit_channel(material.channel(c), model, engine=args.engine)
                 print(f"{model:9s} fit_channel {color:5s} n={res.n_samples}: "
                       f"{time.process_time() - t:.2f} s CPU ({res.wall_time:.2f} s wall), "
                       f"{res.status}, objective {res.objective:.9e}", flush=True)

@@ -46,6 +46,7 @@ fit:
   likelihood: gaussian_cbrt      # gaussian_cbrt, student_t_cbrt or gaussian_log (ln(1 + rho cos theta_i), Loew et al. 2012)
   subsample: 20000               # samples used by the multi-start search (0: all); the best start is polished on all samples
   seed: 7                        # seed of the subsample
+  engine: auto                   # objective engine: compiled (generated C, needs gcc/$CC), symbolic (CasADi MX, no compiler, slower) or auto (compiled if a compiler works)
 
 # Posterior sampling with emcee (see docs/posterior.md).
 posterior:

@@ -32,6 +32,7 @@ def fit_material(
     seed: int = 0,
     channels: Iterable[str] = CHANNELS,
     laplace: bool = True,
+    engine: str = "auto",
     report=_progress,
 ) -> dict:
     """Maximum-likelihood fits of one model to the channels of one material.
@@ -52,6 +53,8 @@ def fit_material(
         Channel names to fit.
     laplace : bool
         Compute the Laplace covariance and standard errors (needed by the sampler).
+    engine : {"auto", "compiled", "symbolic"}
+        Objective engine (:data:`sgdstat.fit.mle.ENGINES`).
     report : callable
         ``report(message)`` for progress lines (default: stderr).
 
@@ -78,14 +81,15 @@ def fit_material(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             result = fit_channel(cd, model, kind, subsample=subsample or None, seed=seed,
-                                 laplace=laplace)
+                                 laplace=laplace, engine=engine)
         entry = result.to_dict()
         entry["warnings"] = list(dict.fromkeys(str(w.message) for w in caught))
         for msg in entry["warnings"]:
             report(f"{material.name} {channel}: warning: {msg}")
         if published:
             obj, noise = objective_at(
-                Likelihood(cd, "sgd", kind), published_params(material.name, channel)
+                Likelihood(cd, "sgd", kind), published_params(material.name, channel),
+                engine=engine,
             )
             entry["objective_at_published"] = obj
             entry["noise_at_published"] = noise

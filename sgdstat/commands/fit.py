@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="keep theta_i, theta_o below DEG degrees (default 80)")
     parser.add_argument("--no-laplace", action="store_true",
                         help="skip the Laplace covariance and standard errors")
+    parser.add_argument("--engine", default="auto", choices=("auto", "compiled", "symbolic"),
+                        help="objective engine: compiled C kernel (needs gcc or $CC), symbolic "
+                             "CasADi expression, or auto (compiled when a compiler works)")
 
 
 def parse_channels(text: str) -> list[int]:
@@ -66,7 +69,7 @@ def parse_channels(text: str) -> list[int]:
 
 def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt",
              subsample: int | None = 5000, seed: int = 0, grazing_cut_deg: float = 80.0,
-             laplace: bool = True, report=None) -> dict:
+             laplace: bool = True, engine: str = "auto", report=None) -> dict:
     """Fit the channels of one MERL file.
 
     Parameters
@@ -76,7 +79,7 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt
     model, kind : str
         Model and likelihood kind.
     channels : sequence of int
-    subsample, seed, grazing_cut_deg, laplace
+    subsample, seed, grazing_cut_deg, laplace, engine
         As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.dataset.Material.channel`.
     report : callable, optional
         ``report(message)`` for progress lines.
@@ -95,7 +98,7 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt
     result = fit_material(
         Material.from_file(path), model, data={"grazing_cut_deg": grazing_cut_deg},
         kind=kind, subsample=subsample or 0, seed=seed,
-        channels=[CHANNELS[c] for c in channels], laplace=laplace,
+        channels=[CHANNELS[c] for c in channels], laplace=laplace, engine=engine,
         report=report or (lambda message: None),
     )
     return {"file": str(path), **result}
@@ -110,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     result = fit_file(
         args.file, args.model, channels=parse_channels(args.channels), kind=args.likelihood,
         subsample=args.subsample, seed=args.seed, grazing_cut_deg=args.grazing_cut,
-        laplace=not args.no_laplace, report=lambda m: progress(NAME, m))
+        laplace=not args.no_laplace, engine=args.engine, report=lambda m: progress(NAME, m))
     out = Path(args.out)
     out.write_text(json.dumps(to_jsonable(result), indent=2) + "\n")
     for ch in result["channels"].values():

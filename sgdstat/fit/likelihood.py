@@ -55,7 +55,9 @@ __all__ = [
     "FitDataError",
     "Likelihood",
     "lgamma",
+    "sample_objective",
     "sample_weights",
+    "transform",
 ]
 
 KINDS = tuple(NOISE_PARAMS)
@@ -96,6 +98,33 @@ def lgamma(x, xp=NUMPY):
     iz2 = iz * iz
     series = iz * (1.0 / 12 - iz2 * (1.0 / 360 - iz2 * (1.0 / 1260 - iz2 / 1680)))
     return (z - 0.5) * xp.log(z) - z + 0.5 * _LOG_2PI + series - xp.log(prod)
+
+
+def transform(kind: str, v, cos_i, xp=NUMPY):
+    """The kind's variance-stabilising transform ``T(v)`` of BRDF values ``v`` (1/sr).
+
+    ``ln(1 + v cos theta_i)`` for ``"gaussian_log"``, else ``cbrt(v)``; ``cos_i``
+    broadcasts against ``v`` (unused by the cube-root kinds).
+    """
+    if kind == "gaussian_log":
+        return xp.log1p(v * cos_i)
+    return xp.cbrt(v)
+
+
+def sample_objective(kind: str, r, noise: dict, xp=NUMPY):
+    """One sample's contribution to the fit objective per unit weight.
+
+    :meth:`Likelihood.objective` is ``sum_i w_i s(r_i) / W`` with ``s`` this function:
+    ``r^2 / 2`` for the Gaussian kinds (``noise`` unused) and the negative Student-t log
+    density ``(nu + 1)/2 ln(1 + r^2 / (nu sigma^2)) - ln c(nu, sigma)`` for
+    ``"student_t_cbrt"`` (``noise`` has ``sigma`` and ``nu``, broadcasting against ``r``).
+    """
+    if kind != "student_t_cbrt":
+        return 0.5 * r * r
+    nu, sigma = noise["nu"], noise["sigma"]
+    log_c = (lgamma((nu + 1.0) / 2.0, xp) - lgamma(nu / 2.0, xp)
+             - 0.5 * xp.log(nu * math.pi) - xp.log(sigma))
+    return (nu + 1.0) / 2.0 * xp.log1p(r * r / (nu * sigma * sigma)) - log_c
 
 
 def _label(channel_data) -> str:
@@ -192,10 +221,8 @@ class Likelihood:
 
     # ---------------------------------------------------------------- pieces
     def _transform(self, v, xp):
-        if self.kind == "gaussian_log":
-            cos_i = self.cos_i if xp is NUMPY else ca.DM(self.cos_i)
-            return xp.log1p(v * cos_i)
-        return xp.cbrt(v)
+        cos_i = self.cos_i if xp is NUMPY else ca.DM(self.cos_i)
+        return transform(self.kind, v, cos_i, xp)
 
     def model_values(self, natural: dict, *, xp=NUMPY):
         """Model BRDF at the samples (1/sr): (n,) for floats, (nw, n) for (nw, 1) arrays,
@@ -277,17 +304,10 @@ class Likelihood:
         float, array of shape (nw,), or CasADi scalar
         """
         total = self._data(xp, data)[2]
+        if self.kind == "student_t_cbrt":
+            return -total * self.objective(natural, xp=xp, data=data)
         flat = _as_flat if xp is NUMPY else _identity
         sigma = flat(natural["sigma"])
-        if self.kind == "student_t_cbrt":
-            nu = flat(natural["nu"])
-            r = self._residuals(natural, xp, data)
-            nu_col = _as_column(natural["nu"]) if xp is NUMPY else nu
-            sig_col = _as_column(natural["sigma"]) if xp is NUMPY else sigma
-            tail = self._wsum(xp.log1p(r * r / (nu_col * sig_col * sig_col)), xp, data)
-            const = (lgamma((nu + 1.0) / 2.0, xp) - lgamma(nu / 2.0, xp)
-                     - 0.5 * xp.log(nu * math.pi) - xp.log(sigma))
-            return total * const - (nu + 1.0) / 2.0 * tail
         sse = self.weighted_sse(natural, xp=xp, data=data)
         return -0.5 * sse / (sigma * sigma) - total * (xp.log(sigma) + 0.5 * _LOG_2PI)
 
@@ -298,9 +318,12 @@ class Likelihood:
         Student-t: ``-loglike / W``. ``data`` as for :meth:`loglike`.
         """
         total = self._data(xp, data)[2]
-        if self.kind == "student_t_cbrt":
-            return -self.loglike(natural, xp=xp, data=data) / total
-        return self.weighted_sse(natural, xp=xp, data=data) / (2.0 * total)
+        if self.kind != "student_t_cbrt":
+            return self.weighted_sse(natural, xp=xp, data=data) / (2.0 * total)
+        column = _as_column if xp is NUMPY else _identity
+        noise = {n: column(natural[n]) for n in ("sigma", "nu")}
+        r = self._residuals(natural, xp, data)
+        return self._wsum(sample_objective(self.kind, r, noise, xp), xp, data) / total
 
     def gaussian_sigma(self, natural: dict) -> float:
         """Closed-form maximum-likelihood ``sigma = sqrt(sum w r^2 / W)`` (Gaussian kinds)."""

@@ -33,6 +33,7 @@ import json
 import math
 import time
 import warnings
+import weakref
 from dataclasses import asdict, dataclass, field
 
 import casadi as ca
@@ -50,6 +51,7 @@ __all__ = [
     "FitConvergenceWarning",
     "FitResult",
     "IpoptProblem",
+    "ENGINES",
     "NEAR_ACTIVE",
     "refine_active",
     "polish",
@@ -224,6 +226,97 @@ def _geometry_key(likelihood: Likelihood) -> str:
     return h.hexdigest()
 
 
+ENGINES = ("auto", "compiled", "symbolic")
+"""Objective engines of :class:`IpoptProblem`:
+
+``"compiled"``
+    :class:`sgdstat.fit.kernel.CompiledObjective`: value, gradient and exact Hessian
+    summed by a generated C loop (needs a C compiler; the library is cached on disk),
+    handed to IPOPT as a CasADi callback.
+``"symbolic"``
+    One vectorised CasADi MX expression over the data columns, differentiated by CasADi
+    (no compiler; slower, and its construction costs seconds per sample geometry).
+``"auto"`` (default)
+    ``"compiled"`` when a C compiler works, otherwise ``"symbolic"`` with a warning.
+"""
+
+_ENGINE_WARNED: set = set()
+
+
+def _compiled_objective(likelihood: Likelihood, engine: str):
+    """The likelihood's compiled objective (cached on it), or None for the symbolic engine."""
+    from sgdstat.fit.kernel import CompiledObjective, KernelUnavailable
+
+    if engine not in ENGINES:
+        raise ValueError(f"unknown fit engine {engine!r}; expected one of {ENGINES}")
+    if engine == "symbolic":
+        return None
+    cached = likelihood.__dict__.get("_compiled_objective")
+    if cached is not None:
+        return cached
+    try:
+        compiled = CompiledObjective(likelihood)
+    except KernelUnavailable as exc:
+        if engine == "compiled":
+            raise
+        if str(exc) not in _ENGINE_WARNED:
+            _ENGINE_WARNED.add(str(exc))
+            warnings.warn(f"{exc}; using the symbolic CasADi objective (slower)",
+                          RuntimeWarning, stacklevel=3)
+        return None
+    likelihood.__dict__["_compiled_objective"] = compiled
+    return compiled
+
+
+class _ObjectiveCallback(ca.Callback):
+    """The compiled objective of an :class:`IpoptProblem` as a CasADi function of ``y``.
+
+    ``order`` 0 is ``y -> f``; its Jacobian is the ``order`` 1 callback
+    ``(y, f) -> grad^T``, whose Jacobian is ``order`` 2, ``(y, f, grad^T) -> (hess, 0)``
+    (CasADi's signature of a Jacobian: every input, then every nominal output).
+    ``problem`` is a weak proxy: the problem owns the solver that owns this callback.
+    """
+
+    def __init__(self, problem, order):
+        ca.Callback.__init__(self)
+        self.problem = problem
+        self.order, self.k = order, len(problem.names)
+        self._children = []  # CasADi does not own Python callbacks: keep them alive
+        self.construct(f"fit_objective_{order}", {})
+
+    def get_n_in(self):
+        return self.order + 1
+
+    def get_n_out(self):
+        return 2 if self.order == 2 else 1
+
+    def get_sparsity_in(self, i):
+        return [ca.Sparsity.dense(self.k, 1), ca.Sparsity.dense(1, 1),
+                ca.Sparsity.dense(1, self.k)][i]
+
+    def get_sparsity_out(self, i):
+        if self.order == 2:
+            return ca.Sparsity.dense(self.k, self.k) if i == 0 else ca.Sparsity(self.k, 1)
+        return ca.Sparsity.dense(1, 1 if self.order == 0 else self.k)
+
+    def eval(self, arg):
+        y = np.asarray(arg[0], dtype=float).reshape(-1)
+        value = self.problem.evaluate(y, self.order)[self.order]
+        if self.order == 0:
+            return [value]
+        if self.order == 1:
+            return [ca.DM(value).T]
+        return [ca.DM(value), ca.DM(self.k, 1)]
+
+    def has_jacobian(self):
+        return self.order < 2
+
+    def get_jacobian(self, name, inames, onames, opts):
+        child = _ObjectiveCallback(self.problem, self.order + 1)
+        self._children.append(child)
+        return child
+
+
 class IpoptProblem:
     """IPOPT over the box coordinates of ``likelihood.space`` restricted to ``names``.
 
@@ -243,9 +336,12 @@ class IpoptProblem:
         noise of Student-t).
     ipopt : dict, optional
         IPOPT options overriding the defaults.
+    engine : {"auto", "compiled", "symbolic"}, optional
+        How the objective and its exact derivatives are evaluated (:data:`ENGINES`).
     """
 
-    def __init__(self, likelihood: Likelihood, names, *, fixed=None, ipopt=None):
+    def __init__(self, likelihood: Likelihood, names, *, fixed=None, ipopt=None,
+                 engine: str = "auto"):
         self.likelihood = likelihood
         space = likelihood.space
         self.names = tuple(names)
@@ -262,6 +358,14 @@ class IpoptProblem:
             self.A = np.zeros((0, len(self.names)))
             self.ubg = self.lbg = np.zeros(0)
         options = {**_IPOPT_DEFAULTS, **(ipopt or {})}
+        self._compiled = _compiled_objective(likelihood, engine)
+        self.engine = "symbolic" if self._compiled is None else "compiled"
+        if self._compiled is not None:
+            self._fixed_y = fixed_y
+            self._callback = _ObjectiveCallback(weakref.proxy(self), 0)
+            self.solver = self._nlpsol(self._callback, options)
+            self._data = np.zeros(0)
+            return
         key = (space.model, space.kind, repr(sorted(space.bounds.items())), self.names,
                tuple(np.round(fixed_y, 15)) if fixed else None,
                repr(sorted(options.items())), _geometry_key(likelihood))
@@ -284,29 +388,54 @@ class IpoptProblem:
                  for j, n in enumerate(space.names)]
         nat = space.box_to_natural(ca.vertcat(*parts), xp=CASADI)
         f = self.likelihood.objective(nat, xp=CASADI, data=data)
-        g = ca.mtimes(ca.DM(self.A), y) if self.A.shape[0] else ca.MX(0, 1)
-        nlp = {"x": y, "p": ca.vertcat(scale, data_sym), "f": f / scale, "g": g}
-        solver = ca.nlpsol("fit", "ipopt", nlp, {"ipopt": options, "print_time": False})
+        solver = self._nlpsol(f, options, y=y, p=ca.vertcat(scale, data_sym), scale=scale)
         return (solver, solver.get_function("nlp_f"), solver.get_function("nlp_grad_f"),
                 solver.get_function("nlp_hess_l"))
+
+    def _nlpsol(self, f, options, *, y=None, p=None, scale=None):
+        """IPOPT on ``f / scale`` with the Fresnel row; ``f`` an MX expression in ``y`` or
+        (compiled engine) the objective callback, called on a fresh ``y``."""
+        if y is None:
+            y, scale = ca.MX.sym("y", len(self.names)), ca.MX.sym("scale")
+            f, p = f(y), scale
+        g = ca.mtimes(ca.DM(self.A), y) if self.A.shape[0] else ca.MX(0, 1)
+        nlp = {"x": y, "p": p, "f": f / scale, "g": g}
+        return ca.nlpsol("fit", "ipopt", nlp, {"ipopt": options, "print_time": False})
 
     def _p(self, scale: float) -> np.ndarray:
         return np.concatenate([[scale], self._data])
 
+    def evaluate(self, y, order: int):
+        """Compiled engine: ``(f, grad, hess)`` of the unscaled objective at ``y`` (k,)
+        restricted to ``names`` (``order`` as in :meth:`CompiledObjective.evaluate`)."""
+        full = self._fixed_y.copy()
+        full[self.index] = np.asarray(y, float).reshape(-1)
+        f, g, h = self._compiled.evaluate(full, order)
+        ix = self.index
+        return (f, None if g is None else g[ix],
+                None if h is None else h[np.ix_(ix, ix)])
+
     def objective(self, y) -> float:
         """Objective (unscaled) at box coordinates ``y``."""
+        if self._compiled is not None:
+            return self.evaluate(y, 0)[0]
         return float(self._f(np.asarray(y, float), self._p(1.0)))
 
     def gradient(self, y) -> np.ndarray:
         """Exact gradient of the (unscaled) objective at ``y``, shape (k,)."""
+        if self._compiled is not None:
+            return self.evaluate(y, 1)[1]
         return np.asarray(self._grad_f(np.asarray(y, float), self._p(1.0))[1]).reshape(-1)
 
     def hessian(self, y) -> np.ndarray:
         """Exact Hessian of the (unscaled) objective at ``y``, shape (k, k).
 
-        IPOPT's own Hessian-of-the-Lagrangian function (upper triangle) with multipliers
-        ``lam_f = 1, lam_g = 0``; the constraints are linear, so this is the objective's.
+        Symbolic engine: IPOPT's own Hessian-of-the-Lagrangian function (upper triangle)
+        with multipliers ``lam_f = 1, lam_g = 0``; the constraints are linear, so this is
+        the objective's.
         """
+        if self._compiled is not None:
+            return self.evaluate(y, 2)[2]
         lam_g = np.zeros(self.A.shape[0])
         upper = np.asarray(ca.densify(self._hess_l(np.asarray(y, float), self._p(1.0), 1.0,
                                                    lam_g)))
@@ -606,7 +735,8 @@ def _active(space, nat: dict, rtol: float = 1e-7) -> list[str]:
     return out
 
 
-def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None) -> tuple[float, dict]:
+def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None,
+                 engine: str = "auto") -> tuple[float, dict]:
     """Objective at given model parameters, noise parameters profiled out.
 
     Gaussian kinds: the objective does not involve ``sigma``; its maximum-likelihood
@@ -624,7 +754,7 @@ def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None) -> t
     if L.kind != "student_t_cbrt":
         return float(L.objective(nat)), {"sigma": sigma}
     start = {**nat, "sigma": max(sigma, 1e-12), "nu": float(np.clip(5.0, *L.space.bounds["nu"]))}
-    prob = IpoptProblem(L, L.space.noise_names, fixed=start, ipopt=ipopt)
+    prob = IpoptProblem(L, L.space.noise_names, fixed=start, ipopt=ipopt, engine=engine)
     res = prob.solve(L.space.to_box(start)[prob.index])
     full = _natural_from(prob, res["y"], start)
     return float(res["objective"]), {n: full[n] for n in L.space.noise_names}
@@ -634,7 +764,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
                 subsample: int | None = 5000, intermediate: int | None = 50000,
                 seed: int = 0, grid: dict | None = None,
                 n_starts: int = N_STARTS, laplace: bool = True,
-                ipopt: dict | None = None) -> FitResult:
+                ipopt: dict | None = None, engine: str = "auto") -> FitResult:
     """Maximum-likelihood fit of one channel (procedure in the module docstring).
 
     Parameters
@@ -661,6 +791,8 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         Compute the Laplace covariance and standard errors (default True).
     ipopt : dict, optional
         IPOPT option overrides (e.g. ``{"tol": 1e-12}``).
+    engine : {"auto", "compiled", "symbolic"}, optional
+        Objective engine (:data:`ENGINES`); recorded in ``extra["engine"]``.
 
     Returns
     -------
@@ -689,7 +821,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     ranked = np.argsort([sub.objective(s) for s in starts], kind="stable")
     starts = [starts[i] for i in ranked[:n_starts]]
     clock["candidates"] = time.process_time() - cpu0 - sum(clock.values())
-    prob = IpoptProblem(sub, names, ipopt=ipopt)
+    prob = IpoptProblem(sub, names, ipopt=ipopt, engine=engine)
     runs = [refine_active(prob, prob.solve(space.to_box(s)[prob.index])) for s in starts]
     objs = np.array([r["objective"] if math.isfinite(r["objective"]) else np.inf for r in runs])
     ib = int(np.argmin(objs))
@@ -715,7 +847,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         stages.append(full)
     polish_options = {**_POLISH_OPTIONS, **(ipopt or {})}
     for lik in stages:
-        final_prob = IpoptProblem(lik, names, ipopt=polish_options)
+        final_prob = IpoptProblem(lik, names, ipopt=polish_options, engine=engine)
         final = polish(final_prob, final)
         clock[f"polish_{lik.n}"] = time.process_time() - cpu0 - sum(clock.values())
     nat = _natural_from(final_prob, final["y"], starts[ib])
@@ -751,6 +883,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         clock["laplace"] = time.process_time() - cpu0 - sum(clock.values())
     result.wall_time = time.perf_counter() - t0
     result.extra["cpu_seconds"] = clock
+    result.extra["engine"] = final_prob.engine
     if not result.success:
         warnings.warn(f"{full.label}: IPOPT did not converge ({result.status}); result returned "
                       "with its status", FitConvergenceWarning, stacklevel=2)

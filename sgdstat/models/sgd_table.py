@@ -291,6 +291,27 @@ class _LocalBasis:
             w = w * s + self._local_rows[m][j]
         return self._start[j], w
 
+    def derivatives(self, x: float):
+        """Start index, active basis values and their first and second ``x``-derivatives.
+
+        For a scalar ``x`` (clipped as in :meth:`xp`: derivatives 0 outside the knots).
+
+        Returns
+        -------
+        start : int
+        w, dw, d2w : ndarray, shape (4,)
+        """
+        xc = min(max(float(x), self.lo_val), self.hi_val)
+        j = int(np.clip(np.searchsorted(self._lo, xc, side="right") - 1, 0, self._lo.size - 1))
+        s, inv_h = (xc - self._lo[j]) * self._inv_h[j], self._inv_h[j]
+        rows = [self._local_rows[m][j] for m in range(_ORDER)]
+        w = sum(rows[m] * s**m for m in range(_ORDER))
+        dw = sum(m * rows[m] * s ** (m - 1) for m in range(1, _ORDER)) * inv_h
+        d2w = sum(m * (m - 1) * rows[m] * s ** (m - 2) for m in range(2, _ORDER)) * inv_h**2
+        if xc != x:
+            dw, d2w = np.zeros(_ORDER), np.zeros(_ORDER)
+        return int(self._start[j]), w, dw, d2w
+
     def xp(self, x, xp):
         """Start index and active basis values at a scalar ``x`` (clipped to the knots).
 
@@ -479,6 +500,36 @@ class G1Table:
             self._last_coefficients = (key, out)
             return out
         return self._casadi_coefficients()(alpha, p)
+
+    def coefficient_derivatives(self, alpha: float, p: float) -> np.ndarray:
+        """``c(alpha, p)`` and its first and second derivatives at one point (NumPy).
+
+        Parameters
+        ----------
+        alpha, p : float
+            As in :meth:`coefficients` (derivatives 0 where a value is clipped).
+
+        Returns
+        -------
+        ndarray, shape (6, n_u)
+            Rows ``c``, ``dc/dalpha``, ``dc/dp``, ``d2c/dalpha2``, ``d2c/dalpha dp``,
+            ``d2c/dp2`` (the compiled fit kernel's inputs, :mod:`sgdstat.fit.kernel`).
+        """
+        alpha = float(alpha)
+        la = _log_alpha(alpha, NUMPY)
+        sa, wa, dwa, d2wa = self._basis_la.derivatives(la)
+        sp, wp, dwp, d2wp = self._basis_p.derivatives(float(p))
+        if alpha <= _TINY:
+            dwa, d2wa = np.zeros(_ORDER), np.zeros(_ORDER)
+        # along log alpha -> alpha: d/da = (1/a) d/dla, d2/da2 = (d2/dla2 - d/dla) / a^2
+        ia = 1.0 / max(alpha, _TINY)
+        ua, dua, d2ua = wa, dwa * ia, (d2wa - dwa) * ia * ia
+        block = self.coef[:, sa : sa + _ORDER, sp : sp + _ORDER]
+        pairs = ((ua, wp), (dua, wp), (ua, dwp), (d2ua, wp), (dua, dwp), (ua, d2wp))
+        out = np.stack([np.einsum("urq,r,q->u", block, a, b) for a, b in pairs])
+        out[:, -1] = 0.0
+        out[0, -1] = 1.0
+        return out
 
     def _casadi_coefficients(self) -> ca.Function:
         """``casadi.Function`` ``(alpha, p) -> c`` (MX inside, never inlined; cached).

@@ -59,6 +59,7 @@ properties:
       likelihood: {type: string, enum: [gaussian_cbrt, student_t_cbrt, gaussian_log], default: gaussian_cbrt}
       subsample: {type: integer, minimum: 0, default: 20000}
       seed: {type: integer, minimum: 0, default: 7}
+      engine: {type: string, enum: [auto, compiled, symbolic], default: auto}
   posterior:
     type: object
     additionalProperties: false

@@ -16,6 +16,7 @@ result = fit_material(
     kind=cfg["likelihood"],
     subsample=cfg["subsample"],
     seed=cfg["seed"],
+    engine=cfg["engine"],
 )
 with open(snakemake.output[0], "w") as fh:  # noqa: F821
     json.dump(result, fh, indent=1)

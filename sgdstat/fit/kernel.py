@@ -1,0 +1,483 @@
+"""Compiled fit objective: value, gradient and exact Hessian summed by one C loop.
+
+The fit objective of :class:`~sgdstat.fit.likelihood.Likelihood` is a sum over samples,
+``S(y) = sum_i (w_i / W) s(T(y_i) - T(f_i(theta(y))))`` (``s`` from
+:func:`~sgdstat.fit.likelihood.sample_objective`, ``T`` from
+:func:`~sgdstat.fit.likelihood.transform`, ``f_i`` from
+:func:`~sgdstat.models.cook_torrance.brdf`). This module traces that one formula with
+CasADi SX symbols for a single sample and splits it three ways:
+
+* **features**: sub-expressions of the angles only (``casadi.extract_parametric``),
+  computed once per data set;
+* **parameter-only quantities** ``q(theta)`` (the SGD normalisation ``K``, powers of
+  ``alpha``), computed once per evaluation;
+* the **per-sample remainder** ``e(z)`` of ``z = (theta, q)``, whose gradient and Hessian
+  in ``z`` CasADi generates as C (``CodeGenerator``).
+
+A generated C loop sums ``e``, ``grad_z e`` and the upper triangle of ``hess_z e`` over the
+samples; the chain rule through ``z(y) = (theta(y), q(theta(y)))`` (box coordinates ``y``
+of :class:`~sgdstat.fit.transforms.ParameterSpace`) is applied once per evaluation:
+``grad_y S = J^T g`` and ``hess_y S = J^T H J + sum_k g_k hess_y z_k``. Derivatives are
+exact (AD), the cost per evaluation is linear in the number of samples, and no
+expression over the data is built.
+
+The SGD masking term is the table :mod:`sgdstat.models.sgd_table`,
+``G1_k = b_k . c(alpha, p)[rows_k]`` (4 design weights per sample): the traced formula
+gets a placeholder per G1 factor; the loop gathers ``c`` and its first and second
+derivatives in ``(alpha, p)`` at the sample's rows, and the kernel chains them exactly.
+
+The shared library is compiled with the C compiler ``$CC`` (default ``gcc``, else
+``cc``) without machine-specific flags and cached under
+``<cache_dir>/kernels/`` (:func:`sgdstat.models.sgd_table.cache_dir`) by a digest of its
+source and flags, so it is built once per machine and model/likelihood kind.
+:class:`KernelUnavailable` is raised when no compiler works; callers then fall back to
+the symbolic CasADi objective (``engine="symbolic"`` in :mod:`sgdstat.fit.mle`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from sgdstat.backend import CASADI
+from sgdstat.fit.likelihood import sample_objective, transform
+from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.distributions import Distribution, get_distribution
+
+__all__ = [
+    "TABLE_NNZ",
+    "DeferredG1",
+    "KernelUnavailable",
+    "CompiledObjective",
+    "compiler",
+    "padded_rows",
+]
+
+TABLE_NNZ = 4
+"""Non-zeros per design row of the cubic B-spline G1 table."""
+
+_ORDERS = 6  # gathered per G1 factor: c, dc/dalpha, dc/dp, d2c/dalpha2, d2c/dalpha dp, d2c/dp2
+_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+
+
+class KernelUnavailable(RuntimeError):
+    """No working C compiler (or the compile failed): use the symbolic objective."""
+
+
+class DeferredG1(Distribution):
+    """A distribution whose G1 returns a fresh SX symbol and records the angle it was asked for.
+
+    Traces a formula whose G1 needs numeric angles (the SGD table): ``calls`` holds
+    ``(theta expression, placeholder)`` pairs in call order.
+    """
+
+    def __init__(self, base: Distribution):
+        self.base = base
+        self.name, self.lobe_names = base.name, base.lobe_names
+        self.roughness_name = base.roughness_name
+        self.calls: list[tuple[ca.SX, ca.SX]] = []
+
+    def _D(self, theta_m, *lobe, xp):
+        return self.base._D(theta_m, *lobe, xp=xp)
+
+    def _G1(self, theta, *lobe, xp):
+        g = ca.SX.sym(f"g1_{len(self.calls)}")
+        self.calls.append((theta, g))
+        return g
+
+
+def padded_rows(mat, width):
+    """Column indices and weights of a CSR matrix with at most ``width`` entries per row.
+
+    Returns
+    -------
+    cols : ndarray of int32, shape (n, width)
+    weights : ndarray, shape (n, width)
+        Padding entries have column 0 and weight 0.
+    """
+    csr = mat.tocsr()
+    nnz = np.diff(csr.indptr)
+    if nnz.size and nnz.max() > width:
+        raise ValueError(f"design rows have up to {nnz.max()} entries, expected <= {width}")
+    cols = np.zeros((csr.shape[0], width), dtype=np.int32)
+    weights = np.zeros((csr.shape[0], width))
+    pos = np.arange(width)[None, :] < nnz[:, None]
+    cols[pos] = csr.indices
+    weights[pos] = csr.data
+    return cols, weights
+
+
+# ------------------------------------------------------------------------- trace
+_CHEAP_OPS = 3
+"""Parameter-only quantities of at most this many operations (``1 - F1``, ``rho_d / pi``)
+are recomputed per sample instead of becoming Hessian coordinates."""
+
+
+def _total_derivatives(e, z, u, du, d2u):
+    """Gradient and Hessian in ``z`` of ``e(z, u(z))``.
+
+    ``u`` (m symbols) stand for inner functions with Jacobian ``du`` (m x nz) and
+    Hessians ``d2u`` (m matrices nz x nz); returns SX ``(grad, hess)``.
+    """
+    e_z, e_u = ca.gradient(e, z), ca.gradient(e, u)
+    h_zu = ca.jacobian(e_z, u)
+    grad = e_z + ca.mtimes(du.T, e_u)
+    hess = (ca.hessian(e, z)[0] + ca.mtimes(h_zu, du) + ca.mtimes(du.T, h_zu.T)
+            + ca.mtimes(du.T, ca.mtimes(ca.jacobian(e_u, u), du)))
+    for k, h in enumerate(d2u):
+        hess = hess + e_u[k] * h
+    return grad, hess
+
+
+class _Trace:
+    """The split formula of one parameter space (see the module docstring).
+
+    Attributes: ``feat`` (angles (3) -> features and the G1 angles), ``kernels``
+    (``val``, ``grad``, ``hess``: per-sample inputs ``feat``, ``data`` = (T(y), w/W,
+    cos theta_i), per G1 factor ``b_k`` (4) and the gathered ``C_k`` (4 x 6); shared ``z``),
+    ``chain`` (``y -> z, dz/dy``), ``chain_h`` (``y, g -> sum_k g_k hess_y z_k``),
+    ``hess_sp`` (sparsity of the summed upper triangle), sizes ``nf``, ``ng``, ``nz``.
+
+    The sample's objective is differentiated as ``E(theta, rho)`` composed with the BRDF
+    ``rho(z, G1)`` composed with the table ``G1(alpha, p)`` (:func:`_total_derivatives`
+    at each level), which keeps the transform and noise model out of the Hessian sweep.
+    """
+
+    def __init__(self, space):
+        names = space.names
+        theta = ca.SX.sym("theta", len(names))
+        nat = {n: theta[j] for j, n in enumerate(names)}
+        ang = ca.SX.sym("ang", 3)
+        data = ca.SX.sym("data", 3)
+        dist = get_distribution(space.model)
+        traced = DeferredG1(dist) if dist.name == "sgd" else dist
+        rho = brdf(traced, {n: nat[n] for n in space.model_names}, ang[0], ang[1], ang[2],
+                   xp=CASADI)
+        calls = getattr(traced, "calls", [])
+        rho, fsyms, fexprs = ca.extract_parametric(rho, ang)
+        self.nf = len(fsyms)
+        self.ng = len(calls)
+        self.feat = ca.Function("feat", [ang], [ca.vertcat(*fexprs, *(t for t, _ in calls))])
+        feat = ca.vertcat(*fsyms) if fsyms else ca.SX(0, 1)
+        rho_sym = ca.SX.sym("rho")
+        r = data[0] - transform(space.kind, rho_sym, data[2], CASADI)
+        e = data[1] * sample_objective(space.kind, r, nat, CASADI)
+        (rho, e), qsyms, qexprs = ca.extract_parametric([rho, e], theta)
+        kept = []
+        for sym, expr in zip(qsyms, qexprs, strict=True):
+            if ca.Function("q", [theta], [expr]).n_instructions() - 2 <= _CHEAP_OPS:
+                rho, e = ca.substitute([rho, e], [sym], [expr])
+            else:
+                kept.append((sym, expr))
+        z = ca.vertcat(theta, *(s for s, _ in kept))
+        self.nz = nz = z.numel()
+
+        g = ca.vertcat(*(s for _, s in calls)) if calls else ca.SX(0, 1)
+        b = [ca.SX.sym(f"b{k}", TABLE_NNZ) for k in range(self.ng)]
+        cg = [ca.SX.sym(f"c{k}", TABLE_NNZ, _ORDERS) for k in range(self.ng)]
+        dg, d2g = ca.SX(self.ng, nz), []
+        if calls:
+            ia, ip = names.index("alpha"), names.index("p")
+            for k in range(self.ng):
+                dg[k, ia] = ca.dot(b[k], cg[k][:, 1])
+                dg[k, ip] = ca.dot(b[k], cg[k][:, 2])
+                d2 = ca.SX(nz, nz)
+                d2[ia, ia] = ca.dot(b[k], cg[k][:, 3])
+                d2[ia, ip] = d2[ip, ia] = ca.dot(b[k], cg[k][:, 4])
+                d2[ip, ip] = ca.dot(b[k], cg[k][:, 5])
+                d2g.append(d2)
+        rho_grad, rho_hess = _total_derivatives(rho, z, g, dg, d2g)
+
+        grad, hess = _total_derivatives(e, z, rho_sym, rho_grad.T, [rho_hess])
+        upper = ca.triu(ca.sparsify(ca.densify(hess)))
+        self.hess_sp = upper.sparsity()
+        hess_nz = ca.vertcat(*upper.nonzeros()) if upper.nnz() else ca.SX(0, 1)
+        outs = [e, ca.vertcat(e, grad), ca.vertcat(e, grad, hess_nz)]
+        outs = ca.substitute(outs, [rho_sym], [rho])
+        if calls:
+            g_val = ca.vertcat(*(ca.dot(b[k], cg[k][:, 0]) for k in range(self.ng)))
+            outs = ca.substitute(outs, [g], [g_val])
+        ins = [feat, data, *(v for k in range(self.ng) for v in (b[k], cg[k])), z]
+        self.kernels = tuple(ca.Function(f"sgdstat_{name}", ins, [out])
+                             for name, out in zip(("val", "grad", "hess"), outs, strict=True))
+
+        y = ca.SX.sym("y", len(names))
+        box = space.box_to_natural(y, xp=CASADI)
+        theta_y = ca.vertcat(*(box[n] for n in names))
+        q_y = ca.vertcat(*(e for _, e in kept)) if kept else ca.SX(0, 1)
+        z_y = ca.vertcat(theta_y, ca.substitute(q_y, theta, theta_y))
+        lam = ca.SX.sym("lam", nz)
+        self.chain = ca.Function("chain", [y], [z_y, ca.jacobian(z_y, y)])
+        self.chain_h = ca.Function("chain_h", [y, lam], [ca.hessian(ca.dot(lam, z_y), y)[0]])
+
+
+def _driver(fun: ca.Function, nf: int, ng: int, orders: int) -> str:
+    """C loop summing ``fun``'s single output over ``n`` samples (inputs as in ``_Trace``);
+    the first ``orders`` columns of the table coefficients are gathered (those ``fun``
+    reads: 1 for the value, 3 for the gradient, 6 for the Hessian)."""
+    name, nout = fun.name(), fun.nnz_out(0)
+    gw = TABLE_NNZ * _ORDERS
+    lines = [
+        f"int {name}_sum(long long int n, const double* feat, const double* data,",
+        "                const double* b, const int* rows, const double* coef,",
+        "                long long int n_u, const double* z, double* acc,",
+        "                long long int* iw, double* w) {",
+        f"  const double* arg[{fun.n_in()}];",
+        "  double* res[1];",
+        f"  double out[{max(1, nout)}];",
+        f"  double gat[{max(1, ng)}][{gw}] = {{{{0.0}}}};",
+        "  long long int i;",
+        "  int k, j, t, m;",
+        "  (void)b; (void)rows; (void)coef; (void)n_u; (void)gat; (void)k; (void)j; (void)t;",
+        f"  for (m = 0; m < {nout}; ++m) acc[m] = 0.0;",
+        f"  arg[{fun.n_in() - 1}] = z;",
+        "  res[0] = out;",
+        "  for (i = 0; i < n; ++i) {",
+        f"    arg[0] = feat + i * {nf};",
+        "    arg[1] = data + i * 3;",
+    ]
+    if ng:
+        lines += [
+            f"    for (k = 0; k < {ng}; ++k) {{",
+            f"      const int* r = rows + (i * {ng} + k) * {TABLE_NNZ};",
+            f"      for (j = 0; j < {orders}; ++j)",
+            f"        for (t = 0; t < {TABLE_NNZ}; ++t)",
+            f"          gat[k][j * {TABLE_NNZ} + t] = coef[j * n_u + r[t]];",
+            f"      arg[2 + 2 * k] = b + (i * {ng} + k) * {TABLE_NNZ};",
+            "      arg[3 + 2 * k] = gat[k];",
+            "    }",
+        ]
+    lines += [
+        f"    if ({name}(arg, res, iw, w, 0)) return 1;",
+        f"    for (m = 0; m < {nout}; ++m) acc[m] += out[m];",
+        "  }",
+        "  return 0;",
+        "}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _feat_driver(fun: ca.Function) -> str:
+    """C loop storing ``fun`` (angles -> features) for ``n`` samples."""
+    nout = fun.nnz_out(0)
+    return "\n".join([
+        "int feat_map(long long int n, const double* ang, double* out,",
+        "             long long int* iw, double* w) {",
+        "  const double* arg[1];",
+        "  double* res[1];",
+        "  long long int i;",
+        "  for (i = 0; i < n; ++i) {",
+        "    arg[0] = ang + i * 3;",
+        f"    res[0] = out + i * {nout};",
+        "    if (feat(arg, res, iw, w, 0)) return 1;",
+        "  }",
+        "  return 0;",
+        "}",
+        "",
+    ])
+
+
+def compiler() -> str | None:
+    """The C compiler used: ``$CC`` if set, else ``gcc`` or ``cc`` on the PATH, or None."""
+    env = os.environ.get("CC")
+    if env:
+        return shutil.which(env) or env
+    return shutil.which("gcc") or shutil.which("cc")
+
+
+def _compile(trace: _Trace, stem: str) -> str:
+    """Generate, compile (or find in the cache) the library of ``trace``; its path."""
+    from sgdstat.models.sgd_table import cache_dir
+
+    cc = compiler()
+    if cc is None:
+        raise KernelUnavailable("no C compiler found (set $CC or install gcc)")
+    with tempfile.TemporaryDirectory() as work:
+        cg = ca.CodeGenerator("kernel.c", {"with_header": False})
+        for f in (trace.feat, *trace.kernels):
+            cg.add(f)
+        cg.generate(work + os.sep)
+        with open(os.path.join(work, "kernel.c")) as fh:
+            source = fh.read()
+    source += _feat_driver(trace.feat)
+    source += "".join(_driver(k, trace.nf, trace.ng, orders)
+                      for k, orders in zip(trace.kernels, (1, 3, _ORDERS), strict=True))
+    digest = hashlib.sha256("\0".join([source, cc, *_FLAGS]).encode()).hexdigest()[:20]
+    name = f"{stem}_{digest}.so"
+    try:
+        return _build(cache_dir() / "kernels" / name, source, cc, stem)
+    except OSError:  # the cache folder cannot be written: a private folder instead
+        return _build(Path(tempfile.mkdtemp(prefix="sgdstat-kernel-")) / name, source, cc, stem)
+
+
+def _build(path: Path, source: str, cc: str, stem: str) -> str:
+    """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock)."""
+    from sgdstat.models.sgd_table import _build_lock
+
+    if path.exists():
+        return str(path)
+    with _build_lock(path):
+        if path.exists():
+            return str(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=path.parent) as work:
+            src = os.path.join(work, "kernel.c")
+            with open(src, "w") as fh:
+                fh.write(source)
+            tmp = os.path.join(work, "kernel.so")
+            try:
+                subprocess.run([cc, *_FLAGS, src, "-o", tmp, "-lm"], check=True,
+                               capture_output=True, text=True)
+            except (FileNotFoundError, PermissionError, subprocess.CalledProcessError) as exc:
+                detail = getattr(exc, "stderr", "") or str(exc)
+                raise KernelUnavailable(f"compiling the {stem} kernel with {cc} failed: "
+                                        f"{detail.strip()[:500]}") from exc
+            os.chmod(tmp, 0o755)
+            os.replace(tmp, path)
+    return str(path)
+
+
+class _Library:
+    """The loaded kernels of one parameter space (trace, ctypes library, work arrays)."""
+
+    def __init__(self, space):
+        self.trace = trace = _Trace(space)
+        path = _compile(trace, f"{space.model}_{space.kind}")
+        try:
+            self.lib = ctypes.CDLL(path)
+        except OSError as exc:
+            raise KernelUnavailable(f"cannot load {path}: {exc}") from exc
+        sizes = []
+        for f in (trace.feat, *trace.kernels):
+            sz = [ctypes.c_longlong() for _ in range(4)]
+            getattr(self.lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sz))
+            sizes.append((sz[2].value, sz[3].value))
+        self.iw = np.zeros(max(1, max(s[0] for s in sizes)), dtype=np.int64)
+        self.w = np.zeros(max(1, max(s[1] for s in sizes)))
+        self.lock = threading.Lock()
+
+    def features(self, angles: np.ndarray) -> np.ndarray:
+        """Features and G1 angles of ``angles`` (n, 3), shape (n, nf + ng)."""
+        n = angles.shape[0]
+        out = np.empty((n, self.trace.nf + self.trace.ng))
+        ptr = ctypes.c_void_p
+        with self.lock:
+            rc = self.lib.feat_map(ctypes.c_longlong(n), ptr(angles.ctypes.data),
+                                   ptr(out.ctypes.data), ptr(self.iw.ctypes.data),
+                                   ptr(self.w.ctypes.data))
+        if rc:
+            raise RuntimeError("feature kernel failed")
+        return out
+
+
+_LIBRARIES: dict = {}
+_LIB_LOCK = threading.Lock()
+
+
+def _library(space) -> _Library:
+    key = (space.model, space.kind, space.names)
+    with _LIB_LOCK:
+        lib = _LIBRARIES.get(key)
+        if lib is None:
+            lib = _LIBRARIES[key] = _Library(space)
+        return lib
+
+
+class CompiledObjective:
+    """Objective, gradient and Hessian of ``likelihood`` in box coordinates (compiled).
+
+    Parameters
+    ----------
+    likelihood : Likelihood
+        Data and parameter space; evaluations equal ``likelihood.objective`` (per unit
+        weight) at ``space.box_to_natural(y)``.
+
+    Raises
+    ------
+    KernelUnavailable
+        No C compiler could build the kernels.
+    """
+
+    def __init__(self, likelihood):
+        L = likelihood
+        self.space = space = L.space
+        self.lib = _library(space)
+        tr = self.lib.trace
+        angles = np.ascontiguousarray(np.stack([L.theta_h, L.theta_d, L.phi_d], axis=1))
+        out = self.lib.features(angles)
+        self.n = L.n
+        self.feat = np.ascontiguousarray(out[:, : tr.nf])
+        self.data = np.ascontiguousarray(
+            np.stack([L.target, L.weight / L.total_weight, L.cos_i], axis=1))
+        if tr.ng:
+            from sgdstat.models.sgd_table import get_table
+
+            table = get_table()
+            parts = [padded_rows(table.design(out[:, tr.nf + k]), TABLE_NNZ)
+                     for k in range(tr.ng)]
+            self.rows = np.ascontiguousarray(np.stack([p[0] for p in parts], axis=1))
+            self.b = np.ascontiguousarray(np.stack([p[1] for p in parts], axis=1))
+            self.n_u = table.n_u
+            self._coef = table.coefficient_derivatives
+            self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
+        else:
+            self.rows = np.zeros((1, TABLE_NNZ), dtype=np.int32)
+            self.b = np.zeros((1, TABLE_NNZ))
+            self.n_u, self._coef = 1, None
+        self.coef = np.zeros((_ORDERS, self.n_u))
+        self._memo: tuple | None = None
+
+    def _sums(self, z: np.ndarray, order: int) -> np.ndarray:
+        fun = self.lib.trace.kernels[order]
+        acc = np.empty(fun.nnz_out(0))
+        z = np.ascontiguousarray(z, dtype=float)
+        ptr = ctypes.c_void_p
+        drive = getattr(self.lib.lib, f"{fun.name()}_sum")
+        with self.lib.lock:
+            rc = drive(ctypes.c_longlong(self.n), ptr(self.feat.ctypes.data),
+                       ptr(self.data.ctypes.data), ptr(self.b.ctypes.data),
+                       ptr(self.rows.ctypes.data), ptr(self.coef.ctypes.data),
+                       ctypes.c_longlong(self.n_u), ptr(z.ctypes.data), ptr(acc.ctypes.data),
+                       ptr(self.lib.iw.ctypes.data), ptr(self.lib.w.ctypes.data))
+        if rc:
+            raise RuntimeError(f"{fun.name()} kernel failed")
+        return acc
+
+    def evaluate(self, y, order: int = 0):
+        """``(S, grad, hess)`` at full box coordinates ``y`` (shape (d,)).
+
+        ``order`` 0 gives ``grad = hess = None``; 1 adds the gradient (d,); 2 the Hessian
+        (d, d). The last result is memoised (IPOPT asks for the same point repeatedly).
+        """
+        y = np.asarray(y, dtype=float).reshape(-1)
+        memo = self._memo
+        if memo is not None and memo[0] >= order and np.array_equal(memo[1], y):
+            return memo[2]
+        tr = self.lib.trace
+        z, jac = (np.asarray(v) for v in tr.chain(y))
+        z = z.reshape(-1)
+        if self._coef is not None:
+            self.coef[:] = self._coef(z[self._ia], z[self._ip])
+        acc = self._sums(z, order)
+        f, grad, hess = float(acc[0]), None, None
+        if order >= 1:
+            g = acc[1: 1 + tr.nz]
+            grad = jac.T @ g
+        if order >= 2:
+            upper = np.asarray(ca.DM(tr.hess_sp, acc[1 + tr.nz:]))
+            h = upper + np.triu(upper, 1).T
+            hess = jac.T @ h @ jac + np.asarray(tr.chain_h(y, g))
+            hess = 0.5 * (hess + hess.T)
+        result = (f, grad, hess)
+        self._memo = (order, y.copy(), result)
+        return result
