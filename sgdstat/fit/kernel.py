@@ -15,8 +15,10 @@ CasADi SX symbols for a single sample and splits it three ways:
   in ``z`` CasADi generates as C (``CodeGenerator``).
 
 A generated C loop sums ``e``, ``grad_z e`` and the upper triangle of ``hess_z e`` over the
-samples; the chain rule through ``z(y) = (theta(y), q(theta(y)))`` (box coordinates ``y``
-of :class:`~sgdstat.fit.transforms.ParameterSpace`) is applied once per evaluation:
+samples in one pass (IPOPT asks for all three at nearly every point it visits, and one
+pass costs less than separate value, gradient and Hessian sweeps). The chain rule
+through ``z(y) = (theta(y), q(theta(y)))`` (box coordinates ``y`` of
+:class:`~sgdstat.fit.transforms.ParameterSpace`) is applied once per evaluation:
 ``grad_y S = J^T g`` and ``hess_y S = J^T H J + sum_k g_k hess_y z_k``. Derivatives are
 exact (AD), the cost per evaluation is linear in the number of samples, and no
 expression over the data is built.
@@ -141,9 +143,10 @@ def _total_derivatives(e, z, u, du, d2u):
 class _Trace:
     """The split formula of one parameter space (see the module docstring).
 
-    Attributes: ``feat`` (angles (3) -> features and the G1 angles), ``kernels``
-    (``val``, ``grad``, ``hess``: per-sample inputs ``feat``, ``data`` = (T(y), w/W,
-    cos theta_i), per G1 factor ``b_k`` (4) and the gathered ``C_k`` (4 x 6); shared ``z``),
+    Attributes: ``feat`` (angles (3) -> features and the G1 angles), ``kernel``
+    (per-sample inputs ``feat``, ``data`` = (T(y), w/W, cos theta_i), per G1 factor ``b_k``
+    (4) and the gathered ``C_k`` (4 x 6); shared ``z``; output ``e``, ``grad_z e`` and the
+    non-zeros of the upper triangle of ``hess_z e``),
     ``chain`` (``y -> z, dz/dy``), ``chain_h`` (``y, g -> sum_k g_k hess_y z_k``),
     ``hess_sp`` (sparsity of the summed upper triangle), sizes ``nf``, ``ng``, ``nz``.
 
@@ -201,14 +204,12 @@ class _Trace:
         upper = ca.triu(ca.sparsify(ca.densify(hess)))
         self.hess_sp = upper.sparsity()
         hess_nz = ca.vertcat(*upper.nonzeros()) if upper.nnz() else ca.SX(0, 1)
-        outs = [e, ca.vertcat(e, grad), ca.vertcat(e, grad, hess_nz)]
-        outs = ca.substitute(outs, [rho_sym], [rho])
+        out = ca.substitute(ca.vertcat(e, grad, hess_nz), rho_sym, rho)
         if calls:
             g_val = ca.vertcat(*(ca.dot(b[k], cg[k][:, 0]) for k in range(self.ng)))
-            outs = ca.substitute(outs, [g], [g_val])
+            out = ca.substitute(out, g, g_val)
         ins = [feat, data, *(v for k in range(self.ng) for v in (b[k], cg[k])), z]
-        self.kernels = tuple(ca.Function(f"sgdstat_{name}", ins, [out])
-                             for name, out in zip(("val", "grad", "hess"), outs, strict=True))
+        self.kernel = ca.Function("sgdstat_sample", ins, [out])
 
         y = ca.SX.sym("y", len(names))
         box = space.box_to_natural(y, xp=CASADI)
@@ -220,10 +221,8 @@ class _Trace:
         self.chain_h = ca.Function("chain_h", [y, lam], [ca.hessian(ca.dot(lam, z_y), y)[0]])
 
 
-def _driver(fun: ca.Function, nf: int, ng: int, orders: int) -> str:
-    """C loop summing ``fun``'s single output over ``n`` samples (inputs as in ``_Trace``);
-    the first ``orders`` columns of the table coefficients are gathered (those ``fun``
-    reads: 1 for the value, 3 for the gradient, 6 for the Hessian)."""
+def _driver(fun: ca.Function, nf: int, ng: int) -> str:
+    """C loop summing ``fun``'s single output over ``n`` samples (inputs as in ``_Trace``)."""
     name, nout = fun.name(), fun.nnz_out(0)
     gw = TABLE_NNZ * _ORDERS
     lines = [
@@ -234,7 +233,7 @@ def _driver(fun: ca.Function, nf: int, ng: int, orders: int) -> str:
         f"  const double* arg[{fun.n_in()}];",
         "  double* res[1];",
         f"  double out[{max(1, nout)}];",
-        f"  double gat[{max(1, ng)}][{gw}] = {{{{0.0}}}};",
+        f"  double gat[{max(1, ng)}][{gw}];",
         "  long long int i;",
         "  int k, j, t, m;",
         "  (void)b; (void)rows; (void)coef; (void)n_u; (void)gat; (void)k; (void)j; (void)t;",
@@ -249,7 +248,7 @@ def _driver(fun: ca.Function, nf: int, ng: int, orders: int) -> str:
         lines += [
             f"    for (k = 0; k < {ng}; ++k) {{",
             f"      const int* r = rows + (i * {ng} + k) * {TABLE_NNZ};",
-            f"      for (j = 0; j < {orders}; ++j)",
+            f"      for (j = 0; j < {_ORDERS}; ++j)",
             f"        for (t = 0; t < {TABLE_NNZ}; ++t)",
             f"          gat[k][j * {TABLE_NNZ} + t] = coef[j * n_u + r[t]];",
             f"      arg[2 + 2 * k] = b + (i * {ng} + k) * {TABLE_NNZ};",
@@ -304,14 +303,13 @@ def _compile(trace: _Trace, stem: str) -> str:
         raise KernelUnavailable("no C compiler found (set $CC or install gcc)")
     with tempfile.TemporaryDirectory() as work:
         cg = ca.CodeGenerator("kernel.c", {"with_header": False})
-        for f in (trace.feat, *trace.kernels):
+        for f in (trace.feat, trace.kernel):
             cg.add(f)
         cg.generate(work + os.sep)
         with open(os.path.join(work, "kernel.c")) as fh:
             source = fh.read()
     source += _feat_driver(trace.feat)
-    source += "".join(_driver(k, trace.nf, trace.ng, orders)
-                      for k, orders in zip(trace.kernels, (1, 3, _ORDERS), strict=True))
+    source += _driver(trace.kernel, trace.nf, trace.ng)
     digest = hashlib.sha256("\0".join([source, cc, *_FLAGS]).encode()).hexdigest()[:20]
     name = f"{stem}_{digest}.so"
     try:
@@ -358,7 +356,7 @@ class _Library:
         except OSError as exc:
             raise KernelUnavailable(f"cannot load {path}: {exc}") from exc
         sizes = []
-        for f in (trace.feat, *trace.kernels):
+        for f in (trace.feat, trace.kernel):
             sz = [ctypes.c_longlong() for _ in range(4)]
             getattr(self.lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sz))
             sizes.append((sz[2].value, sz[3].value))
@@ -437,8 +435,8 @@ class CompiledObjective:
         self.coef = np.zeros((_ORDERS, self.n_u))
         self._memo: tuple | None = None
 
-    def _sums(self, z: np.ndarray, order: int) -> np.ndarray:
-        fun = self.lib.trace.kernels[order]
+    def _sums(self, z: np.ndarray) -> np.ndarray:
+        fun = self.lib.trace.kernel
         acc = np.empty(fun.nnz_out(0))
         z = np.ascontiguousarray(z, dtype=float)
         ptr = ctypes.c_void_p
@@ -453,31 +451,24 @@ class CompiledObjective:
             raise RuntimeError(f"{fun.name()} kernel failed")
         return acc
 
-    def evaluate(self, y, order: int = 0):
-        """``(S, grad, hess)`` at full box coordinates ``y`` (shape (d,)).
-
-        ``order`` 0 gives ``grad = hess = None``; 1 adds the gradient (d,); 2 the Hessian
-        (d, d). The last result is memoised (IPOPT asks for the same point repeatedly).
-        """
+    def evaluate(self, y):
+        """``(S, grad, hess)`` at full box coordinates ``y`` (shape (d,)): the objective,
+        its gradient (d,) and Hessian (d, d). The last result is memoised (IPOPT asks for
+        the value, gradient and Hessian at the same point in separate calls)."""
         y = np.asarray(y, dtype=float).reshape(-1)
         memo = self._memo
-        if memo is not None and memo[0] >= order and np.array_equal(memo[1], y):
-            return memo[2]
+        if memo is not None and np.array_equal(memo[0], y):
+            return memo[1]
         tr = self.lib.trace
         z, jac = (np.asarray(v) for v in tr.chain(y))
         z = z.reshape(-1)
         if self._coef is not None:
             self.coef[:] = self._coef(z[self._ia], z[self._ip])
-        acc = self._sums(z, order)
-        f, grad, hess = float(acc[0]), None, None
-        if order >= 1:
-            g = acc[1: 1 + tr.nz]
-            grad = jac.T @ g
-        if order >= 2:
-            upper = np.asarray(ca.DM(tr.hess_sp, acc[1 + tr.nz:]))
-            h = upper + np.triu(upper, 1).T
-            hess = jac.T @ h @ jac + np.asarray(tr.chain_h(y, g))
-            hess = 0.5 * (hess + hess.T)
-        result = (f, grad, hess)
-        self._memo = (order, y.copy(), result)
+        acc = self._sums(z)
+        g = acc[1: 1 + tr.nz]
+        upper = np.asarray(ca.DM(tr.hess_sp, acc[1 + tr.nz:]))
+        h = upper + np.triu(upper, 1).T
+        hess = jac.T @ h @ jac + np.asarray(tr.chain_h(y, g))
+        result = (float(acc[0]), jac.T @ g, 0.5 * (hess + hess.T))
+        self._memo = (y.copy(), result)
         return result

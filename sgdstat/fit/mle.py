@@ -21,8 +21,9 @@ The NLP is posed in the box coordinates ``y`` of :class:`~sgdstat.fit.transforms
 (``log alpha``, ``log m``; the rest linear), the bounds are IPOPT box constraints and
 ``F0 - F1 <= 1`` one linear constraint. The objective is
 :meth:`~sgdstat.fit.likelihood.Likelihood.objective` divided by its value at the start (so
-IPOPT's tolerances are relative); derivatives and the Hessian are exact (CasADi AD of
-one vectorised MX expression whose data columns are numeric constants).
+IPOPT's tolerances are relative); the gradient and Hessian are exact, from generated C
+(the ``"compiled"`` engine, :mod:`sgdstat.fit.kernel`) or from CasADi AD of one
+vectorised MX expression over the data (``"symbolic"``), see :data:`ENGINES`.
 """
 
 from __future__ import annotations
@@ -301,7 +302,7 @@ class _ObjectiveCallback(ca.Callback):
 
     def eval(self, arg):
         y = np.asarray(arg[0], dtype=float).reshape(-1)
-        value = self.problem.evaluate(y, self.order)[self.order]
+        value = self.problem.evaluate(y)[self.order]
         if self.order == 0:
             return [value]
         if self.order == 1:
@@ -320,11 +321,13 @@ class _ObjectiveCallback(ca.Callback):
 class IpoptProblem:
     """IPOPT over the box coordinates of ``likelihood.space`` restricted to ``names``.
 
-    The measured values and weights are the NLP's parameter vector and the angles are
-    numeric constants, so the CasADi problem (whose construction over a million samples
-    costs seconds) is built once per sample geometry, model, kind, bounds and options and
-    reused from a small in-process cache: the three channels of a MERL file, and files
-    on the same grid, share it.
+    Compiled engine: the objective is a CasADi callback around the likelihood's
+    :class:`~sgdstat.fit.kernel.CompiledObjective` (built once per likelihood). Symbolic
+    engine: the measured values and weights are the NLP's parameter vector and the
+    angles are numeric constants, so the CasADi problem (whose construction over a
+    million samples costs seconds) is built once per sample geometry, model, kind,
+    bounds and options and reused from a small in-process cache: the three channels of
+    a MERL file, and files on the same grid, share it.
 
     Parameters
     ----------
@@ -405,26 +408,25 @@ class IpoptProblem:
     def _p(self, scale: float) -> np.ndarray:
         return np.concatenate([[scale], self._data])
 
-    def evaluate(self, y, order: int):
-        """Compiled engine: ``(f, grad, hess)`` of the unscaled objective at ``y`` (k,)
-        restricted to ``names`` (``order`` as in :meth:`CompiledObjective.evaluate`)."""
+    def evaluate(self, y):
+        """Compiled engine: ``(f, grad, hess)`` of the unscaled objective at ``y`` (k,),
+        restricted to ``names`` (:meth:`sgdstat.fit.kernel.CompiledObjective.evaluate`)."""
         full = self._fixed_y.copy()
         full[self.index] = np.asarray(y, float).reshape(-1)
-        f, g, h = self._compiled.evaluate(full, order)
+        f, g, h = self._compiled.evaluate(full)
         ix = self.index
-        return (f, None if g is None else g[ix],
-                None if h is None else h[np.ix_(ix, ix)])
+        return f, g[ix], h[np.ix_(ix, ix)]
 
     def objective(self, y) -> float:
         """Objective (unscaled) at box coordinates ``y``."""
         if self._compiled is not None:
-            return self.evaluate(y, 0)[0]
+            return self.evaluate(y)[0]
         return float(self._f(np.asarray(y, float), self._p(1.0)))
 
     def gradient(self, y) -> np.ndarray:
         """Exact gradient of the (unscaled) objective at ``y``, shape (k,)."""
         if self._compiled is not None:
-            return self.evaluate(y, 1)[1]
+            return self.evaluate(y)[1]
         return np.asarray(self._grad_f(np.asarray(y, float), self._p(1.0))[1]).reshape(-1)
 
     def hessian(self, y) -> np.ndarray:
@@ -435,7 +437,7 @@ class IpoptProblem:
         the objective's.
         """
         if self._compiled is not None:
-            return self.evaluate(y, 2)[2]
+            return self.evaluate(y)[2]
         lam_g = np.zeros(self.A.shape[0])
         upper = np.asarray(ca.densify(self._hess_l(np.asarray(y, float), self._p(1.0), 1.0,
                                                    lam_g)))

@@ -18,7 +18,7 @@ import pytest
 from sgdstat.dataset import Material
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import FitConvergenceWarning, IpoptProblem, fit_channel, objective_at
-from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.cook_torrance import brdf, specular
 from sgdstat.reference import CHANNELS, published_params, published_sgd
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
 
@@ -34,7 +34,11 @@ ILL_CONDITIONED = 1e12
 coordinates at the truth) above which the grid cannot separate the parameters in double
 precision, e.g. a lobe narrower than the first theta_h bin (likelihood.md)."""
 WEAK_CURVE_RTOL = 1e-5
-"""BRDF recovery required of ill-conditioned rows."""
+"""BRDF recovery required of ill-conditioned rows where the lobe is resolved."""
+LOBE_RESOLVED = 1e-4
+"""Specular fraction of the BRDF below which a sample is in the lobe's tail: for a lobe
+narrower than the first theta_h bin only the tail's samples see the lobe's width, and
+there the BRDF is required within this (relative) instead (likelihood.md)."""
 
 
 def _rows(n):
@@ -66,8 +70,9 @@ def _fisher_condition(model, truth, data):
 def test_noise_free_recovery_30_rows(model, material, channel):
     """Recovery within 1e-4 (parameters) and 1e-8 (BRDF); or, for the documented
     non-identifiable rows, what the data do determine: rho_d and the BRDF when the lobe
-    is invisible, the BRDF to 1e-5 when the Fisher information is singular in double
-    precision (the test computes the condition number)."""
+    is invisible; when the Fisher information is singular in double precision (the test
+    computes the condition number), the BRDF to 1e-5 wherever the lobe is at least 1e-4
+    of it, and to 1e-4 in the lobe's tail."""
     truth = params_from_sgd(model, published_params(material, channel))
     data = synthesize(model, truth, dims=GRID, noise=NoiseModel(kind="none")).channel(0)
     with warnings.catch_warnings():
@@ -83,7 +88,12 @@ def test_noise_free_recovery_30_rows(model, material, channel):
     if not recovered:
         cond = _fisher_condition(model, truth, data)
         assert cond > ILL_CONDITIONED, (err, res.params, truth)
-        assert err <= WEAK_CURVE_RTOL, (err, cond)
+        ang = (data.theta_h, data.theta_d, data.phi_d)
+        resolved = specular(model, truth, *ang) >= LOBE_RESOLVED * brdf(model, truth, *ang)
+        rel = np.abs(brdf(model, {k: res.params[k] for k in truth}, *ang)
+                     / brdf(model, truth, *ang) - 1.0)
+        assert np.max(rel[resolved]) <= WEAK_CURVE_RTOL, (np.max(rel[resolved]), cond)
+        assert err <= LOBE_RESOLVED, (err, cond)
 
 
 def _cbrt_gaussian_data(model, truth, sigma, seed, dims):

@@ -58,7 +58,7 @@ def test_compiled_matches_numpy_and_symbolic_ad(model, kind):
     compiled = kernel.CompiledObjective(lik)
     symbolic = IpoptProblem(lik, lik.space.names, engine="symbolic")
     for y in _points(lik, truth):
-        f, g, h = compiled.evaluate(y, 2)
+        f, g, h = compiled.evaluate(y)
         assert f == pytest.approx(float(lik.objective(lik.space.box_to_natural(y))), rel=1e-12)
         g_ref, h_ref = symbolic.gradient(y), symbolic.hessian(y)
         np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-11 * np.max(np.abs(g_ref)))
@@ -72,7 +72,7 @@ def test_compiled_gradient_matches_central_differences(model):
     lik, truth = _likelihood(model, kind)
     compiled = kernel.CompiledObjective(lik)
     y = _points(lik, truth, n=1, seed=3)[0]
-    _, g, h = compiled.evaluate(y, 2)
+    _, g, h = compiled.evaluate(y)
 
     def f(v):
         return float(lik.objective(lik.space.box_to_natural(v)))
@@ -84,22 +84,22 @@ def test_compiled_gradient_matches_central_differences(model):
         e = np.zeros_like(y)
         e[j] = step
         fd[j] = (f(y + e) - f(y - e)) / (2 * step)
-        fd_h[:, j] = (compiled.evaluate(y + e, 1)[1] - compiled.evaluate(y - e, 1)[1]) / (2 * step)
+        fd_h[:, j] = (compiled.evaluate(y + e)[1] - compiled.evaluate(y - e)[1]) / (2 * step)
     np.testing.assert_allclose(g, fd, rtol=0, atol=1e-6 * np.max(np.abs(fd)))
     np.testing.assert_allclose(h, fd_h, rtol=0, atol=1e-6 * np.max(np.abs(fd_h)))
 
 
-def test_evaluation_orders_agree_and_memo_is_per_point():
+def test_memo_is_per_point():
     lik, truth = _likelihood("sgd", "gaussian_cbrt")
     compiled = kernel.CompiledObjective(lik)
     y0, y1 = _points(lik, truth, n=2)
-    f2, g2, _ = compiled.evaluate(y0, 2)
-    f1, g1, h1 = compiled.evaluate(y1, 1)
-    assert h1 is None
-    f0, _, _ = compiled.evaluate(y0, 0)
-    assert f0 == pytest.approx(f2, rel=1e-14)
-    assert compiled.evaluate(y1, 1)[1] == pytest.approx(g1)
-    assert compiled.evaluate(y0, 1)[1] == pytest.approx(g2, rel=1e-13)
+    f0, g0, h0 = (np.copy(v) for v in compiled.evaluate(y0))
+    f1 = compiled.evaluate(y1)[0]
+    assert f1 != f0
+    again = compiled.evaluate(y0)
+    assert again[0] == f0
+    np.testing.assert_array_equal(again[1], g0)
+    np.testing.assert_array_equal(again[2], h0)
 
 
 @pytest.mark.parametrize("alpha,p", [(0.0148, 0.458), (1e-4, 0.1), (0.5, 1.9), (0.3, 4.0)])
