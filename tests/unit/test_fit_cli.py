@@ -48,6 +48,22 @@ def test_unpublished_material_has_no_published_objective(tmp_path):
     assert "objective_at_published" not in entry and entry["covariance"] is None
 
 
+@pytest.mark.parametrize("engine", ["symbolic", "compiled"])
+def test_engine_option_is_used_and_recorded(tmp_path, engine):
+    from sgdstat.fit.kernel import compiler
+
+    if engine == "compiled" and compiler() is None:
+        pytest.skip("needs a C compiler")
+    mat = synthesize("ggx", {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.2, "F0": 0.05, "F1": 0.0},
+                     dims=DIMS, noise=NoiseModel(sigma=0.03), seed=1)
+    path = tmp_path / "my-sample.binary"
+    write_merl(path, mat.values)
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(path), "--model", "ggx", "--out", str(out), "--channels", "g",
+                 "--no-laplace", "--engine", engine]) == 0
+    assert json.loads(out.read_text())["channels"]["green"]["extra"]["engine"] == engine
+
+
 def test_all_zero_channel_is_a_one_line_error(tmp_path, capsys):
     mat = synthesize("ggx", {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.2, "F0": 0.05, "F1": 0.0},
                      dims=DIMS, noise=NoiseModel(kind="none"))
