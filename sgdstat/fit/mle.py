@@ -54,6 +54,7 @@ __all__ = [
     "IpoptProblem",
     "ENGINES",
     "NEAR_ACTIVE",
+    "REJECT_MARGIN",
     "refine_active",
     "polish",
     "start_points",
@@ -607,6 +608,11 @@ NEAR_ACTIVE = 1e-3
 natural units, see :func:`refine_active`) below which a constraint is tried at equality."""
 
 
+REJECT_MARGIN = 0.1
+"""Relative objective excess above which a pinned re-solve counts as clearly worse (far
+beyond the subsample's sampling error, ~1 / sqrt(n)); see :func:`refine_active`."""
+
+
 def _near_active(problem: IpoptProblem, y, natural: bool) -> list[str]:
     """Constraints with a slack in ``(0, NEAR_ACTIVE * max(1, |bound|)]`` at box point ``y``:
     measured in IPOPT's box coordinates, or (``natural``) in natural units."""
@@ -644,21 +650,31 @@ def refine_active(problem: IpoptProblem, result: dict) -> dict:
     alpha is not near its bound) and in natural units (a lobe narrower than the grid
     only fixes ``rho_s / m**2``, and the objective keeps decreasing towards the roughness
     bound, whatever the distance in ``log m``); the best successful re-solve wins.
+
+    A pin set whose re-solve lost clearly (objective above ``1 + REJECT_MARGIN`` times the
+    free one, or failed) is recorded in ``result["rejected_pins"]`` and not re-tried by a
+    later stage (:func:`polish`): at full MERL resolution one such re-solve costs
+    tens of IPOPT iterations, e.g. an SGD alpha of 3e-4 (within 1e-3 of its bound in
+    natural units) pinned at 1e-6 raised the objective 700-fold on the subsample.
     """
     y = result["y"]
     held = list(result.get("pinned", ()))
+    rejected = dict(result.get("rejected_pins", {}))
     best = result
     tried = set()
     for natural in (False, True):
         pins = _near_active(problem, y, natural)
-        key = tuple(sorted(pins))
-        if not pins or key in tried:
+        key = tuple(sorted(held + pins))
+        if not pins or key in tried or key in rejected:
             continue
         tried.add(key)
         again = problem.solve(y, scale=result["scale"], pin=tuple(held + pins))
         if again["success"] and again["objective"] < best["objective"]:
             again["pinned"] = held + pins
             best = again
+        elif not again["success"] or again["objective"] > (1 + REJECT_MARGIN) * best["objective"]:
+            rejected[key] = float(again["objective"]) if again["success"] else math.inf
+    best["rejected_pins"] = rejected
     return best
 
 
@@ -685,7 +701,8 @@ def polish(problem: IpoptProblem, previous: dict) -> dict:
 
     The pins of ``previous`` (see :func:`refine_active`) are kept when their multipliers
     still have the sign of an active constraint, otherwise the solve is repeated free;
-    then :func:`refine_active` looks for newly near-active constraints.
+    then :func:`refine_active` looks for newly near-active constraints (skipping the pin
+    sets ``previous`` rejected).
     """
     pins = tuple(previous.get("pinned", ()))
     kw = {"scale": previous["scale"], "lam_x": previous["lam_x"], "lam_g": previous["lam_g"]}
@@ -694,6 +711,7 @@ def polish(problem: IpoptProblem, previous: dict) -> dict:
         res["pinned"] = list(pins)
     elif pins:
         res = problem.solve(previous["y"], **kw)
+    res["rejected_pins"] = dict(previous.get("rejected_pins", {}))
     return refine_active(problem, res)
 
 
