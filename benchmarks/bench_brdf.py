@@ -19,7 +19,8 @@ Timed paths, each the best of ``--repeat`` runs, in ns per sample:
   Extracted quantities that only divide, and parameters that divide per-sample values
   (``tan^2 theta_h / alpha``), are stored as reciprocals, so the SGD kernel has no
   division left (one ``exp`` and one ``log`` per sample). The per-sample remainder and
-  its Jacobian are generated as C (``CodeGenerator``), compiled with gcc ``-O3
+  its Jacobian are generated as C (``CodeGenerator``), compiled by
+  :func:`sgdstat.fit.kernel.compile_library` (not cached) with ``$CC``/gcc ``-O3
   -march=native -ffp-contract=off`` (no FMA contraction: with it the sign of
   ``cos theta_i ~ 1e-17`` at a few grazing bins differs from NumPy's) and run by a C loop
   over the samples generated for each kernel's inputs (``ctypes``; inputs and outputs are
@@ -46,20 +47,26 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import ctypes  # noqa: E402
-import subprocess  # noqa: E402
-import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sgdstat.backend import CASADI  # noqa: E402
-from sgdstat.fit.kernel import TABLE_NNZ, DeferredG1, padded_rows  # noqa: E402
+from sgdstat.fit.kernel import (  # noqa: E402
+    TABLE_NNZ,
+    DeferredG1,
+    compile_library,
+    padded_rows,
+    work_sizes,
+)
 from sgdstat.geometry import cos_theta_io  # noqa: E402
 from sgdstat.models.cook_torrance import brdf  # noqa: E402
 from sgdstat.models.distributions import get_distribution  # noqa: E402
 
 __all__ = ["merl_grid", "CompiledBRDF", "main"]
+
+_BENCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
 
 PARAMS = {
     "beckmann": dict(rho_d=0.12, rho_s=0.45, m=0.15, F0=0.6, F1=0.1),
@@ -171,10 +178,9 @@ class _Kernel:
 
     def __init__(self, lib, fun: ca.Function):
         self.lib, self.name = lib, fun.name()
-        sz = [ctypes.c_longlong() for _ in range(4)]
-        getattr(lib, f"{self.name}_work")(*(ctypes.byref(x) for x in sz))
-        self.iw = np.zeros(max(1, sz[2].value), dtype=np.int64)
-        self.w = np.zeros(max(1, sz[3].value))
+        n_iw, n_w = work_sizes(lib, [fun])
+        self.iw = np.zeros(n_iw, dtype=np.int64)
+        self.w = np.zeros(n_w)
 
     def bind(self, n, inputs, outputs, rows=()):
         """Prepare a call; ``inputs[j]`` is ``(array, how)`` with ``how`` as in the layout of
@@ -206,8 +212,6 @@ class CompiledBRDF:
         ``"beckmann"``, ``"ggx"`` or ``"sgd"``.
     theta_h, theta_d, phi_d : ndarray, shape (n,)
         Data angles, radians.
-    workdir : str
-        Folder for the generated C file and shared library.
 
     Notes
     -----
@@ -216,7 +220,7 @@ class CompiledBRDF:
     parameter-only sub-expressions ``q(params)`` and their Jacobian are computed once.
     """
 
-    def __init__(self, model, theta_h, theta_d, phi_d, *, workdir):
+    def __init__(self, model, theta_h, theta_d, phi_d):
         dist = get_distribution(model)
         self.names = dist.param_names
         self.n = n = theta_h.size
@@ -275,8 +279,13 @@ class CompiledBRDF:
             "rho_kj": ["sample", *(h for t in tables for h in ("sample", t, t, t)),
                        "shared", "shared", "shared"],
         }
-        lib = ctypes.CDLL(self._compile([feat, pre, kern, kern_j], workdir, model, layouts))
-        pre_ext = ca.external("pre", os.path.join(workdir, f"{model}.so"))
+        functions = [feat, pre, kern, kern_j]
+        drivers = "".join(_driver_source(f, layouts[f.name()], TABLE_NNZ)
+                          for f in functions if f.name() in layouts)
+        path = compile_library(functions, drivers, f"bench_{model}", flags=_BENCH_FLAGS,
+                               cache=False)
+        lib = ctypes.CDLL(path)
+        pre_ext = ca.external("pre", path)
 
         angles = np.ascontiguousarray(np.stack([theta_h, theta_d, phi_d], axis=1))
         out = np.empty((n, self.n_features + len(calls)))
@@ -319,22 +328,6 @@ class CompiledBRDF:
             feats + tab_jac + [(self.q, "shared"), (self.dq, "shared"), (self.params, "shared")]
         )
         self._rho_jac = _Kernel(lib, kern_j).bind(n, jac_inputs, [self.rho, self.jac], rows)
-
-    @staticmethod
-    def _compile(functions, workdir, stem, layouts):
-        cg = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
-        for f in functions:
-            cg.add(f)
-        cg.generate(workdir + os.sep)
-        src = os.path.join(workdir, f"{stem}.c")
-        with open(src, "a") as fh:
-            for f in functions:
-                if f.name() in layouts:
-                    fh.write(_driver_source(f, layouts[f.name()], TABLE_NNZ))
-        lib = os.path.join(workdir, f"{stem}.so")
-        flags = ["-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared"]
-        subprocess.check_call(["gcc", *flags, src, "-o", lib, "-lm"])
-        return lib
 
     def _prepare(self, params, jacobian):
         self.params[:] = [params[k] for k in self.names]
@@ -415,23 +408,22 @@ def main(argv=None):
     print(f"MERL valid grid: {n} samples; one thread; best of {args.repeat}")
     print(f"machine: {os.cpu_count()} cores, load average {load} (timings scale with load)")
     rows = []
-    with tempfile.TemporaryDirectory() as work:
-        for model in models:
-            params = PARAMS[model]
-            t0 = time.perf_counter()
-            comp = CompiledBRDF(model, *ang, workdir=work)
-            setup = time.perf_counter() - t0
-            val_err, jac_err = _check(model, params, comp, ang)
-            t_np = _best(lambda m=model, p=params: brdf(m, p, *ang), args.repeat)
-            t_np_g = _best(
-                lambda m=model, p=params: _numpy_fd_grad(m, p, ang), max(1, args.repeat // 2)
-            )
-            t_ca = _best(lambda c=comp, p=params: c.evaluate(p), args.repeat)
-            t_ca_g = _best(lambda c=comp, p=params: c.evaluate(p, jacobian=True), args.repeat)
-            rows.append(
-                (model, t_np, t_np_g, t_ca, t_ca_g, comp.n_features, comp.n_ops, setup)
-                + (val_err, jac_err)
-            )
+    for model in models:
+        params = PARAMS[model]
+        t0 = time.perf_counter()
+        comp = CompiledBRDF(model, *ang)
+        setup = time.perf_counter() - t0
+        val_err, jac_err = _check(model, params, comp, ang)
+        t_np = _best(lambda m=model, p=params: brdf(m, p, *ang), args.repeat)
+        t_np_g = _best(
+            lambda m=model, p=params: _numpy_fd_grad(m, p, ang), max(1, args.repeat // 2)
+        )
+        t_ca = _best(lambda c=comp, p=params: c.evaluate(p), args.repeat)
+        t_ca_g = _best(lambda c=comp, p=params: c.evaluate(p, jacobian=True), args.repeat)
+        rows.append(
+            (model, t_np, t_np_g, t_ca, t_ca_g, comp.n_features, comp.n_ops, setup)
+            + (val_err, jac_err)
+        )
     ns = 1e9 / n
     for k, clock in enumerate(("wall-clock", "CPU time of this process")):
         print(f"-- {clock} --")

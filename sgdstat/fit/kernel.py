@@ -60,7 +60,10 @@ __all__ = [
     "DeferredG1",
     "KernelUnavailable",
     "CompiledObjective",
+    "FLAGS",
+    "compile_library",
     "compiler",
+    "work_sizes",
     "padded_rows",
 ]
 
@@ -68,7 +71,8 @@ TABLE_NNZ = 4
 """Non-zeros per design row of the cubic B-spline G1 table."""
 
 _ORDERS = 6  # gathered per G1 factor: c, dc/dalpha, dc/dp, d2c/dalpha2, d2c/dalpha dp, d2c/dp2
-_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+"""Default compiler flags: portable (no ``-march=native``), no FMA contraction."""
 
 
 class KernelUnavailable(RuntimeError):
@@ -294,8 +298,22 @@ def compiler() -> str | None:
     return shutil.which("gcc") or shutil.which("cc")
 
 
-def _compile(trace: _Trace, stem: str) -> str:
-    """Generate, compile (or find in the cache) the library of ``trace``; its path."""
+def compile_library(functions, drivers: str, stem: str, flags=FLAGS, *,
+                    cache: bool = True) -> str:
+    """Generate C for CasADi ``functions``, append ``drivers`` (C loops calling them) and
+    compile a shared library, or find it in the cache; returns its path.
+
+    The library is cached under ``<cache_dir>/kernels/`` by a digest of the source, the
+    compiler and ``flags`` (built under an advisory lock, then renamed into place); a
+    private temporary folder is used when the cache cannot be written, or with
+    ``cache=False`` (machine-specific flags such as ``-march=native`` must not land in a
+    cache that other machines may share).
+
+    Raises
+    ------
+    KernelUnavailable
+        No C compiler, or the compile failed (the message holds the compiler's errors).
+    """
     from sgdstat.models.sgd_table import cache_dir
 
     cc = compiler()
@@ -303,22 +321,35 @@ def _compile(trace: _Trace, stem: str) -> str:
         raise KernelUnavailable("no C compiler found (set $CC or install gcc)")
     with tempfile.TemporaryDirectory() as work:
         cg = ca.CodeGenerator("kernel.c", {"with_header": False})
-        for f in (trace.feat, trace.kernel):
+        for f in functions:
             cg.add(f)
         cg.generate(work + os.sep)
         with open(os.path.join(work, "kernel.c")) as fh:
-            source = fh.read()
-    source += _feat_driver(trace.feat)
-    source += _driver(trace.kernel, trace.nf, trace.ng)
-    digest = hashlib.sha256("\0".join([source, cc, *_FLAGS]).encode()).hexdigest()[:20]
+            source = fh.read() + drivers
+    flags = tuple(flags)
+    digest = hashlib.sha256("\0".join([source, cc, *flags]).encode()).hexdigest()[:20]
     name = f"{stem}_{digest}.so"
-    try:
-        return _build(cache_dir() / "kernels" / name, source, cc, stem)
-    except OSError:  # the cache folder cannot be written: a private folder instead
-        return _build(Path(tempfile.mkdtemp(prefix="sgdstat-kernel-")) / name, source, cc, stem)
+    if cache:
+        try:
+            return _build(cache_dir() / "kernels" / name, source, cc, flags, stem)
+        except OSError:  # the cache folder cannot be written: a private folder instead
+            pass
+    return _build(_private_dir() / name, source, cc, flags, stem)
 
 
-def _build(path: Path, source: str, cc: str, stem: str) -> str:
+_PRIVATE: list = []
+_PRIVATE_LOCK = threading.Lock()
+
+
+def _private_dir() -> Path:
+    """This process's own library folder (removed when the interpreter exits)."""
+    with _PRIVATE_LOCK:
+        if not _PRIVATE:
+            _PRIVATE.append(tempfile.TemporaryDirectory(prefix="sgdstat-kernel-"))
+        return Path(_PRIVATE[0].name)
+
+
+def _build(path: Path, source: str, cc: str, flags: tuple, stem: str) -> str:
     """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock)."""
     from sgdstat.models.sgd_table import _build_lock
 
@@ -334,7 +365,7 @@ def _build(path: Path, source: str, cc: str, stem: str) -> str:
                 fh.write(source)
             tmp = os.path.join(work, "kernel.so")
             try:
-                subprocess.run([cc, *_FLAGS, src, "-o", tmp, "-lm"], check=True,
+                subprocess.run([cc, *flags, src, "-o", tmp, "-lm"], check=True,
                                capture_output=True, text=True)
             except (FileNotFoundError, PermissionError, subprocess.CalledProcessError) as exc:
                 detail = getattr(exc, "stderr", "") or str(exc)
@@ -345,23 +376,31 @@ def _build(path: Path, source: str, cc: str, stem: str) -> str:
     return str(path)
 
 
+def work_sizes(lib, functions):
+    """Integer and real work-array lengths covering every generated function in ``lib``."""
+    sizes = []
+    for f in functions:
+        sz = [ctypes.c_longlong() for _ in range(4)]
+        getattr(lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sz))
+        sizes.append((sz[2].value, sz[3].value))
+    return max(1, max(s[0] for s in sizes)), max(1, max(s[1] for s in sizes))
+
+
 class _Library:
     """The loaded kernels of one parameter space (trace, ctypes library, work arrays)."""
 
     def __init__(self, space):
         self.trace = trace = _Trace(space)
-        path = _compile(trace, f"{space.model}_{space.kind}")
+        functions = (trace.feat, trace.kernel)
+        drivers = _feat_driver(trace.feat) + _driver(trace.kernel, trace.nf, trace.ng)
+        path = compile_library(functions, drivers, f"{space.model}_{space.kind}")
         try:
             self.lib = ctypes.CDLL(path)
         except OSError as exc:
             raise KernelUnavailable(f"cannot load {path}: {exc}") from exc
-        sizes = []
-        for f in (trace.feat, trace.kernel):
-            sz = [ctypes.c_longlong() for _ in range(4)]
-            getattr(self.lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sz))
-            sizes.append((sz[2].value, sz[3].value))
-        self.iw = np.zeros(max(1, max(s[0] for s in sizes)), dtype=np.int64)
-        self.w = np.zeros(max(1, max(s[1] for s in sizes)))
+        n_iw, n_w = work_sizes(self.lib, functions)
+        self.iw = np.zeros(n_iw, dtype=np.int64)
+        self.w = np.zeros(n_w)
         self.lock = threading.Lock()
 
     def features(self, angles: np.ndarray) -> np.ndarray:

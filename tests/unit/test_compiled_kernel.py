@@ -2,19 +2,19 @@
 
 The benchmark's timings only mean something if its compiled rho and Jacobian are the
 model: values against :func:`sgdstat.models.cook_torrance.brdf` (NumPy) and the
-Jacobian against central differences of it, on a spread of MERL bins. Needs gcc.
+Jacobian against central differences of it, on a spread of MERL bins. Needs a C compiler.
 """
 
 import importlib.util
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from sgdstat.fit.kernel import compiler
 from sgdstat.models.cook_torrance import brdf
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = pytest.mark.skipif(compiler() is None, reason="needs a C compiler")
 
 _PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_brdf.py"
 
@@ -28,12 +28,12 @@ def bench():
 
 
 @pytest.mark.parametrize("model", ["sgd", "beckmann", "ggx"])
-def test_compiled_rho_and_jacobian_match_numpy(bench, model, tmp_path):
+def test_compiled_rho_and_jacobian_match_numpy(bench, model):
     th, td, pd = bench.merl_grid()
     idx = np.random.default_rng(3).choice(th.size, 3000, replace=False)
     ang = (th[idx], td[idx], pd[idx])
     params = bench.PARAMS[model]
-    comp = bench.CompiledBRDF(model, *ang, workdir=str(tmp_path))
+    comp = bench.CompiledBRDF(model, *ang)
     rho = comp.evaluate(params).copy()
     ref = brdf(model, params, *ang)
     np.testing.assert_allclose(rho, ref, rtol=1e-12, atol=0.0)
