@@ -36,11 +36,17 @@ def test_fit_writes_json_with_published_objective(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().err
 
 
-def test_unpublished_material_has_no_published_objective(tmp_path):
+def _unpublished_ggx_file(tmp_path):
+    """A noisy GGX material whose name is not in the published table, written as MERL."""
     mat = synthesize("ggx", {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.2, "F0": 0.05, "F1": 0.0},
                      dims=DIMS, noise=NoiseModel(sigma=0.03), seed=1)
     path = tmp_path / "my-sample.binary"
     write_merl(path, mat.values)
+    return path
+
+
+def test_unpublished_material_has_no_published_objective(tmp_path):
+    path = _unpublished_ggx_file(tmp_path)
     out = tmp_path / "fit.json"
     assert main(["fit", str(path), "--model", "ggx", "--out", str(out), "--channels", "red",
                  "--no-laplace", "--subsample", "0"]) == 0
@@ -54,10 +60,7 @@ def test_engine_option_is_used_and_recorded(tmp_path, engine):
 
     if engine == "compiled" and compiler() is None:
         pytest.skip("needs a C compiler")
-    mat = synthesize("ggx", {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.2, "F0": 0.05, "F1": 0.0},
-                     dims=DIMS, noise=NoiseModel(sigma=0.03), seed=1)
-    path = tmp_path / "my-sample.binary"
-    write_merl(path, mat.values)
+    path = _unpublished_ggx_file(tmp_path)
     out = tmp_path / "fit.json"
     assert main(["fit", str(path), "--model", "ggx", "--out", str(out), "--channels", "g",
                  "--no-laplace", "--engine", engine]) == 0
