@@ -3,9 +3,12 @@
 Times are process CPU seconds (``time.process_time``), which equal wall seconds on an
 idle core and stay meaningful on a shared machine; the posterior also reports wall time.
 
-1. Log-posterior throughput, walker evaluations per second, of the batched
-   ``LogPosterior`` (one call for all walkers) against a per-walker NumPy loop (one call
-   per walker), in the same run, on an SGD channel of ``--n-sub`` samples. Goal: >= 10x.
+1. Log-posterior throughput, walker evaluations per second, of the sampler's batched
+   ``LogPosterior`` (one call for all walkers, the compiled log-likelihood of
+   :mod:`sgdstat.fit.batch_kernel`) against a per-walker NumPy loop (``LogPosterior`` of
+   ``Likelihood.loglike`` called once per walker), in the same run, on an SGD channel of
+   ``--n-sub`` samples (the workflow's default subsample) and ``--nwalkers`` walkers;
+   the NumPy log-likelihood batched over the walkers is timed too. Goal: >= 10x.
 2. Wall time of a converged SGD posterior for one channel at the workflow's default
    settings (the ``posterior`` section of ``config/config.yaml``: subsample, walkers,
    chain length, power correction, as ``sgdstat.pipeline.sample_channel`` passes them to
@@ -48,31 +51,37 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.posterior.priors import Prior
-    from sgdstat.posterior.sampler import LogPosterior
+    from sgdstat.posterior.sampler import LogPosterior, batched_loglike
 
     like = Likelihood(subsample(data, n_sub, seed=seed), "sgd", "gaussian_cbrt")
     space = like.space
     prior = Prior(space.names)
-    post = LogPosterior(like.loglike, space, prior)
+    compiled = LogPosterior(batched_loglike(like, "compiled"), space, prior)
+    numpy = LogPosterior(like.loglike, space, prior)
     draws = prior.sample(nwalkers, seed=seed)
     draws["sigma"] = np.full(nwalkers, 0.05)
     z = space.to_unconstrained(draws)
-    post(z)  # warm-up (G1 table load)
-    t0 = time.process_time()
-    for _ in range(repeats):
-        batched = post(z)
-    t_batch = (time.process_time() - t0) / repeats
-    t0 = time.process_time()
-    for _ in range(repeats):
-        looped = np.array([post(z[i : i + 1])[0] for i in range(nwalkers)])
-    t_loop = (time.process_time() - t0) / repeats
+
+    def timed(call):
+        call()  # warm-up (G1 table load)
+        t0 = time.process_time()
+        for _ in range(repeats):
+            out = call()
+        return (time.process_time() - t0) / repeats, out
+
+    t_batch, batched = timed(lambda: compiled(z))
+    t_numpy, batched_numpy = timed(lambda: numpy(z))
+    t_loop, looped = timed(lambda: np.array([numpy(z[i : i + 1])[0] for i in range(nwalkers)]))
     np.testing.assert_allclose(batched, looped, rtol=1e-10)
+    np.testing.assert_allclose(batched_numpy, looped, rtol=1e-10)
     return {
         "n_sub": len(like.weight),
         "nwalkers": nwalkers,
         "batched_walker_evals_per_s": nwalkers / t_batch,
+        "batched_numpy_walker_evals_per_s": nwalkers / t_numpy,
         "loop_walker_evals_per_s": nwalkers / t_loop,
         "speedup": t_loop / t_batch,
+        "speedup_batched_numpy": t_loop / t_numpy,
     }
 
 

@@ -57,6 +57,7 @@ posterior:
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
   tau_factor: 50          # converged when the chain is at least this many tau_max long
   seed: 11
+  engine: auto            # log-likelihood: compiled (C vectorised over walkers, needs gcc/$CC), numpy, or auto (compiled if a compiler works)
   # Prior overrides, {name: {dist: ..., params}}; unset names keep the defaults of
   # docs/posterior.md: rho_d ~ HalfNormal(1), rho_s ~ HalfNormal(2), alpha ~ LogUniform(1e-6, 2),
   # m ~ LogUniform(1e-4, 2), p ~ Uniform(0, 4), sigma ~ LogUniform(1e-4, 10),

@@ -62,6 +62,7 @@ __all__ = [
     "CompiledObjective",
     "FLAGS",
     "compile_library",
+    "compile_source",
     "compiler",
     "work_sizes",
     "padded_rows",
@@ -150,7 +151,8 @@ class _Trace:
     Attributes: ``feat`` (angles (3) -> features and the G1 angles), ``kernel``
     (per-sample inputs ``feat``, ``data`` = (T(y), w/W, cos theta_i), per G1 factor ``b_k``
     (4) and the gathered ``C_k`` (4 x 6); shared ``z``; output ``e``, ``grad_z e`` and the
-    non-zeros of the upper triangle of ``hess_z e``),
+    non-zeros of the upper triangle of ``hess_z e``), ``value`` (``e`` alone, from the
+    gathered values ``c_k`` (4) of the table coefficients), ``to_z`` (``theta -> z``),
     ``chain`` (``y -> z, dz/dy``), ``chain_h`` (``y, g -> sum_k g_k hess_y z_k``),
     ``hess_sp`` (sparsity of the summed upper triangle), sizes ``nf``, ``ng``, ``nz``.
 
@@ -214,6 +216,14 @@ class _Trace:
             out = ca.substitute(out, g, g_val)
         ins = [feat, data, *(v for k in range(self.ng) for v in (b[k], cg[k])), z]
         self.kernel = ca.Function("sgdstat_sample", ins, [out])
+        value = ca.substitute(e, rho_sym, rho)
+        c0 = [ca.SX.sym(f"v{k}", TABLE_NNZ) for k in range(self.ng)]
+        if calls:
+            value = ca.substitute(value, g, ca.vertcat(*(ca.dot(b[k], c0[k])
+                                                         for k in range(self.ng))))
+        ins = [feat, data, *(v for k in range(self.ng) for v in (b[k], c0[k])), z]
+        self.value = ca.Function("sgdstat_value", ins, [value])
+        self.to_z = ca.Function("to_z", [theta], [ca.vertcat(theta, *(e for _, e in kept))])
 
         y = ca.SX.sym("y", len(names))
         box = space.box_to_natural(y, xp=CASADI)
@@ -270,19 +280,20 @@ def _driver(fun: ca.Function, nf: int, ng: int) -> str:
     return "\n".join(lines)
 
 
-def _feat_driver(fun: ca.Function) -> str:
-    """C loop storing ``fun`` (angles -> features) for ``n`` samples."""
-    nout = fun.nnz_out(0)
+def _map_driver(fun: ca.Function) -> str:
+    """C loop ``<name>_map(n, in, out)`` applying ``fun`` (one input, one output) to ``n``
+    contiguous rows."""
+    name, nin, nout = fun.name(), fun.nnz_in(0), fun.nnz_out(0)
     return "\n".join([
-        "int feat_map(long long int n, const double* ang, double* out,",
+        f"int {name}_map(long long int n, const double* in, double* out,",
         "             long long int* iw, double* w) {",
         "  const double* arg[1];",
         "  double* res[1];",
         "  long long int i;",
         "  for (i = 0; i < n; ++i) {",
-        "    arg[0] = ang + i * 3;",
+        f"    arg[0] = in + i * {nin};",
         f"    res[0] = out + i * {nout};",
-        "    if (feat(arg, res, iw, w, 0)) return 1;",
+        f"    if ({name}(arg, res, iw, w, 0)) return 1;",
         "  }",
         "  return 0;",
         "}",
@@ -301,13 +312,32 @@ def compiler() -> str | None:
 def compile_library(functions, drivers: str, stem: str, flags=FLAGS, *,
                     cache: bool = True) -> str:
     """Generate C for CasADi ``functions``, append ``drivers`` (C loops calling them) and
-    compile a shared library, or find it in the cache; returns its path.
+    compile a shared library with :func:`compile_source`; returns its path.
+
+    Raises
+    ------
+    KernelUnavailable
+        No C compiler, or the compile failed (the message holds the compiler's errors).
+    """
+    with tempfile.TemporaryDirectory() as work:
+        cg = ca.CodeGenerator("kernel.c", {"with_header": False})
+        for f in functions:
+            cg.add(f)
+        cg.generate(work + os.sep)
+        with open(os.path.join(work, "kernel.c")) as fh:
+            source = fh.read() + drivers
+    return compile_source(source, stem, flags, cache=cache)
+
+
+def compile_source(source: str, stem: str, flags=FLAGS, *, libs=("-lm",),
+                   cache: bool = True) -> str:
+    """Compile C ``source`` to a shared library, or find it in the cache; returns its path.
 
     The library is cached under ``<cache_dir>/kernels/`` by a digest of the source, the
-    compiler and ``flags`` (built under an advisory lock, then renamed into place); a
-    private temporary folder is used when the cache cannot be written, or with
-    ``cache=False`` (machine-specific flags such as ``-march=native`` must not land in a
-    cache that other machines may share).
+    compiler, ``flags`` and ``libs`` (built under an advisory lock, then renamed into
+    place); a private temporary folder is used when the cache cannot be written, or with
+    ``cache=False`` (flags such as ``-march=native`` that name no instruction set must not
+    land in a cache that other machines may share).
 
     Raises
     ------
@@ -319,22 +349,15 @@ def compile_library(functions, drivers: str, stem: str, flags=FLAGS, *,
     cc = compiler()
     if cc is None:
         raise KernelUnavailable("no C compiler found (set $CC or install gcc)")
-    with tempfile.TemporaryDirectory() as work:
-        cg = ca.CodeGenerator("kernel.c", {"with_header": False})
-        for f in functions:
-            cg.add(f)
-        cg.generate(work + os.sep)
-        with open(os.path.join(work, "kernel.c")) as fh:
-            source = fh.read() + drivers
-    flags = tuple(flags)
-    digest = hashlib.sha256("\0".join([source, cc, *flags]).encode()).hexdigest()[:20]
+    command = (*flags, "|", *libs)
+    digest = hashlib.sha256("\0".join([source, cc, *command]).encode()).hexdigest()[:20]
     name = f"{stem}_{digest}.so"
     if cache:
         try:
-            return _build(cache_dir() / "kernels" / name, source, cc, flags, stem)
+            return _build(cache_dir() / "kernels" / name, source, cc, command, stem)
         except OSError:  # the cache folder cannot be written: a private folder instead
             pass
-    return _build(_private_dir() / name, source, cc, flags, stem)
+    return _build(_private_dir() / name, source, cc, command, stem)
 
 
 _PRIVATE: list = []
@@ -349,8 +372,9 @@ def _private_dir() -> Path:
         return Path(_PRIVATE[0].name)
 
 
-def _build(path: Path, source: str, cc: str, flags: tuple, stem: str) -> str:
-    """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock)."""
+def _build(path: Path, source: str, cc: str, command: tuple, stem: str) -> str:
+    """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock);
+    ``command`` is the flags, ``"|"`` and the libraries."""
     from sgdstat.models.sgd_table import _build_lock
 
     if path.exists():
@@ -365,8 +389,9 @@ def _build(path: Path, source: str, cc: str, flags: tuple, stem: str) -> str:
                 fh.write(source)
             tmp = os.path.join(work, "kernel.so")
             try:
-                subprocess.run([cc, *flags, src, "-o", tmp, "-lm"], check=True,
-                               capture_output=True, text=True)
+                cut = command.index("|")
+                subprocess.run([cc, *command[:cut], src, "-o", tmp, *command[cut + 1:]],
+                               check=True, capture_output=True, text=True)
             except (FileNotFoundError, PermissionError, subprocess.CalledProcessError) as exc:
                 detail = getattr(exc, "stderr", "") or str(exc)
                 raise KernelUnavailable(f"compiling the {stem} kernel with {cc} failed: "
@@ -390,9 +415,9 @@ class _Library:
     """The loaded kernels of one parameter space (trace, ctypes library, work arrays)."""
 
     def __init__(self, space):
-        self.trace = trace = _Trace(space)
-        functions = (trace.feat, trace.kernel)
-        drivers = _feat_driver(trace.feat) + _driver(trace.kernel, trace.nf, trace.ng)
+        self.trace = tr = _Trace(space)
+        functions = (tr.feat, tr.to_z, tr.kernel)
+        drivers = _map_driver(tr.feat) + _map_driver(tr.to_z) + _driver(tr.kernel, tr.nf, tr.ng)
         path = compile_library(functions, drivers, f"{space.model}_{space.kind}")
         try:
             self.lib = ctypes.CDLL(path)
@@ -403,17 +428,18 @@ class _Library:
         self.w = np.zeros(n_w)
         self.lock = threading.Lock()
 
-    def features(self, angles: np.ndarray) -> np.ndarray:
-        """Features and G1 angles of ``angles`` (n, 3), shape (n, nf + ng)."""
-        n = angles.shape[0]
-        out = np.empty((n, self.trace.nf + self.trace.ng))
+    def map(self, fun: ca.Function, rows: np.ndarray) -> np.ndarray:
+        """``fun`` (``feat`` or ``to_z``) applied to each row of ``rows``, shape (n, nnz_out)."""
+        rows = np.ascontiguousarray(rows, dtype=float)
+        n = rows.shape[0]
+        out = np.empty((n, fun.nnz_out(0)))
         ptr = ctypes.c_void_p
         with self.lock:
-            rc = self.lib.feat_map(ctypes.c_longlong(n), ptr(angles.ctypes.data),
-                                   ptr(out.ctypes.data), ptr(self.iw.ctypes.data),
-                                   ptr(self.w.ctypes.data))
+            rc = getattr(self.lib, f"{fun.name()}_map")(
+                ctypes.c_longlong(n), ptr(rows.ctypes.data), ptr(out.ctypes.data),
+                ptr(self.iw.ctypes.data), ptr(self.w.ctypes.data))
         if rc:
-            raise RuntimeError("feature kernel failed")
+            raise RuntimeError(f"{fun.name()} kernel failed")
         return out
 
 
@@ -430,7 +456,57 @@ def _library(space) -> _Library:
         return lib
 
 
-class CompiledObjective:
+class _Samples:
+    """A likelihood's samples laid out for the kernels (features, data, G1 design rows).
+
+    Raises
+    ------
+    KernelUnavailable
+        No C compiler could build the kernels.
+    """
+
+    def __init__(self, likelihood):
+        L = likelihood
+        self.space = space = L.space
+        self.lib = _library(space)
+        tr = self.lib.trace
+        out = self.lib.map(tr.feat, np.stack([L.theta_h, L.theta_d, L.phi_d], axis=1))
+        self.n = L.n
+        self.total_weight = L.total_weight
+        self.feat = np.ascontiguousarray(out[:, : tr.nf])
+        self.data = np.ascontiguousarray(
+            np.stack([L.target, L.weight / L.total_weight, L.cos_i], axis=1))
+        if tr.ng:
+            from sgdstat.models.sgd_table import get_table
+
+            self.table = get_table()
+            parts = [padded_rows(self.table.design(out[:, tr.nf + k]), TABLE_NNZ)
+                     for k in range(tr.ng)]
+            self.rows = np.ascontiguousarray(np.stack([p[0] for p in parts], axis=1))
+            self.b = np.ascontiguousarray(np.stack([p[1] for p in parts], axis=1))
+            self.n_u = self.table.n_u
+            self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
+        else:
+            self.table = None
+            self.rows = np.zeros((1, TABLE_NNZ), dtype=np.int32)
+            self.b = np.zeros((1, TABLE_NNZ))
+            self.n_u = 1
+
+    def _run(self, fun: ca.Function, suffix: str, head: tuple, coef, z, acc):
+        ptr = ctypes.c_void_p
+        drive = getattr(self.lib.lib, f"{fun.name()}_{suffix}")
+        with self.lib.lock:
+            rc = drive(*head, ptr(self.feat.ctypes.data), ptr(self.data.ctypes.data),
+                       ptr(self.b.ctypes.data), ptr(self.rows.ctypes.data),
+                       ptr(coef.ctypes.data), ctypes.c_longlong(self.n_u),
+                       ptr(z.ctypes.data), ptr(acc.ctypes.data),
+                       ptr(self.lib.iw.ctypes.data), ptr(self.lib.w.ctypes.data))
+        if rc:
+            raise RuntimeError(f"{fun.name()} kernel failed")
+        return acc
+
+
+class CompiledObjective(_Samples):
     """Objective, gradient and Hessian of ``likelihood`` in box coordinates (compiled).
 
     Parameters
@@ -446,49 +522,9 @@ class CompiledObjective:
     """
 
     def __init__(self, likelihood):
-        L = likelihood
-        self.space = space = L.space
-        self.lib = _library(space)
-        tr = self.lib.trace
-        angles = np.ascontiguousarray(np.stack([L.theta_h, L.theta_d, L.phi_d], axis=1))
-        out = self.lib.features(angles)
-        self.n = L.n
-        self.feat = np.ascontiguousarray(out[:, : tr.nf])
-        self.data = np.ascontiguousarray(
-            np.stack([L.target, L.weight / L.total_weight, L.cos_i], axis=1))
-        if tr.ng:
-            from sgdstat.models.sgd_table import get_table
-
-            table = get_table()
-            parts = [padded_rows(table.design(out[:, tr.nf + k]), TABLE_NNZ)
-                     for k in range(tr.ng)]
-            self.rows = np.ascontiguousarray(np.stack([p[0] for p in parts], axis=1))
-            self.b = np.ascontiguousarray(np.stack([p[1] for p in parts], axis=1))
-            self.n_u = table.n_u
-            self._coef = table.coefficient_derivatives
-            self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
-        else:
-            self.rows = np.zeros((1, TABLE_NNZ), dtype=np.int32)
-            self.b = np.zeros((1, TABLE_NNZ))
-            self.n_u, self._coef = 1, None
+        super().__init__(likelihood)
         self.coef = np.zeros((_ORDERS, self.n_u))
         self._memo: tuple | None = None
-
-    def _sums(self, z: np.ndarray) -> np.ndarray:
-        fun = self.lib.trace.kernel
-        acc = np.empty(fun.nnz_out(0))
-        z = np.ascontiguousarray(z, dtype=float)
-        ptr = ctypes.c_void_p
-        drive = getattr(self.lib.lib, f"{fun.name()}_sum")
-        with self.lib.lock:
-            rc = drive(ctypes.c_longlong(self.n), ptr(self.feat.ctypes.data),
-                       ptr(self.data.ctypes.data), ptr(self.b.ctypes.data),
-                       ptr(self.rows.ctypes.data), ptr(self.coef.ctypes.data),
-                       ctypes.c_longlong(self.n_u), ptr(z.ctypes.data), ptr(acc.ctypes.data),
-                       ptr(self.lib.iw.ctypes.data), ptr(self.lib.w.ctypes.data))
-        if rc:
-            raise RuntimeError(f"{fun.name()} kernel failed")
-        return acc
 
     def evaluate(self, y):
         """``(S, grad, hess)`` at full box coordinates ``y`` (shape (d,)): the objective,
@@ -500,10 +536,11 @@ class CompiledObjective:
             return memo[1]
         tr = self.lib.trace
         z, jac = (np.asarray(v) for v in tr.chain(y))
-        z = z.reshape(-1)
-        if self._coef is not None:
-            self.coef[:] = self._coef(z[self._ia], z[self._ip])
-        acc = self._sums(z)
+        z = np.ascontiguousarray(z.reshape(-1))
+        if self.table is not None:
+            self.coef[:] = self.table.coefficient_derivatives(z[self._ia], z[self._ip])
+        acc = self._run(tr.kernel, "sum", (ctypes.c_longlong(self.n),), self.coef, z,
+                        np.empty(tr.kernel.nnz_out(0)))
         g = acc[1: 1 + tr.nz]
         upper = np.asarray(ca.DM(tr.hess_sp, acc[1 + tr.nz:]))
         h = upper + np.triu(upper, 1).T

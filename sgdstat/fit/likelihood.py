@@ -55,6 +55,7 @@ __all__ = [
     "FitDataError",
     "Likelihood",
     "lgamma",
+    "loglike_from_objective",
     "sample_objective",
     "sample_weights",
     "transform",
@@ -125,6 +126,18 @@ def sample_objective(kind: str, r, noise: dict, xp=NUMPY):
     log_c = (lgamma((nu + 1.0) / 2.0, xp) - lgamma(nu / 2.0, xp)
              - 0.5 * xp.log(nu * math.pi) - xp.log(sigma))
     return (nu + 1.0) / 2.0 * xp.log1p(r * r / (nu * sigma * sigma)) - log_c
+
+
+def loglike_from_objective(kind: str, objective, sigma, total, xp=NUMPY):
+    """The weighted log-likelihood from the fit objective ``S`` (per unit weight).
+
+    ``-W S / sigma^2 - W (ln sigma + ln(2 pi) / 2)`` for the Gaussian kinds (``S`` is
+    ``sum_i w_i r_i^2 / (2 W)``) and ``-W S`` for ``"student_t_cbrt"`` (``sigma`` unused);
+    ``W`` is ``total``, the total weight. ``objective`` and ``sigma`` broadcast.
+    """
+    if kind == "student_t_cbrt":
+        return -total * objective
+    return -total * objective / (sigma * sigma) - total * (xp.log(sigma) + 0.5 * _LOG_2PI)
 
 
 def _label(channel_data) -> str:
@@ -304,12 +317,9 @@ class Likelihood:
         float, array of shape (nw,), or CasADi scalar
         """
         total = self._data(xp, data)[2]
-        if self.kind == "student_t_cbrt":
-            return -total * self.objective(natural, xp=xp, data=data)
         flat = _as_flat if xp is NUMPY else _identity
-        sigma = flat(natural["sigma"])
-        sse = self.weighted_sse(natural, xp=xp, data=data)
-        return -0.5 * sse / (sigma * sigma) - total * (xp.log(sigma) + 0.5 * _LOG_2PI)
+        return loglike_from_objective(self.kind, self.objective(natural, xp=xp, data=data),
+                                      flat(natural["sigma"]), total, xp)
 
     def objective(self, natural: dict, *, xp=NUMPY, data=None):
         """Fit objective per unit weight (see the module docstring).

@@ -371,6 +371,8 @@ class G1Table:
         self._basis_la = _LocalBasis(self.knots[1], self.n_la)
         self._basis_p = _LocalBasis(self.knots[2], self.n_p)
         self._coef_flat = self.coef.ravel()
+        # (log alpha, p, u) layout: the u column of one (alpha, p) corner is contiguous
+        self._coef_by_param = np.ascontiguousarray(self.coef.transpose(1, 2, 0))
         # flat offsets of the 4 x 4 x 4 active block (u, log alpha, p) from its corner
         r = np.arange(_ORDER)
         self._block_offsets = (
@@ -490,12 +492,13 @@ class G1Table:
             if last is not None and last[0] == key:
                 return last[1]
             (sa, wa), (sp, wp) = self._param_weights(a.ravel(), pp.ravel())
-            out = np.zeros((self.n_u, a.size))
-            for r in range(_ORDER):
-                for q in range(_ORDER):
-                    out += self.coef[:, sa + r, sp + q] * (wa[:, r] * wp[:, q])
+            r = np.arange(_ORDER)
+            block = self._coef_by_param[(sa[:, None] + r)[:, :, None],
+                                        (sp[:, None] + r)[:, None, :]]
+            weights = (wa[:, :, None] * wp[:, None, :]).reshape(a.size, _ORDER * _ORDER)
+            out = np.einsum("mku,mk->um", block.reshape(a.size, -1, self.n_u), weights)
             out[-1] = 1.0
-            out = out.reshape((self.n_u,) + shape)
+            out = np.ascontiguousarray(out).reshape((self.n_u,) + shape)
             out.flags.writeable = False
             self._last_coefficients = (key, out)
             return out

@@ -24,6 +24,7 @@ chain as an uninterrupted one (tested).
 from __future__ import annotations
 
 import sys
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -33,7 +34,9 @@ import numpy as np
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
 
 __all__ = [
+    "ENGINES",
     "SamplerConfig",
+    "batched_loglike",
     "LogPosterior",
     "start_inside",
     "laplace_walkers",
@@ -171,6 +174,38 @@ class LogPosterior:
             out[ok] = base[ok] + self.temper * ll
         out[~np.isfinite(out)] = -np.inf
         return out
+
+
+ENGINES = ("auto", "compiled", "numpy")
+"""How the sampler's log-likelihood is evaluated: ``"compiled"``
+(:class:`sgdstat.fit.batch_kernel.BatchLoglike`, one C loop vectorised over the
+walkers), ``"numpy"`` (``Likelihood.loglike`` batched over walkers in NumPy) or
+``"auto"`` (compiled when a C compiler works, else NumPy with a warning)."""
+
+_ENGINE_WARNED: set = set()
+
+
+def batched_loglike(likelihood, engine: str = "auto") -> Callable:
+    """The log-likelihood of ``likelihood`` that :class:`LogPosterior` calls (see
+    :data:`ENGINES`); both engines give the same values to rounding."""
+    from sgdstat.fit.kernel import KernelUnavailable
+
+    if engine not in ENGINES:
+        raise ValueError(f"unknown posterior engine {engine!r}; expected one of {ENGINES}")
+    if engine == "numpy":
+        return likelihood.loglike
+    from sgdstat.fit.batch_kernel import BatchLoglike
+
+    try:
+        return BatchLoglike(likelihood)
+    except KernelUnavailable as exc:
+        if engine == "compiled":
+            raise
+        if str(exc) not in _ENGINE_WARNED:
+            _ENGINE_WARNED.add(str(exc))
+            warnings.warn(f"{exc}; the sampler uses the NumPy log-likelihood (slower)",
+                          RuntimeWarning, stacklevel=2)
+        return likelihood.loglike
 
 
 _CORR_EIG_FLOOR = 1e-6
@@ -468,6 +503,8 @@ class PosteriorResult:
         Likelihood scale correction applied (n, n_eff, temper).
     n_sub : int
         Samples in the likelihood the sampler used.
+    engine : str
+        Log-likelihood engine used, ``"compiled"`` or ``"numpy"`` (:data:`ENGINES`).
     """
 
     model: str
@@ -477,6 +514,7 @@ class PosteriorResult:
     table: object
     scale: object
     n_sub: int
+    engine: str = "numpy"
 
     @property
     def diagnostics(self) -> Diagnostics:
@@ -493,6 +531,7 @@ class PosteriorResult:
             "diagnostics": self.diagnostics.as_dict(),
             "scale": self.scale.as_dict(),
             "n_sub": int(self.n_sub),
+            "engine": self.engine,
         }
 
     def inference_data(self):
@@ -523,6 +562,7 @@ def sample_posterior(
     config: SamplerConfig | None = None,
     seed: int = 0,
     backend_path=None,
+    engine: str = "auto",
 ) -> PosteriorResult:
     """Posterior of one channel, started from its maximum-likelihood fit.
 
@@ -561,6 +601,8 @@ def sample_posterior(
         Seeds the subsample, the initial walkers and emcee.
     backend_path : str or Path, optional
         HDF5 chain file (resumed when it holds a started run).
+    engine : {"auto", "compiled", "numpy"}
+        Log-likelihood evaluation (:data:`ENGINES`).
 
     Returns
     -------
@@ -590,9 +632,9 @@ def sample_posterior(
     cv = None
     if len(sub) < len(data):
         cv = quadratic_correction(full, like, fit_z, np.asarray(fit_cov, float) / corr.temper)
-    post = LogPosterior(
-        like.loglike, space, Prior(space.names, prior_config), temper=corr.temper, correction=cv
-    )
+    loglike = batched_loglike(like, engine)
+    post = LogPosterior(loglike, space, Prior(space.names, prior_config), temper=corr.temper,
+                        correction=cv)
     init = laplace_walkers(
         start_inside(space, post.prior, fit_z),
         np.asarray(fit_cov, dtype=float) / corr.temper,
@@ -611,6 +653,7 @@ def sample_posterior(
         table=posterior_table(draws),
         scale=corr,
         n_sub=len(sub),
+        engine="numpy" if loglike == like.loglike else "compiled",
     )
 
 
@@ -624,12 +667,14 @@ def settings_from_config(posterior: Mapping) -> dict:
         sampler's subsample), ``correction`` (``power`` or ``none``), ``nwalkers``,
         ``max_steps``, ``tau_factor`` (chain length in ``tau_max`` units), ``priors``
         (``rho_scale``: half-normal scale of ``rho_d`` and ``rho_s``; ``F0_max``: upper
-        end of ``F0``; any :class:`~sgdstat.posterior.priors.Prior` entry is passed on).
+        end of ``F0``; any :class:`~sgdstat.posterior.priors.Prior` entry is passed on),
+        ``engine`` (:data:`ENGINES`).
 
     Returns
     -------
     dict
-        ``scale``, ``n_sub_max``, ``config`` (:class:`SamplerConfig`), ``prior_config``.
+        ``scale``, ``n_sub_max``, ``config`` (:class:`SamplerConfig`), ``prior_config``,
+        ``engine``.
     """
     from sgdstat.posterior.priors import DEFAULT_PRIORS
 
@@ -659,4 +704,5 @@ def settings_from_config(posterior: Mapping) -> dict:
         "n_sub_max": int(posterior.get("subsample", 20000)),
         "config": config,
         "prior_config": prior_config,
+        "engine": posterior.get("engine", "auto"),
     }

@@ -72,6 +72,7 @@ properties:
       max_steps: {type: integer, minimum: 100, default: 20000}
       tau_factor: {type: number, minimum: 1, default: 50}
       seed: {type: integer, minimum: 0, default: 11}
+      engine: {type: string, enum: [auto, compiled, numpy], default: auto}
       priors:
         description: overrides of sgdstat.posterior.priors.DEFAULT_PRIORS, same layout
         type: object
