@@ -12,12 +12,14 @@ CasADi SX symbols for a single sample and splits it three ways:
 * **parameter-only quantities** ``q(theta)`` (the SGD normalisation ``K``, powers of
   ``alpha``), computed once per evaluation;
 * the **per-sample remainder** ``e(z)`` of ``z = (theta, q)``, whose gradient and Hessian
-  in ``z`` CasADi generates as C (``CodeGenerator``).
+  in ``z`` CasADi differentiates (SX).
 
-A generated C loop sums ``e``, ``grad_z e`` and the upper triangle of ``hess_z e`` over the
-samples in one pass (IPOPT asks for all three at nearly every point it visits, and one
-pass costs less than separate value, gradient and Hessian sweeps). The chain rule
-through ``z(y) = (theta(y), q(theta(y)))`` (box coordinates ``y`` of
+One C loop, emitted from the SX instructions by :mod:`sgdstat.fit.simd` and vectorised
+over the samples by the compiler, sums ``e``, ``grad_z e`` and the upper triangle of
+``hess_z e`` in one pass (IPOPT asks for all three at nearly every point it visits, and
+one pass costs less than separate value, gradient and Hessian sweeps); sub-expressions
+of the parameters alone are computed once per evaluation, outside the loop. The chain
+rule through ``z(y) = (theta(y), q(theta(y)))`` (box coordinates ``y`` of
 :class:`~sgdstat.fit.transforms.ParameterSpace`) is applied once per evaluation:
 ``grad_y S = J^T g`` and ``hess_y S = J^T H J + sum_k g_k hess_y z_k``. Derivatives are
 exact (AD), the cost per evaluation is linear in the number of samples, and no
@@ -28,29 +30,28 @@ The SGD masking term is the table :mod:`sgdstat.models.sgd_table`,
 gets a placeholder per G1 factor; the loop gathers ``c`` and its first and second
 derivatives in ``(alpha, p)`` at the sample's rows, and the kernel chains them exactly.
 
-The shared library is compiled with the C compiler ``$CC`` (default ``gcc``, else
-``cc``) without machine-specific flags and cached under
-``<cache_dir>/kernels/`` (:func:`sgdstat.models.sgd_table.cache_dir`) by a digest of its
-source and flags, so it is built once per machine and model/likelihood kind.
-:class:`KernelUnavailable` is raised when no compiler works; callers then fall back to
-the symbolic CasADi objective (``engine="symbolic"`` in :mod:`sgdstat.fit.mle`).
+The feature map and ``theta -> z`` are CasADi-generated C compiled with the portable
+:data:`~sgdstat.fit.cbuild.FLAGS`; the objective loop with the tiers of
+:func:`sgdstat.fit.simd.build`. Libraries are cached under ``<cache_dir>/kernels/``
+(:mod:`sgdstat.fit.cbuild`) by a digest of their source and flags, so each is built once
+per machine and model/likelihood kind. :class:`KernelUnavailable` is raised when no
+compiler works; callers then fall back to the symbolic CasADi objective
+(``engine="symbolic"`` in :mod:`sgdstat.fit.mle`).
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
 import tempfile
 import threading
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from sgdstat.backend import CASADI
+from sgdstat.fit import simd
+from sgdstat.fit.cbuild import FLAGS, KernelUnavailable, compile_source, compiler
 from sgdstat.fit.likelihood import sample_objective, transform
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.distributions import Distribution, get_distribution
@@ -62,7 +63,6 @@ __all__ = [
     "CompiledObjective",
     "FLAGS",
     "compile_library",
-    "compile_source",
     "compiler",
     "work_sizes",
     "padded_rows",
@@ -72,12 +72,6 @@ TABLE_NNZ = 4
 """Non-zeros per design row of the cubic B-spline G1 table."""
 
 _ORDERS = 6  # gathered per G1 factor: c, dc/dalpha, dc/dp, d2c/dalpha2, d2c/dalpha dp, d2c/dp2
-FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
-"""Default compiler flags: portable (no ``-march=native``), no FMA contraction."""
-
-
-class KernelUnavailable(RuntimeError):
-    """No working C compiler (or the compile failed): use the symbolic objective."""
 
 
 class DeferredG1(Distribution):
@@ -235,51 +229,6 @@ class _Trace:
         self.chain_h = ca.Function("chain_h", [y, lam], [ca.hessian(ca.dot(lam, z_y), y)[0]])
 
 
-def _driver(fun: ca.Function, nf: int, ng: int) -> str:
-    """C loop summing ``fun``'s single output over ``n`` samples (inputs as in ``_Trace``)."""
-    name, nout = fun.name(), fun.nnz_out(0)
-    gw = TABLE_NNZ * _ORDERS
-    lines = [
-        f"int {name}_sum(long long int n, const double* feat, const double* data,",
-        "                const double* b, const int* rows, const double* coef,",
-        "                long long int n_u, const double* z, double* acc,",
-        "                long long int* iw, double* w) {",
-        f"  const double* arg[{fun.n_in()}];",
-        "  double* res[1];",
-        f"  double out[{max(1, nout)}];",
-        f"  double gat[{max(1, ng)}][{gw}];",
-        "  long long int i;",
-        "  int k, j, t, m;",
-        "  (void)b; (void)rows; (void)coef; (void)n_u; (void)gat; (void)k; (void)j; (void)t;",
-        f"  for (m = 0; m < {nout}; ++m) acc[m] = 0.0;",
-        f"  arg[{fun.n_in() - 1}] = z;",
-        "  res[0] = out;",
-        "  for (i = 0; i < n; ++i) {",
-        f"    arg[0] = feat + i * {nf};",
-        "    arg[1] = data + i * 3;",
-    ]
-    if ng:
-        lines += [
-            f"    for (k = 0; k < {ng}; ++k) {{",
-            f"      const int* r = rows + (i * {ng} + k) * {TABLE_NNZ};",
-            f"      for (j = 0; j < {_ORDERS}; ++j)",
-            f"        for (t = 0; t < {TABLE_NNZ}; ++t)",
-            f"          gat[k][j * {TABLE_NNZ} + t] = coef[j * n_u + r[t]];",
-            f"      arg[2 + 2 * k] = b + (i * {ng} + k) * {TABLE_NNZ};",
-            "      arg[3 + 2 * k] = gat[k];",
-            "    }",
-        ]
-    lines += [
-        f"    if ({name}(arg, res, iw, w, 0)) return 1;",
-        f"    for (m = 0; m < {nout}; ++m) acc[m] += out[m];",
-        "  }",
-        "  return 0;",
-        "}",
-        "",
-    ]
-    return "\n".join(lines)
-
-
 def _map_driver(fun: ca.Function) -> str:
     """C loop ``<name>_map(n, in, out)`` applying ``fun`` (one input, one output) to ``n``
     contiguous rows."""
@@ -299,14 +248,6 @@ def _map_driver(fun: ca.Function) -> str:
         "}",
         "",
     ])
-
-
-def compiler() -> str | None:
-    """The C compiler used: ``$CC`` if set, else ``gcc`` or ``cc`` on the PATH, or None."""
-    env = os.environ.get("CC")
-    if env:
-        return shutil.which(env) or env
-    return shutil.which("gcc") or shutil.which("cc")
 
 
 def compile_library(functions, drivers: str, stem: str, flags=FLAGS, *,
@@ -329,78 +270,6 @@ def compile_library(functions, drivers: str, stem: str, flags=FLAGS, *,
     return compile_source(source, stem, flags, cache=cache)
 
 
-def compile_source(source: str, stem: str, flags=FLAGS, *, libs=("-lm",),
-                   cache: bool = True) -> str:
-    """Compile C ``source`` to a shared library, or find it in the cache; returns its path.
-
-    The library is cached under ``<cache_dir>/kernels/`` by a digest of the source, the
-    compiler, ``flags`` and ``libs`` (built under an advisory lock, then renamed into
-    place); a private temporary folder is used when the cache cannot be written, or with
-    ``cache=False`` (flags such as ``-march=native`` that name no instruction set must not
-    land in a cache that other machines may share).
-
-    Raises
-    ------
-    KernelUnavailable
-        No C compiler, or the compile failed (the message holds the compiler's errors).
-    """
-    from sgdstat.models.sgd_table import cache_dir
-
-    cc = compiler()
-    if cc is None:
-        raise KernelUnavailable("no C compiler found (set $CC or install gcc)")
-    command = (*flags, "|", *libs)
-    digest = hashlib.sha256("\0".join([source, cc, *command]).encode()).hexdigest()[:20]
-    name = f"{stem}_{digest}.so"
-    if cache:
-        try:
-            return _build(cache_dir() / "kernels" / name, source, cc, command, stem)
-        except OSError:  # the cache folder cannot be written: a private folder instead
-            pass
-    return _build(_private_dir() / name, source, cc, command, stem)
-
-
-_PRIVATE: list = []
-_PRIVATE_LOCK = threading.Lock()
-
-
-def _private_dir() -> Path:
-    """This process's own library folder (removed when the interpreter exits)."""
-    with _PRIVATE_LOCK:
-        if not _PRIVATE:
-            _PRIVATE.append(tempfile.TemporaryDirectory(prefix="sgdstat-kernel-"))
-        return Path(_PRIVATE[0].name)
-
-
-def _build(path: Path, source: str, cc: str, command: tuple, stem: str) -> str:
-    """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock);
-    ``command`` is the flags, ``"|"`` and the libraries."""
-    from sgdstat.models.sgd_table import _build_lock
-
-    if path.exists():
-        return str(path)
-    with _build_lock(path):
-        if path.exists():
-            return str(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=path.parent) as work:
-            src = os.path.join(work, "kernel.c")
-            with open(src, "w") as fh:
-                fh.write(source)
-            tmp = os.path.join(work, "kernel.so")
-            try:
-                cut = command.index("|")
-                subprocess.run([cc, *command[:cut], src, "-o", tmp, *command[cut + 1:]],
-                               check=True, capture_output=True, text=True)
-            except (FileNotFoundError, PermissionError, subprocess.CalledProcessError) as exc:
-                detail = getattr(exc, "stderr", "") or str(exc)
-                raise KernelUnavailable(f"compiling the {stem} kernel with {cc} failed: "
-                                        f"{detail.strip()[:500]}") from exc
-            os.chmod(tmp, 0o755)
-            os.replace(tmp, path)
-    return str(path)
-
-
 def work_sizes(lib, functions):
     """Integer and real work-array lengths covering every generated function in ``lib``."""
     sizes = []
@@ -412,12 +281,13 @@ def work_sizes(lib, functions):
 
 
 class _Library:
-    """The loaded kernels of one parameter space (trace, ctypes library, work arrays)."""
+    """The per-sample feature map and ``theta -> z`` of one parameter space, compiled
+    (trace, ctypes library, work arrays)."""
 
     def __init__(self, space):
         self.trace = tr = _Trace(space)
-        functions = (tr.feat, tr.to_z, tr.kernel)
-        drivers = _map_driver(tr.feat) + _map_driver(tr.to_z) + _driver(tr.kernel, tr.nf, tr.ng)
+        functions = (tr.feat, tr.to_z)
+        drivers = _map_driver(tr.feat) + _map_driver(tr.to_z)
         path = compile_library(functions, drivers, f"{space.model}_{space.kind}")
         try:
             self.lib = ctypes.CDLL(path)
@@ -456,8 +326,85 @@ def _library(space) -> _Library:
         return lib
 
 
+def _objective_source(trace, vector_math) -> str:
+    """C source of ``sgdstat_objective``: the sums over the samples of ``trace.kernel``'s
+    output (``e``, ``grad_z e``, upper ``hess_z e``), vectorised over samples
+    (:mod:`sgdstat.fit.simd`; ``vector_math``: math functions declared with a SIMD
+    variant). Inputs are sample-major (``featT`` is ``nf x n``, ...), ``n`` a multiple of
+    ``LANES``; each lane keeps its own partial sums, added in lane order at the end."""
+    fun = trace.kernel
+    last = fun.n_in() - 1
+
+    def lane_ref(i_in, nz):
+        if i_in == 0:
+            return f"featT[{nz} * n + i]"
+        if i_in == 1:
+            return f"dataT[{nz} * n + i]"
+        if i_in == last:
+            return None
+        k = (i_in - 2) // 2
+        if i_in % 2 == 0:
+            return f"bT[{k * TABLE_NNZ + nz} * n + i]"
+        j, t = divmod(nz, TABLE_NNZ)  # the gathered (4 x 6) block is column-major
+        return f"coef[{j} * n_u + rowsT[{k * TABLE_NNZ + t} * n + i]]"
+
+    code = simd.emit(fun, lambda i_in, nz: f"z[{nz}]", lane_ref)
+    nout, lanes = len(code.outputs), simd.LANES
+    pad = "\n      "
+    sums = pad.join(f"acc[{m}][l] += {o};" for m, o in enumerate(code.outputs))
+    return f"""#include <math.h>
+{simd.vector_declarations(code.calls, vector_math)}
+
+int sgdstat_objective(long long int n, const double* restrict featT,
+                      const double* restrict dataT, const double* restrict bT,
+                      const int* restrict rowsT, const double* restrict coef,
+                      long long int n_u, const double* restrict z, double* restrict out) {{
+  double acc[{nout}][{lanes}];
+  long long int i0;
+  int l, m;
+  (void)bT; (void)rowsT; (void)coef; (void)n_u;
+  {pad[:-4].join(code.invariant)}
+  for (m = 0; m < {nout}; ++m)
+    for (l = 0; l < {lanes}; ++l) acc[m][l] = 0.0;
+  for (i0 = 0; i0 < n; i0 += {lanes}) {{
+    for (l = 0; l < {lanes}; ++l) {{
+      const long long int i = i0 + l;
+      {pad.join(code.lane)}
+      {sums}
+    }}
+  }}
+  for (m = 0; m < {nout}; ++m) {{
+    double s = 0.0;
+    for (l = 0; l < {lanes}; ++l) s += acc[m][l];
+    out[m] = s;
+  }}
+  return 0;
+}}
+"""
+
+
+_OBJECTIVES: dict = {}
+_OBJ_LOCK = threading.Lock()
+
+
+def _objective_library(space, trace) -> simd.Built:
+    key = (space.model, space.kind, space.names)
+    with _OBJ_LOCK:
+        lib = _OBJECTIVES.get(key)
+        if lib is None:
+            lib = _OBJECTIVES[key] = simd.build(lambda fns: _objective_source(trace, fns),
+                                                f"objective_{space.model}_{space.kind}")
+        return lib
+
+
 class _Samples:
-    """A likelihood's samples laid out for the kernels (features, data, G1 design rows).
+    """A likelihood's samples laid out for the kernels: angle features, data columns
+    ``(T(y), w / W, cos theta_i)``, G1 design rows and weights.
+
+    ``sample_major=False``: arrays ``(n, k)`` (one sample's values together, for the
+    walker-batched kernel); ``True``: ``(k, n_pad)`` with ``n_pad`` the next multiple of
+    ``simd.LANES`` and zero-weight copies of the first sample as padding (for the
+    sample-vectorised objective).
 
     Raises
     ------
@@ -465,7 +412,7 @@ class _Samples:
         No C compiler could build the kernels.
     """
 
-    def __init__(self, likelihood):
+    def __init__(self, likelihood, *, sample_major: bool = False):
         L = likelihood
         self.space = space = L.space
         self.lib = _library(space)
@@ -473,41 +420,33 @@ class _Samples:
         out = self.lib.map(tr.feat, np.stack([L.theta_h, L.theta_d, L.phi_d], axis=1))
         self.n = L.n
         self.total_weight = L.total_weight
-        self.feat = np.ascontiguousarray(out[:, : tr.nf])
-        self.data = np.ascontiguousarray(
-            np.stack([L.target, L.weight / L.total_weight, L.cos_i], axis=1))
+        data = np.stack([L.target, L.weight / L.total_weight, L.cos_i], axis=1)
         if tr.ng:
             from sgdstat.models.sgd_table import get_table
 
             self.table = get_table()
             parts = [padded_rows(self.table.design(out[:, tr.nf + k]), TABLE_NNZ)
                      for k in range(tr.ng)]
-            self.rows = np.ascontiguousarray(np.stack([p[0] for p in parts], axis=1))
-            self.b = np.ascontiguousarray(np.stack([p[1] for p in parts], axis=1))
+            cols = {"rows": np.concatenate([p[0] for p in parts], axis=1),
+                    "b": np.concatenate([p[1] for p in parts], axis=1)}
             self.n_u = self.table.n_u
             self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
-        else:
-            self.table = None
+        else:  # no G1 table: placeholders the kernels never read
+            self.table, self.n_u, cols = None, 1, {}
             self.rows = np.zeros((1, TABLE_NNZ), dtype=np.int32)
             self.b = np.zeros((1, TABLE_NNZ))
-            self.n_u = 1
-
-    def _run(self, fun: ca.Function, suffix: str, head: tuple, coef, z, acc):
-        ptr = ctypes.c_void_p
-        drive = getattr(self.lib.lib, f"{fun.name()}_{suffix}")
-        with self.lib.lock:
-            rc = drive(*head, ptr(self.feat.ctypes.data), ptr(self.data.ctypes.data),
-                       ptr(self.b.ctypes.data), ptr(self.rows.ctypes.data),
-                       ptr(coef.ctypes.data), ctypes.c_longlong(self.n_u),
-                       ptr(z.ctypes.data), ptr(acc.ctypes.data),
-                       ptr(self.lib.iw.ctypes.data), ptr(self.lib.w.ctypes.data))
-        if rc:
-            raise RuntimeError(f"{fun.name()} kernel failed")
-        return acc
+        cols.update(feat=out[:, : tr.nf], data=data)
+        if sample_major:
+            self.n_pad = -(-self.n // simd.LANES) * simd.LANES
+            take = np.concatenate([np.arange(self.n), np.zeros(self.n_pad - self.n, int)])
+            cols = {k: v[take].T for k, v in cols.items()}
+            cols["data"][1, self.n:] = 0.0  # the padding copies sample 0 with weight 0
+        for k, v in cols.items():
+            setattr(self, k, np.ascontiguousarray(v))
 
 
 class CompiledObjective(_Samples):
-    """Objective, gradient and Hessian of ``likelihood`` in box coordinates (compiled).
+    """Objective, gradient and exact Hessian of ``likelihood`` in box coordinates (compiled).
 
     Parameters
     ----------
@@ -522,9 +461,20 @@ class CompiledObjective(_Samples):
     """
 
     def __init__(self, likelihood):
-        super().__init__(likelihood)
+        super().__init__(likelihood, sample_major=True)
+        self.objective = _objective_library(self.space, self.lib.trace)
         self.coef = np.zeros((_ORDERS, self.n_u))
         self._memo: tuple | None = None
+
+    def _sums(self, z: np.ndarray) -> np.ndarray:
+        acc = np.empty(self.lib.trace.kernel.nnz_out(0))
+        ptr = ctypes.c_void_p
+        self.objective.lib.sgdstat_objective(
+            ctypes.c_longlong(self.n_pad), ptr(self.feat.ctypes.data),
+            ptr(self.data.ctypes.data), ptr(self.b.ctypes.data), ptr(self.rows.ctypes.data),
+            ptr(self.coef.ctypes.data), ctypes.c_longlong(self.n_u), ptr(z.ctypes.data),
+            ptr(acc.ctypes.data))
+        return acc
 
     def evaluate(self, y):
         """``(S, grad, hess)`` at full box coordinates ``y`` (shape (d,)): the objective,
@@ -539,8 +489,7 @@ class CompiledObjective(_Samples):
         z = np.ascontiguousarray(z.reshape(-1))
         if self.table is not None:
             self.coef[:] = self.table.coefficient_derivatives(z[self._ia], z[self._ip])
-        acc = self._run(tr.kernel, "sum", (ctypes.c_longlong(self.n),), self.coef, z,
-                        np.empty(tr.kernel.nnz_out(0)))
+        acc = self._sums(z)
         g = acc[1: 1 + tr.nz]
         upper = np.asarray(ca.DM(tr.hess_sp, acc[1 + tr.nz:]))
         h = upper + np.triu(upper, 1).T

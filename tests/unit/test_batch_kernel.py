@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sgdstat.fit import batch_kernel, kernel
+from sgdstat.fit import batch_kernel, kernel, simd
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.posterior.priors import Prior
 from sgdstat.posterior.sampler import batched_loglike
@@ -80,7 +80,7 @@ def test_every_build_tier_gives_the_same_values(monkeypatch, tmp_path):
     lik = _likelihood("beckmann", "student_t_cbrt")  # erf, exp, log, log1p
     nat = _walkers(lik)
     want = np.asarray(lik.loglike(nat), dtype=float)
-    real = batch_kernel.compile_source
+    real = simd.compile_source
     for refused in ((), ("erf",), ("-lmvec",)):
 
         def compile_source(source, stem, flags, *, libs, refused=refused):
@@ -88,7 +88,7 @@ def test_every_build_tier_gives_the_same_values(monkeypatch, tmp_path):
                 raise kernel.KernelUnavailable(f"refused {refused}")
             return real(source, stem, flags, libs=libs)
 
-        monkeypatch.setattr(batch_kernel, "compile_source", compile_source)
+        monkeypatch.setattr(simd, "compile_source", compile_source)
         monkeypatch.setattr(batch_kernel, "_BATCH", {})
         batch = batch_kernel.BatchLoglike(lik)
         if refused == ("-lmvec",):
@@ -104,7 +104,7 @@ def test_emitter_refuses_an_unknown_operation():
     x = ca.SX.sym("x")
     fun = ca.Function("f", [x], [ca.sinh(x)])
     with pytest.raises(kernel.KernelUnavailable, match="cannot emit"):
-        batch_kernel._emit(fun, lambda i, k: "x", lambda i, k: None)
+        simd.emit(fun, lambda i, k: "x", lambda i, k: None)
 
 
 def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
@@ -123,5 +123,5 @@ def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
 
 
 def test_isa_flags_name_an_instruction_set_level():
-    flags = batch_kernel.isa_flags()
+    flags = simd.isa_flags()
     assert flags in ((), ("-march=x86-64-v3",), ("-march=x86-64-v4",))

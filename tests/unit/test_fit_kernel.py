@@ -6,6 +6,7 @@
   objective, for every model and likelihood kind;
 * the SGD table's coefficient derivatives against CasADi AD of its MX coefficients;
 * IPOPT fits with both engines reach the same optimum;
+* the portable scalar build of the kernel agrees with the vector build;
 * without a working compiler ``engine="auto"`` falls back with a warning and
   ``engine="compiled"`` fails with a clear message.
 """
@@ -138,6 +139,7 @@ def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setattr(kernel, "_LIBRARIES", {})
+    monkeypatch.setattr(kernel, "_OBJECTIVES", {})
     lik, _ = _likelihood("ggx", "gaussian_log", dims=(6, 6, 12))
     with pytest.raises(kernel.KernelUnavailable, match="no-such-compiler"):
         IpoptProblem(lik, lik.space.model_names, engine="compiled")
@@ -153,8 +155,33 @@ def test_unwritable_cache_compiles_into_a_private_folder(monkeypatch, tmp_path):
     blocker.write_text("a file where the cache folder should be")
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(blocker))
     monkeypatch.setattr(kernel, "_LIBRARIES", {})
+    monkeypatch.setattr(kernel, "_OBJECTIVES", {})
     lik, truth = _likelihood("beckmann", "gaussian_cbrt", dims=(6, 6, 12))
     compiled = kernel.CompiledObjective(lik)
     y = _points(lik, truth, n=1)[0]
     assert compiled.evaluate(y)[0] == pytest.approx(
         float(lik.objective(lik.space.box_to_natural(y))), rel=1e-12)
+
+
+def test_scalar_build_tier_gives_the_same_objective(monkeypatch, tmp_path):
+    """The portable scalar build (no libmvec, no -march) agrees with the vector build."""
+    from sgdstat.fit import simd
+
+    monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
+    lik, truth = _likelihood("sgd", "student_t_cbrt")
+    y = _points(lik, truth, n=1, seed=5)[0]
+    vector = kernel.CompiledObjective(lik).evaluate(y)
+    real = simd.compile_source
+
+    def no_vector_math(source, stem, flags, *, libs):
+        if "-lmvec" in libs:
+            raise kernel.KernelUnavailable("libmvec refused")
+        return real(source, stem, flags, libs=libs)
+
+    monkeypatch.setattr(simd, "compile_source", no_vector_math)
+    monkeypatch.setattr(kernel, "_OBJECTIVES", {})
+    scalar = kernel.CompiledObjective(lik)
+    assert scalar.objective.vector_math == () and scalar.objective.flags == ()
+    for a, b in zip(scalar.evaluate(y), vector, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.max(np.abs(b)))
+

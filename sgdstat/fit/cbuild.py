@@ -1,0 +1,105 @@
+"""Compiling C sources to shared libraries, cached by a digest of what was compiled.
+
+Used by the compiled kernels (:mod:`sgdstat.fit.kernel`, :mod:`sgdstat.fit.simd`). The C
+compiler is ``$CC`` (default ``gcc``, else ``cc``); libraries are cached under
+``<cache_dir>/kernels/`` (:func:`sgdstat.models.sgd_table.cache_dir`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+
+__all__ = ["FLAGS", "KernelUnavailable", "compile_source", "compiler"]
+
+FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
+"""Default compiler flags: portable (no ``-march=native``), no FMA contraction."""
+
+
+class KernelUnavailable(RuntimeError):
+    """No working C compiler (or the compile failed): use the symbolic objective."""
+
+
+def compiler() -> str | None:
+    """The C compiler used: ``$CC`` if set, else ``gcc`` or ``cc`` on the PATH, or None."""
+    env = os.environ.get("CC")
+    if env:
+        return shutil.which(env) or env
+    return shutil.which("gcc") or shutil.which("cc")
+
+
+def compile_source(source: str, stem: str, flags=FLAGS, *, libs=("-lm",),
+                   cache: bool = True) -> str:
+    """Compile C ``source`` to a shared library, or find it in the cache; returns its path.
+
+    The library is cached under ``<cache_dir>/kernels/`` by a digest of the source, the
+    compiler, ``flags`` and ``libs`` (built under an advisory lock, then renamed into
+    place); a private temporary folder is used when the cache cannot be written, or with
+    ``cache=False`` (flags such as ``-march=native`` that name no instruction set must not
+    land in a cache that other machines may share).
+
+    Raises
+    ------
+    KernelUnavailable
+        No C compiler, or the compile failed (the message holds the compiler's errors).
+    """
+    from sgdstat.models.sgd_table import cache_dir
+
+    cc = compiler()
+    if cc is None:
+        raise KernelUnavailable("no C compiler found (set $CC or install gcc)")
+    command = (*flags, "|", *libs)
+    digest = hashlib.sha256("\0".join([source, cc, *command]).encode()).hexdigest()[:20]
+    name = f"{stem}_{digest}.so"
+    if cache:
+        try:
+            return _build(cache_dir() / "kernels" / name, source, cc, command, stem)
+        except OSError:  # the cache folder cannot be written: a private folder instead
+            pass
+    return _build(_private_dir() / name, source, cc, command, stem)
+
+
+_PRIVATE: list = []
+_PRIVATE_LOCK = threading.Lock()
+
+
+def _private_dir() -> Path:
+    """This process's own library folder (removed when the interpreter exits)."""
+    with _PRIVATE_LOCK:
+        if not _PRIVATE:
+            _PRIVATE.append(tempfile.TemporaryDirectory(prefix="sgdstat-kernel-"))
+        return Path(_PRIVATE[0].name)
+
+
+def _build(path: Path, source: str, cc: str, command: tuple, stem: str) -> str:
+    """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock);
+    ``command`` is the flags, ``"|"`` and the libraries."""
+    from sgdstat.models.sgd_table import _build_lock
+
+    if path.exists():
+        return str(path)
+    with _build_lock(path):
+        if path.exists():
+            return str(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=path.parent) as work:
+            src = os.path.join(work, "kernel.c")
+            with open(src, "w") as fh:
+                fh.write(source)
+            tmp = os.path.join(work, "kernel.so")
+            try:
+                cut = command.index("|")
+                subprocess.run([cc, *command[:cut], src, "-o", tmp, *command[cut + 1:]],
+                               check=True, capture_output=True, text=True)
+            except (FileNotFoundError, PermissionError, subprocess.CalledProcessError) as exc:
+                detail = getattr(exc, "stderr", "") or str(exc)
+                raise KernelUnavailable(f"compiling the {stem} kernel with {cc} failed: "
+                                        f"{detail.strip()[:500]}") from exc
+            os.chmod(tmp, 0o755)
+            os.replace(tmp, path)
+    return str(path)
