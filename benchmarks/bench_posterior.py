@@ -7,8 +7,9 @@ idle core and stay meaningful on a shared machine; the posterior also reports wa
    ``LogPosterior`` (one call for all walkers, the compiled log-likelihood of
    :mod:`sgdstat.fit.batch_kernel`) against a per-walker NumPy loop (``LogPosterior`` of
    ``Likelihood.loglike`` called once per walker), in the same run, on an SGD channel of
-   ``--n-sub`` samples (the workflow's default subsample) and ``--nwalkers`` walkers;
-   the NumPy log-likelihood batched over the walkers is timed too. Goal: >= 10x.
+   ``--n-sub`` samples (the workflow's default subsample), for the half-ensemble emcee
+   passes per call and for all ``--nwalkers`` walkers; the NumPy log-likelihood batched
+   over the walkers is timed too. Each is the best of 5 interleaved rounds. Goal: >= 10x.
 2. Wall time of a converged SGD posterior for one channel at the workflow's default
    settings (the ``posterior`` section of ``config/config.yaml``: subsample, walkers,
    chain length, power correction, as ``sgdstat.pipeline.sample_channel`` passes them to
@@ -47,7 +48,11 @@ def synthetic_channel(material: str, grid, seed: int):
     return mat.channel(0), {k: float(truth[k]) for k in names}
 
 
-def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict:
+def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
+               rounds: int = 5) -> dict:
+    """Walker evaluations per second of the three log posteriors; each is timed in
+    ``rounds`` rounds of ``repeats`` calls, the rounds interleaved, and its best round is
+    kept (the usual estimate of the cost on a machine shared with other jobs)."""
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.posterior.priors import Prior
@@ -61,27 +66,27 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int) -> dict
     draws = prior.sample(nwalkers, seed=seed)
     draws["sigma"] = np.full(nwalkers, 0.05)
     z = space.to_unconstrained(draws)
-
-    def timed(call):
-        call()  # warm-up (G1 table load)
-        t0 = time.process_time()
-        for _ in range(repeats):
-            out = call()
-        return (time.process_time() - t0) / repeats, out
-
-    t_batch, batched = timed(lambda: compiled(z))
-    t_numpy, batched_numpy = timed(lambda: numpy(z))
-    t_loop, looped = timed(lambda: np.array([numpy(z[i : i + 1])[0] for i in range(nwalkers)]))
-    np.testing.assert_allclose(batched, looped, rtol=1e-10)
-    np.testing.assert_allclose(batched_numpy, looped, rtol=1e-10)
+    calls = {
+        "batched": lambda: compiled(z),
+        "batched_numpy": lambda: numpy(z),
+        "loop": lambda: np.array([numpy(z[i : i + 1])[0] for i in range(nwalkers)]),
+    }
+    values = {k: f() for k, f in calls.items()}  # warm-up (G1 table load)
+    best = dict.fromkeys(calls, np.inf)
+    for _ in range(rounds):
+        for k, f in calls.items():
+            t0 = time.process_time()
+            for _ in range(repeats):
+                f()
+            best[k] = min(best[k], (time.process_time() - t0) / repeats)
+    np.testing.assert_allclose(values["batched"], values["loop"], rtol=1e-10)
+    np.testing.assert_allclose(values["batched_numpy"], values["loop"], rtol=1e-10)
     return {
         "n_sub": len(like.weight),
         "nwalkers": nwalkers,
-        "batched_walker_evals_per_s": nwalkers / t_batch,
-        "batched_numpy_walker_evals_per_s": nwalkers / t_numpy,
-        "loop_walker_evals_per_s": nwalkers / t_loop,
-        "speedup": t_loop / t_batch,
-        "speedup_batched_numpy": t_loop / t_numpy,
+        **{f"{k}_walker_evals_per_s": nwalkers / t for k, t in best.items()},
+        "speedup": best["loop"] / best["batched"],
+        "speedup_batched_numpy": best["loop"] / best["batched_numpy"],
     }
 
 
@@ -143,7 +148,9 @@ def main(argv=None):
     warnings.simplefilter("ignore", FutureWarning)
     data, truth = synthetic_channel(args.material, args.grid, args.seed)
     result = {"grid": args.grid, "material": args.material}
-    result["throughput"] = throughput(data, args.n_sub, args.nwalkers, args.repeats, args.seed)
+    # emcee's red-blue moves evaluate half of the ensemble per call
+    result["throughput"] = [throughput(data, args.n_sub, nw, args.repeats, args.seed)
+                            for nw in (args.nwalkers // 2, args.nwalkers)]
     print(json.dumps(result, indent=1), flush=True)
     if not args.skip_posterior:
         result["posterior"] = converged_posterior(data, truth, args.start, args.seed)

@@ -55,19 +55,30 @@ def _source(trace, vector_math) -> str:
         return None
 
     code = simd.emit(fun, sample_ref, lane_ref)
+    to_z = simd.emit(trace.to_z, None, lambda i_in, nz: f"tl[{nz} * nw + l]", prefix="q")
+    stores = [f"zl[{m} * nw + l] = {o};" for m, o in enumerate(to_z.outputs)]
     pad = "\n      "
     return f"""#include <math.h>
-{simd.vector_declarations(code.calls, vector_math)}
+{simd.vector_declarations(code.calls | to_z.calls, vector_math)}
 
-/* Per walker l: acc[l] = sum over the n samples of the per-sample objective.
-   nw is a multiple of {LANES}; coef is (n_u x nw) and z (nz x nw), walker-contiguous. */
+/* Per walker l: acc[l] = sum over the n samples of the per-sample objective at the
+   walker's parameters theta (d x nw), whose z (nz x nw) is computed into zbuf first.
+   nw is a multiple of {LANES}; coef is (n_u x nw), walker-contiguous. */
 int sgdstat_value_batch(long long int n, long long int nw, const double* feat,
                         const double* data, const double* b, const int* rows,
-                        const double* restrict coef, const double* restrict z,
-                        double* restrict acc) {{
+                        const double* restrict coef, const double* restrict theta,
+                        double* restrict zbuf, double* restrict acc) {{
   long long int i, l0;
   int l;
   (void)b; (void)rows; (void)coef;
+  {pad[:-4].join(to_z.invariant)}
+  for (l0 = 0; l0 < nw; l0 += {LANES}) {{
+    const double* tl = theta + l0;
+    double* zl = zbuf + l0;
+    for (l = 0; l < {LANES}; ++l) {{
+      {pad.join(to_z.lane + stores)}
+    }}
+  }}
   for (l0 = 0; l0 < nw; ++l0) acc[l0] = 0.0;
   for (i = 0; i < n; ++i) {{
     const double* fi = feat + i * {max(nf, 1)};
@@ -77,7 +88,7 @@ int sgdstat_value_batch(long long int n, long long int nw, const double* feat,
     (void)fi; (void)bi; (void)ri;
     {pad[:-2].join(code.invariant)}
     for (l0 = 0; l0 < nw; l0 += {LANES}) {{
-      const double* zl = z + l0;
+      const double* zl = zbuf + l0;
       const double* cl = coef + l0;
       double* al = acc + l0;
       (void)cl;
@@ -130,24 +141,24 @@ class BatchLoglike(_Samples):
 
     def __call__(self, natural: dict) -> np.ndarray:
         names = self.space.names
-        cols = np.broadcast_arrays(*(np.asarray(natural[k], dtype=float).reshape(-1)
-                                     for k in names))
-        theta = np.stack(cols, axis=1)
-        nw = theta.shape[0]
+        cols = [np.asarray(natural[k], dtype=float).reshape(-1) for k in names]
+        nw = max(c.size for c in cols)
         padded = -(-nw // LANES) * LANES
-        if padded > nw:
-            theta = np.concatenate([theta, np.repeat(theta[-1:], padded - nw, axis=0)])
-        z = np.ascontiguousarray(self.lib.map(self.lib.trace.to_z, theta).T)
+        theta = np.empty((len(names), padded))
+        for j, c in enumerate(cols):
+            theta[j, :nw] = c
+        theta[:, nw:] = theta[:, nw - 1: nw]
         if self.table is not None:
-            coef = np.ascontiguousarray(
-                self.table.coefficients(theta[:, self._ia], theta[:, self._ip]))
+            coef = self.table.coefficients(theta[self._ia], theta[self._ip])
         else:
             coef = np.zeros((1, padded))
+        zbuf = np.empty((self.lib.trace.nz, padded))
         acc = np.empty(padded)
         ptr = ctypes.c_void_p
         self.batch.lib.sgdstat_value_batch(
             ctypes.c_longlong(self.n), ctypes.c_longlong(padded), ptr(self.feat.ctypes.data),
             ptr(self.data.ctypes.data), ptr(self.b.ctypes.data), ptr(self.rows.ctypes.data),
-            ptr(coef.ctypes.data), ptr(z.ctypes.data), ptr(acc.ctypes.data))
-        return loglike_from_objective(self.space.kind, acc[:nw], theta[:nw, names.index("sigma")],
+            ptr(coef.ctypes.data), ptr(theta.ctypes.data), ptr(zbuf.ctypes.data),
+            ptr(acc.ctypes.data))
+        return loglike_from_objective(self.space.kind, acc[:nw], theta[names.index("sigma"), :nw],
                                       self.total_weight)

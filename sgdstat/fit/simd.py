@@ -89,11 +89,12 @@ class Emitted:
     calls: set
 
 
-def emit(fun: ca.Function, invariant_ref, lane_ref) -> Emitted:
+def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t") -> Emitted:
     """C statements computing output 0 of SX ``fun``, split by dependence on the lanes.
 
     ``lane_ref(i_in, nz)`` gives the C expression of entry ``nz`` of input ``i_in`` when
     it differs between lanes, else None; ``invariant_ref(i_in, nz)`` gives it otherwise.
+    Variables are named ``<prefix><k>`` (distinct prefixes keep two functions apart).
 
     Raises
     ------
@@ -111,7 +112,7 @@ def emit(fun: ca.Function, invariant_ref, lane_ref) -> Emitted:
     for k in range(fun.n_instructions()):
         op = fun.instruction_id(k)
         args, res = fun.instruction_input(k), fun.instruction_output(k)
-        name = f"t{k}"
+        name = f"{prefix}{k}"
         if op == ca.OP_OUTPUT:
             if res[0] == 0:
                 outputs[res[1]] = current[args[0]][0]
@@ -129,9 +130,9 @@ def emit(fun: ca.Function, invariant_ref, lane_ref) -> Emitted:
             divisor_reused = op == ca.OP_DIV and ops[1][1] and divisors.get(args[1], 0) > 1
             if op == ca.OP_DIV and varies and (not ops[1][1] or divisor_reused):
                 if names[1] not in inverses:
-                    inverses[names[1]] = f"r{k}"
+                    inverses[names[1]] = f"{prefix}r{k}"
                     (lane if ops[1][1] else invariant).append(
-                        f"const double r{k} = 1.0 / {names[1]};")
+                        f"const double {prefix}r{k} = 1.0 / {names[1]};")
                 expr = f"({names[0]} * {inverses[names[1]]})"
             elif op in _BINARY:
                 expr = _BINARY[op].format(*names)

@@ -167,7 +167,10 @@ class LogPosterior:
         out = np.full(z.shape[0], -np.inf)
         ok = np.isfinite(base)
         if np.any(ok):
-            sub = {k: np.broadcast_to(v, ok.shape)[ok][:, None] for k, v in natural.items()}
+            if ok.all():
+                sub = {k: np.broadcast_to(v, ok.shape)[:, None] for k, v in natural.items()}
+            else:
+                sub = {k: np.broadcast_to(v, ok.shape)[ok][:, None] for k, v in natural.items()}
             ll = np.asarray(self.loglike(sub), dtype=float).reshape(-1)
             if self.correction is not None:
                 ll = ll + np.asarray(self.correction(z[ok]), dtype=float).reshape(-1)
