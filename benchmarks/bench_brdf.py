@@ -20,8 +20,8 @@ Timed paths, each the best of ``--repeat`` runs, in ns per sample:
   (``tan^2 theta_h / alpha``), are stored as reciprocals, so the SGD kernel has no
   division left (one ``exp`` and one ``log`` per sample). The per-sample remainder and
   its Jacobian are generated as C (``CodeGenerator``), compiled by
-  :func:`sgdstat.fit.kernel.compile_library` (not cached) with ``$CC``/gcc ``-O3
-  -march=native -ffp-contract=off`` (no FMA contraction: with it the sign of
+  :func:`compile_library` (:func:`sgdstat.fit.cbuild.compile_source`, not cached) with
+  ``$CC``/gcc ``-O3 -march=native -ffp-contract=off`` (no FMA contraction: with it the sign of
   ``cos theta_i ~ 1e-17`` at a few grazing bins differs from NumPy's) and run by a C loop
   over the samples generated for each kernel's inputs (``ctypes``; inputs and outputs are
   NumPy memory, shared inputs are not replicated, unlike ``Function.map``'s
@@ -47,19 +47,15 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import ctypes  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sgdstat.backend import CASADI  # noqa: E402
-from sgdstat.fit.kernel import (  # noqa: E402
-    TABLE_NNZ,
-    DeferredG1,
-    compile_library,
-    padded_rows,
-    work_sizes,
-)
+from sgdstat.fit.cbuild import compile_source  # noqa: E402
+from sgdstat.fit.kernel import TABLE_NNZ, DeferredG1, padded_rows  # noqa: E402
 from sgdstat.geometry import cos_theta_io  # noqa: E402
 from sgdstat.models.cook_torrance import brdf  # noqa: E402
 from sgdstat.models.distributions import get_distribution  # noqa: E402
@@ -67,6 +63,29 @@ from sgdstat.models.distributions import get_distribution  # noqa: E402
 __all__ = ["merl_grid", "CompiledBRDF", "main"]
 
 _BENCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+def compile_library(functions, drivers: str, stem: str, flags, *, cache: bool) -> str:
+    """Generate C for CasADi ``functions``, append ``drivers`` (C loops calling them) and
+    compile a shared library (:func:`sgdstat.fit.cbuild.compile_source`); its path."""
+    with tempfile.TemporaryDirectory() as work:
+        cg = ca.CodeGenerator("kernel.c", {"with_header": False})
+        for f in functions:
+            cg.add(f)
+        cg.generate(work + os.sep)
+        with open(os.path.join(work, "kernel.c")) as fh:
+            source = fh.read() + drivers
+    return compile_source(source, stem, flags, cache=cache)
+
+
+def work_sizes(lib, functions):
+    """Integer and real work-array lengths covering every generated function in ``lib``."""
+    sizes = []
+    for f in functions:
+        sz = [ctypes.c_longlong() for _ in range(4)]
+        getattr(lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sz))
+        sizes.append((sz[2].value, sz[3].value))
+    return max(1, max(s[0] for s in sizes)), max(1, max(s[1] for s in sizes))
 
 PARAMS = {
     "beckmann": dict(rho_d=0.12, rho_s=0.45, m=0.15, F0=0.6, F1=0.1),

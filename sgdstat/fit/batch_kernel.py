@@ -137,7 +137,7 @@ class BatchLoglike(_Samples):
 
     def __init__(self, likelihood):
         super().__init__(likelihood)
-        self.batch = _batch_library(self.space, self.lib.trace)
+        self.batch = _batch_library(self.space, self.kernels.trace)
 
     def __call__(self, natural: dict) -> np.ndarray:
         names = self.space.names
@@ -152,7 +152,7 @@ class BatchLoglike(_Samples):
             coef = self.table.coefficients(theta[self._ia], theta[self._ip])
         else:
             coef = np.zeros((1, padded))
-        zbuf = np.empty((self.lib.trace.nz, padded))
+        zbuf = np.empty((self.kernels.trace.nz, padded))
         acc = np.empty(padded)
         ptr = ctypes.c_void_p
         self.batch.lib.sgdstat_value_batch(

@@ -30,9 +30,8 @@ The SGD masking term is the table :mod:`sgdstat.models.sgd_table`,
 gets a placeholder per G1 factor; the loop gathers ``c`` and its first and second
 derivatives in ``(alpha, p)`` at the sample's rows, and the kernel chains them exactly.
 
-The feature map and ``theta -> z`` are CasADi-generated C compiled with the portable
-:data:`~sgdstat.fit.cbuild.FLAGS`; the objective loop with the tiers of
-:func:`sgdstat.fit.simd.build`. Libraries are cached under ``<cache_dir>/kernels/``
+The feature map and the objective loop are built with the tiers of
+:func:`sgdstat.fit.simd.build` and cached under ``<cache_dir>/kernels/``
 (:mod:`sgdstat.fit.cbuild`) by a digest of their source and flags, so each is built once
 per machine and model/likelihood kind. :class:`KernelUnavailable` is raised when no
 compiler works; callers then fall back to the symbolic CasADi objective
@@ -42,8 +41,6 @@ compiler works; callers then fall back to the symbolic CasADi objective
 from __future__ import annotations
 
 import ctypes
-import os
-import tempfile
 import threading
 
 import casadi as ca
@@ -51,7 +48,7 @@ import numpy as np
 
 from sgdstat.backend import CASADI
 from sgdstat.fit import simd
-from sgdstat.fit.cbuild import FLAGS, KernelUnavailable, compile_source, compiler
+from sgdstat.fit.cbuild import KernelUnavailable, compiler
 from sgdstat.fit.likelihood import sample_objective, transform
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.distributions import Distribution, get_distribution
@@ -61,10 +58,7 @@ __all__ = [
     "DeferredG1",
     "KernelUnavailable",
     "CompiledObjective",
-    "FLAGS",
-    "compile_library",
     "compiler",
-    "work_sizes",
     "padded_rows",
 ]
 
@@ -229,101 +223,60 @@ class _Trace:
         self.chain_h = ca.Function("chain_h", [y, lam], [ca.hessian(ca.dot(lam, z_y), y)[0]])
 
 
-def _map_driver(fun: ca.Function) -> str:
-    """C loop ``<name>_map(n, in, out)`` applying ``fun`` (one input, one output) to ``n``
-    contiguous rows."""
-    name, nin, nout = fun.name(), fun.nnz_in(0), fun.nnz_out(0)
-    return "\n".join([
-        f"int {name}_map(long long int n, const double* in, double* out,",
-        "             long long int* iw, double* w) {",
-        "  const double* arg[1];",
-        "  double* res[1];",
-        "  long long int i;",
-        "  for (i = 0; i < n; ++i) {",
-        f"    arg[0] = in + i * {nin};",
-        f"    res[0] = out + i * {nout};",
-        f"    if ({name}(arg, res, iw, w, 0)) return 1;",
-        "  }",
-        "  return 0;",
-        "}",
-        "",
-    ])
+def _features_source(trace, vector_math) -> str:
+    """C source of ``sgdstat_features``: ``trace.feat`` (angle features, then the G1
+    angles) at every sample, vectorised over samples (:mod:`sgdstat.fit.simd`); angles
+    ``angT`` (3 x n) and the output ``outT`` (nnz_out x n) are sample-major. Each row
+    gets its own ``restrict`` pointer, so the compiler needs no aliasing checks."""
+    code = simd.emit(trace.feat, None, lambda i_in, nz: f"a{nz}[i]", prefix="f")
+    pad = "\n    "
+    rows = [f"const double* restrict a{k} = angT + {k} * n;" for k in range(3)]
+    rows += [f"double* restrict o{m} = outT + {m} * n;" for m in range(len(code.outputs))]
+    stores = [f"o{m}[i] = {o};" for m, o in enumerate(code.outputs)]
+    return f"""#include <math.h>
+{simd.vector_declarations(code.calls, vector_math)}
+
+int sgdstat_features(long long int n, const double* restrict angT, double* restrict outT) {{
+  long long int i;
+  {pad[:-2].join(rows + code.invariant)}
+  for (i = 0; i < n; ++i) {{
+    {pad.join(code.lane + stores)}
+  }}
+  return 0;
+}}
+"""
 
 
-def compile_library(functions, drivers: str, stem: str, flags=FLAGS, *,
-                    cache: bool = True) -> str:
-    """Generate C for CasADi ``functions``, append ``drivers`` (C loops calling them) and
-    compile a shared library with :func:`compile_source`; returns its path.
-
-    Raises
-    ------
-    KernelUnavailable
-        No C compiler, or the compile failed (the message holds the compiler's errors).
-    """
-    with tempfile.TemporaryDirectory() as work:
-        cg = ca.CodeGenerator("kernel.c", {"with_header": False})
-        for f in functions:
-            cg.add(f)
-        cg.generate(work + os.sep)
-        with open(os.path.join(work, "kernel.c")) as fh:
-            source = fh.read() + drivers
-    return compile_source(source, stem, flags, cache=cache)
-
-
-def work_sizes(lib, functions):
-    """Integer and real work-array lengths covering every generated function in ``lib``."""
-    sizes = []
-    for f in functions:
-        sz = [ctypes.c_longlong() for _ in range(4)]
-        getattr(lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sz))
-        sizes.append((sz[2].value, sz[3].value))
-    return max(1, max(s[0] for s in sizes)), max(1, max(s[1] for s in sizes))
-
-
-class _Library:
-    """The per-sample feature map and ``theta -> z`` of one parameter space, compiled
-    (trace, ctypes library, work arrays)."""
+class _Kernels:
+    """The trace of one parameter space and its compiled feature map."""
 
     def __init__(self, space):
         self.trace = tr = _Trace(space)
-        functions = (tr.feat, tr.to_z)
-        drivers = _map_driver(tr.feat) + _map_driver(tr.to_z)
-        path = compile_library(functions, drivers, f"{space.model}_{space.kind}")
-        try:
-            self.lib = ctypes.CDLL(path)
-        except OSError as exc:
-            raise KernelUnavailable(f"cannot load {path}: {exc}") from exc
-        n_iw, n_w = work_sizes(self.lib, functions)
-        self.iw = np.zeros(n_iw, dtype=np.int64)
-        self.w = np.zeros(n_w)
-        self.lock = threading.Lock()
+        self.features = simd.build(lambda fns: _features_source(tr, fns),
+                                   f"features_{space.model}_{space.kind}")
 
-    def map(self, fun: ca.Function, rows: np.ndarray) -> np.ndarray:
-        """``fun`` (``feat`` or ``to_z``) applied to each row of ``rows``, shape (n, nnz_out)."""
-        rows = np.ascontiguousarray(rows, dtype=float)
-        n = rows.shape[0]
-        out = np.empty((n, fun.nnz_out(0)))
+    def feature_rows(self, angles: np.ndarray) -> np.ndarray:
+        """Features and G1 angles of ``angles`` (3 x n, ``n`` a multiple of ``LANES``),
+        shape (nf + ng, n)."""
+        angles = np.ascontiguousarray(angles, dtype=float)
+        out = np.empty((self.trace.feat.nnz_out(0), angles.shape[1]))
         ptr = ctypes.c_void_p
-        with self.lock:
-            rc = getattr(self.lib, f"{fun.name()}_map")(
-                ctypes.c_longlong(n), ptr(rows.ctypes.data), ptr(out.ctypes.data),
-                ptr(self.iw.ctypes.data), ptr(self.w.ctypes.data))
-        if rc:
-            raise RuntimeError(f"{fun.name()} kernel failed")
+        self.features.lib.sgdstat_features(ctypes.c_longlong(angles.shape[1]),
+                                           ptr(angles.ctypes.data), ptr(out.ctypes.data))
         return out
 
 
-_LIBRARIES: dict = {}
-_LIB_LOCK = threading.Lock()
+_KERNELS: dict = {}
+_KERNELS_LOCK = threading.Lock()
 
 
-def _library(space) -> _Library:
+def _kernels(space) -> _Kernels:
     key = (space.model, space.kind, space.names)
-    with _LIB_LOCK:
-        lib = _LIBRARIES.get(key)
-        if lib is None:
-            lib = _LIBRARIES[key] = _Library(space)
-        return lib
+    with _KERNELS_LOCK:
+        found = _KERNELS.get(key)
+        if found is None:
+            found = _KERNELS[key] = _Kernels(space)
+        return found
 
 
 def _objective_source(trace, vector_math) -> str:
@@ -415,34 +368,32 @@ class _Samples:
     def __init__(self, likelihood, *, sample_major: bool = False):
         L = likelihood
         self.space = space = L.space
-        self.lib = _library(space)
-        tr = self.lib.trace
-        out = self.lib.map(tr.feat, np.stack([L.theta_h, L.theta_d, L.phi_d], axis=1))
-        self.n = L.n
+        self.kernels = _kernels(space)
+        tr = self.kernels.trace
+        self.n = n = L.n
         self.total_weight = L.total_weight
-        data = np.stack([L.target, L.weight / L.total_weight, L.cos_i], axis=1)
+        self.n_pad = -(-n // simd.LANES) * simd.LANES
+        take = np.concatenate([np.arange(n), np.zeros(self.n_pad - n, dtype=int)])
+        out = self.kernels.feature_rows(np.stack([L.theta_h, L.theta_d, L.phi_d])[:, take])
+        data = np.stack([L.target, L.weight / L.total_weight, L.cos_i])[:, take]
+        data[1, n:] = 0.0  # the padding copies sample 0 with weight 0
+        cols = {"feat": out[: tr.nf], "data": data}
         if tr.ng:
             from sgdstat.models.sgd_table import get_table
 
             self.table = get_table()
-            parts = [padded_rows(self.table.design(out[:, tr.nf + k]), TABLE_NNZ)
+            parts = [padded_rows(self.table.design(out[tr.nf + k]), TABLE_NNZ)
                      for k in range(tr.ng)]
-            cols = {"rows": np.concatenate([p[0] for p in parts], axis=1),
-                    "b": np.concatenate([p[1] for p in parts], axis=1)}
+            cols["rows"] = np.concatenate([p[0].T for p in parts])
+            cols["b"] = np.concatenate([p[1].T for p in parts])
             self.n_u = self.table.n_u
             self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
         else:  # no G1 table: placeholders the kernels never read
-            self.table, self.n_u, cols = None, 1, {}
-            self.rows = np.zeros((1, TABLE_NNZ), dtype=np.int32)
-            self.b = np.zeros((1, TABLE_NNZ))
-        cols.update(feat=out[:, : tr.nf], data=data)
-        if sample_major:
-            self.n_pad = -(-self.n // simd.LANES) * simd.LANES
-            take = np.concatenate([np.arange(self.n), np.zeros(self.n_pad - self.n, int)])
-            cols = {k: v[take].T for k, v in cols.items()}
-            cols["data"][1, self.n:] = 0.0  # the padding copies sample 0 with weight 0
-        for k, v in cols.items():
-            setattr(self, k, np.ascontiguousarray(v))
+            self.table, self.n_u = None, 1
+            self.rows = np.zeros((TABLE_NNZ, 1), dtype=np.int32)
+            self.b = np.zeros((TABLE_NNZ, 1))
+        for key, v in cols.items():
+            setattr(self, key, np.ascontiguousarray(v if sample_major else v[:, :n].T))
 
 
 class CompiledObjective(_Samples):
@@ -462,12 +413,12 @@ class CompiledObjective(_Samples):
 
     def __init__(self, likelihood):
         super().__init__(likelihood, sample_major=True)
-        self.objective = _objective_library(self.space, self.lib.trace)
+        self.objective = _objective_library(self.space, self.kernels.trace)
         self.coef = np.zeros((_ORDERS, self.n_u))
         self._memo: tuple | None = None
 
     def _sums(self, z: np.ndarray) -> np.ndarray:
-        acc = np.empty(self.lib.trace.kernel.nnz_out(0))
+        acc = np.empty(self.kernels.trace.kernel.nnz_out(0))
         ptr = ctypes.c_void_p
         self.objective.lib.sgdstat_objective(
             ctypes.c_longlong(self.n_pad), ptr(self.feat.ctypes.data),
@@ -484,7 +435,7 @@ class CompiledObjective(_Samples):
         memo = self._memo
         if memo is not None and np.array_equal(memo[0], y):
             return memo[1]
-        tr = self.lib.trace
+        tr = self.kernels.trace
         z, jac = (np.asarray(v) for v in tr.chain(y))
         z = np.ascontiguousarray(z.reshape(-1))
         if self.table is not None:

@@ -110,7 +110,7 @@ def test_emitter_refuses_an_unknown_operation():
 def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
-    monkeypatch.setattr(kernel, "_LIBRARIES", {})
+    monkeypatch.setattr(kernel, "_KERNELS", {})
     monkeypatch.setattr(batch_kernel, "_BATCH", {})
     lik = _likelihood("ggx", "gaussian_cbrt", dims=(6, 6, 12))
     with pytest.raises(kernel.KernelUnavailable, match="no-such-compiler"):

@@ -138,7 +138,7 @@ def test_engines_reach_the_same_optimum(model):
 def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
-    monkeypatch.setattr(kernel, "_LIBRARIES", {})
+    monkeypatch.setattr(kernel, "_KERNELS", {})
     monkeypatch.setattr(kernel, "_OBJECTIVES", {})
     lik, _ = _likelihood("ggx", "gaussian_log", dims=(6, 6, 12))
     with pytest.raises(kernel.KernelUnavailable, match="no-such-compiler"):
@@ -154,7 +154,7 @@ def test_unwritable_cache_compiles_into_a_private_folder(monkeypatch, tmp_path):
     blocker = tmp_path / "cache"
     blocker.write_text("a file where the cache folder should be")
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(blocker))
-    monkeypatch.setattr(kernel, "_LIBRARIES", {})
+    monkeypatch.setattr(kernel, "_KERNELS", {})
     monkeypatch.setattr(kernel, "_OBJECTIVES", {})
     lik, truth = _likelihood("beckmann", "gaussian_cbrt", dims=(6, 6, 12))
     compiled = kernel.CompiledObjective(lik)
