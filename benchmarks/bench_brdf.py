@@ -55,7 +55,7 @@ import numpy as np  # noqa: E402
 
 from sgdstat.backend import CASADI  # noqa: E402
 from sgdstat.fit.cbuild import compile_source  # noqa: E402
-from sgdstat.fit.kernel import TABLE_NNZ, DeferredG1, padded_rows  # noqa: E402
+from sgdstat.fit.kernel import TABLE_NNZ, DeferredG1  # noqa: E402
 from sgdstat.geometry import cos_theta_io  # noqa: E402
 from sgdstat.models.cook_torrance import brdf  # noqa: E402
 from sgdstat.models.distributions import get_distribution  # noqa: E402
@@ -63,6 +63,27 @@ from sgdstat.models.distributions import get_distribution  # noqa: E402
 __all__ = ["merl_grid", "CompiledBRDF", "main"]
 
 _BENCH_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+
+
+def padded_rows(mat, width):
+    """Column indices and weights of a CSR matrix with at most ``width`` entries per row.
+
+    Returns
+    -------
+    cols : ndarray of int32, shape (n, width)
+    weights : ndarray, shape (n, width)
+        Padding entries have column 0 and weight 0.
+    """
+    csr = mat.tocsr()
+    nnz = np.diff(csr.indptr)
+    if nnz.size and nnz.max() > width:
+        raise ValueError(f"design rows have up to {nnz.max()} entries, expected <= {width}")
+    cols = np.zeros((csr.shape[0], width), dtype=np.int32)
+    weights = np.zeros((csr.shape[0], width))
+    pos = np.arange(width)[None, :] < nnz[:, None]
+    cols[pos] = csr.indices
+    weights[pos] = csr.data
+    return cols, weights
 
 
 def compile_library(functions, drivers: str, stem: str, flags, *, cache: bool) -> str:

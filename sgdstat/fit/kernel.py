@@ -59,7 +59,6 @@ __all__ = [
     "KernelUnavailable",
     "CompiledObjective",
     "compiler",
-    "padded_rows",
 ]
 
 TABLE_NNZ = 4
@@ -88,27 +87,6 @@ class DeferredG1(Distribution):
         g = ca.SX.sym(f"g1_{len(self.calls)}")
         self.calls.append((theta, g))
         return g
-
-
-def padded_rows(mat, width):
-    """Column indices and weights of a CSR matrix with at most ``width`` entries per row.
-
-    Returns
-    -------
-    cols : ndarray of int32, shape (n, width)
-    weights : ndarray, shape (n, width)
-        Padding entries have column 0 and weight 0.
-    """
-    csr = mat.tocsr()
-    nnz = np.diff(csr.indptr)
-    if nnz.size and nnz.max() > width:
-        raise ValueError(f"design rows have up to {nnz.max()} entries, expected <= {width}")
-    cols = np.zeros((csr.shape[0], width), dtype=np.int32)
-    weights = np.zeros((csr.shape[0], width))
-    pos = np.arange(width)[None, :] < nnz[:, None]
-    cols[pos] = csr.indices
-    weights[pos] = csr.data
-    return cols, weights
 
 
 # ------------------------------------------------------------------------- trace
@@ -372,20 +350,29 @@ class _Samples:
         tr = self.kernels.trace
         self.n = n = L.n
         self.total_weight = L.total_weight
-        self.n_pad = -(-n // simd.LANES) * simd.LANES
-        take = np.concatenate([np.arange(n), np.zeros(self.n_pad - n, dtype=int)])
-        out = self.kernels.feature_rows(np.stack([L.theta_h, L.theta_d, L.phi_d])[:, take])
-        data = np.stack([L.target, L.weight / L.total_weight, L.cos_i])[:, take]
-        data[1, n:] = 0.0  # the padding copies sample 0 with weight 0
-        cols = {"feat": out[: tr.nf], "data": data}
+        self.n_pad = n_pad = -(-n // simd.LANES) * simd.LANES
+
+        def rows_of(*columns):  # (k, n_pad), the padding copies sample 0
+            out = np.empty((len(columns), n_pad))
+            for r, col in enumerate(columns):
+                out[r, :n], out[r, n:] = col, col[0]
+            return out
+
+        feats = self.kernels.feature_rows(rows_of(L.theta_h, L.theta_d, L.phi_d))
+        data = rows_of(L.target, L.weight / L.total_weight, L.cos_i)
+        data[1, n:] = 0.0  # with weight 0
+        cols = {"feat": feats[: tr.nf], "data": data}
         if tr.ng:
             from sgdstat.models.sgd_table import get_table
 
             self.table = get_table()
-            parts = [padded_rows(self.table.design(out[tr.nf + k]), TABLE_NNZ)
-                     for k in range(tr.ng)]
-            cols["rows"] = np.concatenate([p[0].T for p in parts])
-            cols["b"] = np.concatenate([p[1].T for p in parts])
+            offsets = np.arange(TABLE_NNZ, dtype=np.int32)[:, None]
+            rows, b = [], []
+            for k in range(tr.ng):
+                start, w = self.table.design_rows(feats[tr.nf + k])
+                rows.append(start.astype(np.int32)[None, :] + offsets)
+                b.append(w.T)
+            cols["rows"], cols["b"] = np.concatenate(rows), np.concatenate(b)
             self.n_u = self.table.n_u
             self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
         else:  # no G1 table: placeholders the kernels never read

@@ -406,6 +406,25 @@ class G1Table:
         vander = np.array([[m**k for m in (1, 2, 3)] for k in range(3)], dtype=float)
         return np.linalg.solve(vander, derivs)
 
+    def design_rows(self, theta: np.ndarray):
+        """The design matrix's rows as arrays: start column and 4 weights per row.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (m,)
+            Polar angles, radians, as in :meth:`design`.
+
+        Returns
+        -------
+        start : ndarray of int, shape (m,)
+            Row ``i`` has its entries in columns ``start[i] .. start[i] + 3``.
+        w : ndarray, shape (m, 4)
+            Their values; ``G1_i = w[i] . coefficients(alpha, p)[start[i]:start[i] + 4]``.
+            Both are read-only views of the cached :meth:`design` matrix.
+        """
+        mat = self.design(theta)
+        return mat.indices[::_ORDER], mat.data.reshape(-1, _ORDER)
+
     def _u_weights(self, theta: np.ndarray):
         """Start column and 4 weights of each design row, ``theta`` shape (m,)."""
         u = _u_of_theta(theta)

@@ -197,6 +197,11 @@ def test_design_and_coefficients_fast_path(beck_table):
     assert beck_table.design(theta + 1e-3) is not b
     with pytest.raises(ValueError):
         b.data[0] = 2.0
+    start, w = beck_table.design_rows(theta)  # the same rows as arrays
+    c0 = c[:, 0, 0]
+    gathered = np.einsum("ik,ik->i", w, c0[start[:, None] + np.arange(4)])
+    np.testing.assert_allclose(gathered, beck_table.g1(theta, 0.01, 0.5), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(b.indices.reshape(-1, 4), start[:, None] + np.arange(4))
 
 
 # ------------------------------------------------------------------- CasADi
