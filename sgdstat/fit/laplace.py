@@ -34,6 +34,7 @@ __all__ = [
     "LaplaceApproximation",
     "nll_hessian",
     "nll_box_derivatives",
+    "derivatives_box_to_z",
     "hessian_box_to_z",
     "laplace_approximation",
 ]
@@ -121,11 +122,13 @@ def nll_box_derivatives(likelihood, natural: dict, obj_grad, obj_hess, *, object
     return grad, hess
 
 
-def hessian_box_to_z(space, z, grad_y, hess_y) -> np.ndarray:
-    """Hessian in ``z`` of a function with box-coordinate gradient ``grad_y``, Hessian ``hess_y``.
+def derivatives_box_to_z(space, z, grad_y, hess_y) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient and Hessian in ``z`` of a function with box-coordinate gradient ``grad_y``
+    and Hessian ``hess_y`` at ``z``.
 
-    ``H_z = J^T H_y J + sum_j g_j d^2 y_j / dz^2`` with ``y(z)`` the box coordinates of
-    ``natural(z)``, evaluated by CasADi on the (small) transform graph only.
+    ``g_z = J^T g_y`` and ``H_z = J^T H_y J + sum_j g_j d^2 y_j / dz^2`` with ``y(z)`` the
+    box coordinates of ``natural(z)``, evaluated by CasADi on the (small) transform graph
+    only.
     """
     from sgdstat.fit.transforms import LOG_SCALE
 
@@ -135,8 +138,15 @@ def hessian_box_to_z(space, z, grad_y, hess_y) -> np.ndarray:
     y0 = ca.Function("y", [zs], [y])(np.asarray(z, float))
     dy = y - y0
     q = ca.dot(ca.DM(grad_y), dy) + 0.5 * ca.mtimes([dy.T, ca.DM(hess_y), dy])
-    h = np.asarray(ca.Function("H", [zs], [ca.hessian(q, zs)[0]])(np.asarray(z, float)))
-    return 0.5 * (h + h.T)
+    hess, grad = ca.hessian(q, zs)
+    g, h = (np.asarray(v) for v in ca.Function("gH", [zs], [grad, hess])(np.asarray(z, float)))
+    return g.reshape(-1), 0.5 * (h + h.T)
+
+
+def hessian_box_to_z(space, z, grad_y, hess_y) -> np.ndarray:
+    """Hessian in ``z`` of a function with box-coordinate gradient ``grad_y``, Hessian
+    ``hess_y`` (:func:`derivatives_box_to_z`)."""
+    return derivatives_box_to_z(space, z, grad_y, hess_y)[1]
 
 
 def laplace_approximation(likelihood, natural: dict, *, box_derivatives=None

@@ -36,9 +36,34 @@ from sgdstat.backend import CASADI
 __all__ = ["QuadraticCorrection", "loglike_derivatives", "quadratic_correction"]
 
 
-def loglike_derivatives(likelihood, z) -> tuple[float, np.ndarray, np.ndarray]:
-    """Value, gradient (d,) and Hessian (d, d) of ``loglike(natural(z))`` at ``z`` (exact AD)."""
+def loglike_derivatives(likelihood, z, engine: str = "auto") -> tuple[float, np.ndarray,
+                                                                    np.ndarray]:
+    """Value, gradient (d,) and Hessian (d, d) of ``loglike(natural(z))`` at ``z`` (exact AD).
+
+    ``engine`` as for the fit (:data:`sgdstat.fit.mle.ENGINES`): the compiled objective's
+    value, gradient and Hessian in box coordinates, turned into ``-loglike``'s
+    (:func:`~sgdstat.fit.laplace.nll_box_derivatives`) and chained to ``z``
+    (:func:`~sgdstat.fit.laplace.derivatives_box_to_z`); or CasADi AD of the symbolic
+    log-likelihood (``"symbolic"``, or ``"auto"`` without a compiler).
+    """
+    from sgdstat.fit.laplace import derivatives_box_to_z, nll_box_derivatives
+    from sgdstat.fit.likelihood import loglike_from_objective
+    from sgdstat.fit.mle import _compiled_objective
+
     space = likelihood.space
+    compiled = _compiled_objective(likelihood, engine)
+    if compiled is not None:
+        nat = {k: float(np.asarray(v).reshape(-1)[0])
+               for k, v in space.to_natural(np.asarray(z, float)).items()}
+        objective, g, h = compiled.evaluate(space.to_box(nat))
+        if likelihood.kind != "student_t_cbrt":  # the objective does not involve sigma
+            k = len(space.model_names)
+            g, h = g[:k], h[:k, :k]
+        grad_y, hess_y = nll_box_derivatives(likelihood, nat, g, h, objective=objective)
+        grad, hess = derivatives_box_to_z(space, z, grad_y, hess_y)
+        value = loglike_from_objective(likelihood.kind, objective, nat.get("sigma"),
+                                       likelihood.total_weight)
+        return float(value), -grad, -hess
     zs = ca.MX.sym("z", space.ndim)
     ll = likelihood.loglike(space.to_natural(zs, xp=CASADI), xp=CASADI)
     hess, grad = ca.hessian(ll, zs)

@@ -77,7 +77,8 @@ def _field(residuals, indices, shape):
     return field, mask
 
 
-def axis_autocorrelation(field, mask, axis: int, max_lag: int) -> np.ndarray:
+def axis_autocorrelation(field, mask, axis: int, max_lag: int, *,
+                         until_nonpositive: bool = False) -> np.ndarray:
     """Empirical autocorrelation of a masked field along one axis.
 
     Parameters
@@ -88,6 +89,9 @@ def axis_autocorrelation(field, mask, axis: int, max_lag: int) -> np.ndarray:
         1 in occupied cells, 0 elsewhere.
     axis : int
     max_lag : int
+    until_nonpositive : bool, optional
+        Stop after the first lag whose ``rho`` is not positive (the later entries stay
+        ``nan``); what the integrated correlation length uses.
 
     Returns
     -------
@@ -98,16 +102,14 @@ def axis_autocorrelation(field, mask, axis: int, max_lag: int) -> np.ndarray:
     var = np.sum(field**2) / np.sum(mask)
     rho = np.full(max_lag + 1, np.nan)
     rho[0] = 1.0
-    n = field.shape[axis]
+    field, mask = np.moveaxis(field, axis, 0), np.moveaxis(mask, axis, 0)
+    n = field.shape[0]
     for lag in range(1, min(max_lag, n - 1) + 1):
-        a = np.take(field, np.arange(0, n - lag), axis=axis)
-        b = np.take(field, np.arange(lag, n), axis=axis)
-        pairs = np.sum(
-            np.take(mask, np.arange(0, n - lag), axis=axis)
-            * np.take(mask, np.arange(lag, n), axis=axis)
-        )
+        pairs = np.sum(mask[: n - lag] * mask[lag:])
         if pairs > 0:
-            rho[lag] = np.sum(a * b) / pairs / var
+            rho[lag] = np.sum(field[: n - lag] * field[lag:]) / pairs / var
+        if until_nonpositive and not rho[lag] > 0:
+            break
     return rho
 
 
@@ -141,7 +143,7 @@ def _initial_positive(field, mask, max_lag) -> list:
     out = []
     for axis in range(3):
         lag_max = max_lag if max_lag is not None else max(1, field.shape[axis] // 2)
-        rho = axis_autocorrelation(field, mask, axis, lag_max)[1:]
+        rho = axis_autocorrelation(field, mask, axis, lag_max, until_nonpositive=True)[1:]
         stop = np.flatnonzero(~(rho > 0))
         out.append(rho[: stop[0]] if stop.size else rho)
     return out

@@ -82,3 +82,27 @@ def test_taper_keeps_the_bulk_and_bounds_the_tails(setting):
     np.testing.assert_allclose(tapered(far), tapered.d0, rtol=0, atol=1e-12)
     mid = z_hat + np.outer(np.linspace(8.0, 16.0, 50), direction)
     assert np.all(np.isfinite(tapered(mid)))
+
+
+@pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt", "gaussian_log"])
+@pytest.mark.parametrize("model", ["sgd", "beckmann", "ggx"])
+def test_compiled_derivatives_match_symbolic_ad(model, kind):
+    """The compiled route (box derivatives of the fit kernel chained to z) against CasADi
+    AD of the symbolic log-likelihood in z."""
+    from sgdstat.fit.kernel import compiler
+    from sgdstat.reference import published_params
+    from sgdstat.synth import params_from_sgd
+
+    if compiler() is None:
+        pytest.skip("needs a C compiler")
+    data = synthesize(model, "green-plastic", dims=(12, 12, 24), noise=NoiseModel(sigma=0.05),
+                      seed=3, name="green-plastic").channel("red")
+    lik = Likelihood(data, model, kind)
+    nat = {**params_from_sgd(model, published_params("green-plastic", "red")),
+           "sigma": 0.07, "nu": 5.0}
+    z = lik.space.to_unconstrained({k: nat[k] for k in lik.space.names})
+    value, grad, hess = loglike_derivatives(lik, z, "compiled")
+    ref_value, ref_grad, ref_hess = loglike_derivatives(lik, z, "symbolic")
+    assert value == pytest.approx(ref_value, rel=1e-12)
+    np.testing.assert_allclose(grad, ref_grad, rtol=0, atol=1e-11 * np.max(np.abs(ref_grad)))
+    np.testing.assert_allclose(hess, ref_hess, rtol=0, atol=1e-11 * np.max(np.abs(ref_hess)))
