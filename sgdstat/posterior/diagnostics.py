@@ -155,7 +155,16 @@ def _arviz_stats(chain_kept, names):
     return tuple(np.array([float(s[n]) for n in names]) for s in (rhat, bulk, tail))
 
 
-def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = None) -> Diagnostics:
+def long_enough(tau, nsteps: int, criteria: ConvergenceCriteria) -> bool:
+    """Whether a chain of ``nsteps`` with autocorrelation times ``tau`` meets the length
+    criterion (every ``tau`` finite, ``nsteps >= min_tau_multiple * tau_max``); the
+    others of :func:`diagnose` are only worth computing when it does."""
+    tau = np.asarray(tau, dtype=float)
+    return bool(np.all(np.isfinite(tau)) and nsteps >= criteria.min_tau_multiple * np.max(tau))
+
+
+def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = None, *,
+             tau=None) -> Diagnostics:
     """Diagnose an ensemble chain.
 
     Parameters
@@ -167,6 +176,8 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
     names : sequence of str
         Parameter names, length ``ndim``.
     criteria : ConvergenceCriteria, optional
+    tau : array[ndim], optional
+        :func:`autocorr_times` of ``chain`` when already computed.
 
     Returns
     -------
@@ -182,7 +193,7 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
     names = tuple(names)
     if len(names) != ndim:
         raise ValueError(f"{len(names)} names for {ndim} parameters")
-    tau = autocorr_times(chain)
+    tau = autocorr_times(chain) if tau is None else np.asarray(tau, dtype=float)
     burn, thin = burn_and_thin(tau, nsteps, criteria)
     rhat, bulk, tail = _arviz_stats(chain[burn::thin], names)
     acceptance = np.asarray(acceptance, dtype=float)
@@ -190,7 +201,7 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
     failed = []
     if not np.all(np.isfinite(tau)):
         failed.append("autocorrelation time not finite")
-    elif nsteps < criteria.min_tau_multiple * np.max(tau):
+    elif not long_enough(tau, nsteps, criteria):
         worst = names[int(np.argmax(tau))]
         failed.append(
             f"chain {nsteps} steps < {criteria.min_tau_multiple:g} tau_max "

@@ -31,7 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
+from sgdstat.posterior.diagnostics import (
+    ConvergenceCriteria,
+    Diagnostics,
+    autocorr_times,
+    diagnose,
+    long_enough,
+)
 
 __all__ = [
     "ENGINES",
@@ -461,15 +467,21 @@ def run_ensemble(
         if it >= config.max_steps:
             break
         if it > 0 and it % config.chunk == 0:
-            diag = diagnose(backend.get_chain(), backend.accepted / it, names, config.criteria)
+            chain = backend.get_chain()
+            tau = autocorr_times(chain)
+            converged = False
+            reason = f"chain shorter than {config.criteria.min_tau_multiple:g} tau"
+            if long_enough(tau, it, config.criteria):  # only then R-hat and ESS (ArviZ)
+                diag = diagnose(chain, backend.accepted / it, names, config.criteria, tau=tau)
+                converged, reason = diag.converged, diag.reason
             if config.progress:
                 print(
                     f"[sgdstat.posterior] step {it}/{config.max_steps} "
-                    f"tau_max {np.max(diag.tau):.1f} ({it / np.max(diag.tau):.0f} tau) "
-                    f"acceptance {np.mean(diag.acceptance):.2f}: {diag.reason}",
+                    f"tau_max {np.max(tau):.1f} ({it / np.max(tau):.0f} tau) "
+                    f"acceptance {np.mean(backend.accepted / it):.2f}: {reason}",
                     file=sys.stderr,
                 )
-            if diag.converged:
+            if converged:
                 break
         nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
         # emcee checks the linear independence of the initial walkers; later chunks
