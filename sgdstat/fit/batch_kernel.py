@@ -54,7 +54,7 @@ def _source(trace, vector_math) -> str:
             return f"cl[ri[{(i_in - 3) // 2 * TABLE_NNZ + nz}] * nw + l]"
         return None
 
-    code = simd.emit(fun, sample_ref, lane_ref)
+    code = simd.emit(fun, sample_ref, lane_ref, cbrt=simd.cbrt_pays(vector_math))
     to_z = simd.emit(trace.to_z, None, lambda i_in, nz: f"tl[{nz} * nw + l]", prefix="q")
     stores = [f"zl[{m} * nw + l] = {o};" for m, o in enumerate(to_z.outputs)]
     pad = "\n      "

@@ -279,7 +279,7 @@ def _objective_source(trace, vector_math) -> str:
         j, t = divmod(nz, TABLE_NNZ)  # the gathered (4 x 6) block is column-major
         return f"coef[{j} * n_u + rowsT[{k * TABLE_NNZ + t} * n + i]]"
 
-    code = simd.emit(fun, lambda i_in, nz: f"z[{nz}]", lane_ref)
+    code = simd.emit(fun, lambda i_in, nz: f"z[{nz}]", lane_ref, cbrt=simd.cbrt_pays(vector_math))
     nout, lanes = len(code.outputs), simd.LANES
     pad = "\n      "
     sums = pad.join(f"acc[{m}][l] += {o};" for m, o in enumerate(code.outputs))

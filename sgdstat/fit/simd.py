@@ -31,7 +31,7 @@ import casadi as ca
 
 from sgdstat.fit.cbuild import KernelUnavailable, compile_source
 
-__all__ = ["LANES", "Emitted", "build", "emit", "isa_flags", "vector_declarations"]
+__all__ = ["LANES", "Emitted", "build", "cbrt_pays", "emit", "isa_flags", "vector_declarations"]
 
 LANES = 8
 """Points per vector block (two AVX2 or one AVX-512 register of doubles)."""
@@ -58,14 +58,15 @@ _UNARY = {
     ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})", ca.OP_TANH: "tanh({0})",
     ca.OP_ATAN: "atan({0})", ca.OP_ASIN: "asin({0})", ca.OP_ACOS: "acos({0})",
 }
-_LIBRARY_CALLS = {"pow", "atan2", "exp", "log", "log1p", "expm1", "erf", "sin", "cos", "tan",
-                  "tanh", "atan", "asin", "acos"}
+_LIBRARY_CALLS = {"pow", "atan2", "cbrt", "exp", "log", "log1p", "expm1", "erf", "sin", "cos",
+                  "tan", "tanh", "atan", "asin", "acos"}
 _CALLS = {op: form.split("(")[0] for op, form in (*_BINARY.items(), *_UNARY.items())
           if form.split("(")[0] in _LIBRARY_CALLS}
 """Operations that call a math library function, by the function's name."""
 VECTOR_MATH = ("exp", "log", "pow", "sin", "cos")
 """Functions with a vector variant in every x86-64 ``libmvec`` (glibc >= 2.22)."""
-VECTOR_MATH_NEW = ("log1p", "expm1", "erf", "tan", "tanh", "atan", "asin", "acos", "atan2")
+VECTOR_MATH_NEW = ("cbrt", "log1p", "expm1", "erf", "tan", "tanh", "atan", "asin", "acos",
+                   "atan2")
 """Vector variants added in glibc 2.35; tried first, dropped when the link fails."""
 
 
@@ -89,12 +90,15 @@ class Emitted:
     calls: set
 
 
-def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t") -> Emitted:
+def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t", *,
+         cbrt: bool = False) -> Emitted:
     """C statements computing output 0 of SX ``fun``, split by dependence on the lanes.
 
     ``lane_ref(i_in, nz)`` gives the C expression of entry ``nz`` of input ``i_in`` when
     it differs between lanes, else None; ``invariant_ref(i_in, nz)`` gives it otherwise.
     Variables are named ``<prefix><k>`` (distinct prefixes keep two functions apart).
+    ``cbrt``: emit ``exp(log(x) / 3)`` (the CasADi backend's cube root of ``x > 0``) as
+    ``cbrt(x)``, one library call instead of two.
 
     Raises
     ------
@@ -109,6 +113,7 @@ def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t") -> Emitte
         if fun.instruction_id(k) == ca.OP_DIV:
             d = fun.instruction_input(k)[1]
             divisors[d] = divisors.get(d, 0) + 1
+    origin: dict[str, tuple] = {}  # C name -> (operation, argument C names or constant)
     for k in range(fun.n_instructions()):
         op = fun.instruction_id(k)
         args, res = fun.instruction_input(k), fun.instruction_output(k)
@@ -123,12 +128,17 @@ def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t") -> Emitte
                 (invariant_ref(args[0], args[1]), False)
         elif op == ca.OP_CONST:
             expr, varies = repr(float(fun.instruction_constant(k))), False
+            origin[name] = (op, float(fun.instruction_constant(k)))
         else:
             ops = [current[a] for a in args]
             varies = any(v for _, v in ops)
             names = [n for n, _ in ops]
+            origin[name] = (op, names)
+            root = _cube_root_of(names[0], origin) if cbrt and op == ca.OP_EXP else None
             divisor_reused = op == ca.OP_DIV and ops[1][1] and divisors.get(args[1], 0) > 1
-            if op == ca.OP_DIV and varies and (not ops[1][1] or divisor_reused):
+            if root is not None:
+                expr = f"cbrt({root})"
+            elif op == ca.OP_DIV and varies and (not ops[1][1] or divisor_reused):
                 if names[1] not in inverses:
                     inverses[names[1]] = f"{prefix}r{k}"
                     (lane if ops[1][1] else invariant).append(
@@ -141,12 +151,21 @@ def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t") -> Emitte
             else:
                 raise KernelUnavailable(f"the vector emitter cannot emit CasADi operation {op}")
             if varies and op in _CALLS:
-                calls.add(_CALLS[op])
+                calls.add("cbrt" if root is not None else _CALLS[op])
         (lane if varies else invariant).append(f"const double {name} = {expr};")
         current[res[0]] = (name, varies)
     if any(o is None for o in outputs):
         raise KernelUnavailable("the traced function leaves an output entry unset")
     return Emitted(invariant, lane, outputs, calls)
+
+
+def _cube_root_of(name: str, origin: dict) -> str | None:
+    """``x`` when ``name`` is ``log(x) / 3``, else None."""
+    op, args = origin.get(name, (None, None))
+    if op != ca.OP_DIV or origin.get(args[1]) != (ca.OP_CONST, 3.0):
+        return None
+    op, inner = origin.get(args[0], (None, None))
+    return inner[0] if op == ca.OP_LOG else None
 
 
 def vector_declarations(calls, allowed) -> str:
@@ -156,6 +175,13 @@ def vector_declarations(calls, allowed) -> str:
         args = "double, double" if f in ("pow", "atan2") else "double"
         out.append(f'__attribute__((simd("notinbranch"))) double {f}({args});')
     return "\n".join(out)
+
+
+def cbrt_pays(vector_math) -> bool:
+    """Whether to emit cube roots as ``cbrt`` (:func:`emit`): when it has a vector variant
+    in this build, or in a scalar build (a scalar ``cbrt`` costs less than ``exp`` and
+    ``log``); not when only ``exp`` and ``log`` vectorise."""
+    return "cbrt" in vector_math or not vector_math
 
 
 def isa_flags() -> tuple:
