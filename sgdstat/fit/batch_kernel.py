@@ -58,8 +58,7 @@ def _source(trace, vector_math) -> str:
     to_z = simd.emit(trace.to_z, None, lambda i_in, nz: f"tl[{nz} * nw + l]", prefix="q")
     stores = [f"zl[{m} * nw + l] = {o};" for m, o in enumerate(to_z.outputs)]
     pad = "\n      "
-    return f"""#include <math.h>
-{simd.vector_declarations(code.calls | to_z.calls, vector_math)}
+    return f"""{simd.PRELUDE}{simd.vector_declarations(code.calls | to_z.calls, vector_math)}
 
 /* Per walker l: acc[l] = sum over the n samples of the per-sample objective at the
    walker's parameters theta (d x nw), whose z (nz x nw) is computed into zbuf first.
@@ -68,6 +67,7 @@ int sgdstat_value_batch(long long int n, long long int nw, const double* feat,
                         const double* data, const double* b, const int* rows,
                         const double* restrict coef, const double* restrict theta,
                         double* restrict zbuf, double* restrict acc) {{
+  SGDSTAT_FLUSH_BEGIN
   long long int i, l0;
   int l;
   (void)b; (void)rows; (void)coef;
@@ -98,6 +98,7 @@ int sgdstat_value_batch(long long int n, long long int nw, const double* feat,
       }}
     }}
   }}
+  SGDSTAT_FLUSH_END
   return 0;
 }}
 """

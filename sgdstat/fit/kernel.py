@@ -211,15 +211,16 @@ def _features_source(trace, vector_math) -> str:
     rows = [f"const double* restrict a{k} = angT + {k} * n;" for k in range(3)]
     rows += [f"double* restrict o{m} = outT + {m} * n;" for m in range(len(code.outputs))]
     stores = [f"o{m}[i] = {o};" for m, o in enumerate(code.outputs)]
-    return f"""#include <math.h>
-{simd.vector_declarations(code.calls, vector_math)}
+    return f"""{simd.PRELUDE}{simd.vector_declarations(code.calls, vector_math)}
 
 int sgdstat_features(long long int n, const double* restrict angT, double* restrict outT) {{
+  SGDSTAT_FLUSH_BEGIN
   long long int i;
   {pad[:-2].join(rows + code.invariant)}
   for (i = 0; i < n; ++i) {{
     {pad.join(code.lane + stores)}
   }}
+  SGDSTAT_FLUSH_END
   return 0;
 }}
 """
@@ -283,13 +284,13 @@ def _objective_source(trace, vector_math) -> str:
     nout, lanes = len(code.outputs), simd.LANES
     pad = "\n      "
     sums = pad.join(f"acc[{m}][l] += {o};" for m, o in enumerate(code.outputs))
-    return f"""#include <math.h>
-{simd.vector_declarations(code.calls, vector_math)}
+    return f"""{simd.PRELUDE}{simd.vector_declarations(code.calls, vector_math)}
 
 int sgdstat_objective(long long int n, const double* restrict featT,
                       const double* restrict dataT, const double* restrict bT,
                       const int* restrict rowsT, const double* restrict coef,
                       long long int n_u, const double* restrict z, double* restrict out) {{
+  SGDSTAT_FLUSH_BEGIN
   double acc[{nout}][{lanes}];
   long long int i0;
   int l, m;
@@ -309,6 +310,7 @@ int sgdstat_objective(long long int n, const double* restrict featT,
     for (l = 0; l < {lanes}; ++l) s += acc[m][l];
     out[m] = s;
   }}
+  SGDSTAT_FLUSH_END
   return 0;
 }}
 """

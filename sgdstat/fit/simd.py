@@ -31,7 +31,16 @@ import casadi as ca
 
 from sgdstat.fit.cbuild import KernelUnavailable, compile_source
 
-__all__ = ["LANES", "Emitted", "build", "cbrt_pays", "emit", "isa_flags", "vector_declarations"]
+__all__ = [
+    "LANES",
+    "PRELUDE",
+    "Emitted",
+    "build",
+    "cbrt_pays",
+    "emit",
+    "isa_flags",
+    "vector_declarations",
+]
 
 LANES = 8
 """Points per vector block (two AVX2 or one AVX-512 register of doubles)."""
@@ -157,6 +166,24 @@ def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t", *,
     if any(o is None for o in outputs):
         raise KernelUnavailable("the traced function leaves an output entry unset")
     return Emitted(invariant, lane, outputs, calls)
+
+
+PRELUDE = """#include <math.h>
+#if defined(__x86_64__) || defined(__SSE2__)
+#include <xmmintrin.h>
+#define SGDSTAT_FLUSH_BEGIN \\
+  const unsigned int sgdstat_csr = _mm_getcsr(); _mm_setcsr(sgdstat_csr | 0x8040);
+#define SGDSTAT_FLUSH_END _mm_setcsr(sgdstat_csr);
+#else
+#define SGDSTAT_FLUSH_BEGIN
+#define SGDSTAT_FLUSH_END
+#endif
+"""
+"""Head of every emitted source. ``SGDSTAT_FLUSH_BEGIN``/``END`` bracket a kernel's body:
+on x86 they set the flush-to-zero and denormals-are-zero bits of MXCSR and restore the
+caller's value, so subnormal numbers (below 2.2e-308, e.g. ``exp`` of the far tail of a
+narrow lobe) count as 0 instead of taking the processor's slow path (measured 2x per
+sample on the Beckmann objective)."""
 
 
 def _cube_root_of(name: str, origin: dict) -> str | None:

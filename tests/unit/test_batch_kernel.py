@@ -125,3 +125,14 @@ def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
 def test_isa_flags_name_an_instruction_set_level():
     flags = simd.isa_flags()
     assert flags in ((), ("-march=x86-64-v3",), ("-march=x86-64-v4",))
+
+
+def test_kernels_leave_the_callers_subnormal_arithmetic_alone():
+    """The kernels flush subnormals to zero inside (MXCSR) and restore the mode on exit."""
+    tiny = np.array([5e-324, 1e-310])
+    lik = _likelihood("beckmann", "gaussian_cbrt", dims=(6, 6, 12))
+    batch_kernel.BatchLoglike(lik)(_walkers(lik, n=3))
+    kernel.CompiledObjective(lik).evaluate(lik.space.to_box(
+        {k: float(v[0, 0]) for k, v in _walkers(lik, n=1).items()}))
+    np.testing.assert_array_equal(tiny * 1.0, tiny)
+    assert np.all(tiny * 1.0 > 0)
