@@ -204,8 +204,9 @@ class _Trace:
 def _features_source(trace, vector_math) -> str:
     """C source of ``sgdstat_features``: ``trace.feat`` (angle features, then the G1
     angles) at every sample, vectorised over samples (:mod:`sgdstat.fit.simd`); angles
-    ``angT`` (3 x n) and the output ``outT`` (nnz_out x n) are sample-major. Each row
-    gets its own ``restrict`` pointer, so the compiler needs no aliasing checks."""
+    ``angT`` (3 x n) and the output ``outT`` (nnz_out x n) are sample-major. The rows of
+    ``outT`` never overlap, which ``GCC ivdep`` tells the compiler (it cannot prove it
+    for an unknown ``n`` and gives up vectorising with 13 rows to check)."""
     code = simd.emit(trace.feat, None, lambda i_in, nz: f"a{nz}[i]", prefix="f")
     pad = "\n    "
     rows = [f"const double* restrict a{k} = angT + {k} * n;" for k in range(3)]
@@ -217,6 +218,7 @@ int sgdstat_features(long long int n, const double* restrict angT, double* restr
   SGDSTAT_FLUSH_BEGIN
   long long int i;
   {pad[:-2].join(rows + code.invariant)}
+  _Pragma("GCC ivdep")
   for (i = 0; i < n; ++i) {{
     {pad.join(code.lane + stores)}
   }}

@@ -200,7 +200,7 @@ def vector_declarations(calls, allowed) -> str:
     out = []
     for f in sorted(set(calls) & set(allowed)):
         args = "double, double" if f in ("pow", "atan2") else "double"
-        out.append(f'__attribute__((simd("notinbranch"))) double {f}({args});')
+        out.append(f'__attribute__((simd("notinbranch"), const, nothrow)) double {f}({args});')
     return "\n".join(out)
 
 
@@ -232,9 +232,11 @@ def isa_flags() -> tuple:
 
 
 BASE_FLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno",
-              "-fno-trapping-math")
+              "-fno-trapping-math", "-fno-builtin-sin", "-fno-builtin-cos")
 """Flags of every tier: no FMA contraction; math functions without ``errno`` and
-comparisons without traps, which lets the compiler vectorise selections and calls."""
+comparisons without traps, which lets the compiler vectorise selections and calls; no
+built-in ``sin``/``cos`` (the compiler would fuse a pair into ``sincos``, which has no
+declared vector variant, and give up vectorising the loop)."""
 
 
 @dataclass
