@@ -14,8 +14,10 @@ on all samples) from the same start, plus the whole ``fit_channel`` (multi-start
 5,000 samples, polish on 50,000 then all samples, Laplace) for the three channels.
 
 ``--engine`` picks the IPOPT objective (:data:`sgdstat.fit.mle.ENGINES`; default
-``auto``: the compiled C kernel when gcc works). The compiled library is built once
-per machine and cached on disk; a first run includes that (under a second).
+``auto``: the compiled C kernel when gcc works). The compiled libraries are built once
+per machine and cached on disk, and loaded once per process by an untimed fit on 2,000
+samples (the SciPy side likewise starts with its NumPy sample geometry cached); the
+timed IPOPT runs include setting up the kernel's per-sample arrays for their data.
 
 Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]
 [--engine symbolic]``; single core (set ``OMP_NUM_THREADS=1``). CPU time is reported
@@ -122,6 +124,10 @@ def main(argv=None):
     for model in args.models:
         material = _material(model)
         data = material.channel(1)
+        # load this process's kernels (trace, shared library, G1 table) before timing,
+        # as SciPy's side has its NumPy geometry cached by start_points below
+        warm = Likelihood(subsample(data, 2000, seed=1), model)
+        _ipopt_fit(warm, min(start_points(warm), key=warm.objective), args.engine)
         for size in args.sizes:
             d = data if size == "full" else subsample(data, int(size), seed=0)
             lik = Likelihood(d, model)

@@ -286,9 +286,10 @@ class _LocalBasis:
         j = np.searchsorted(self._lo, x, side="right") - 1
         j = np.clip(j, 0, self._lo.size - 1)
         s = ((x - self._lo[j]) * self._inv_h[j])[:, None]
-        w = self._local_rows[_DEGREE][j]
+        w = np.take(self._local_rows[_DEGREE], j, axis=0)  # take: faster than fancy indexing
         for m in range(_DEGREE - 1, -1, -1):  # Horner
-            w = w * s + self._local_rows[m][j]
+            w *= s
+            w += np.take(self._local_rows[m], j, axis=0)
         return self._start[j], w
 
     def derivatives(self, x: float):
