@@ -106,8 +106,10 @@ def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t", *,
     ``lane_ref(i_in, nz)`` gives the C expression of entry ``nz`` of input ``i_in`` when
     it differs between lanes, else None; ``invariant_ref(i_in, nz)`` gives it otherwise.
     Variables are named ``<prefix><k>`` (distinct prefixes keep two functions apart).
-    ``cbrt``: emit ``exp(log(x) / 3)`` (the CasADi backend's cube root of ``x > 0``) as
-    ``cbrt(x)``, one library call instead of two.
+    ``cbrt``: emit ``exp(log(x) / 3)`` as ``cbrt(x)``, one library call instead of two.
+    The two differ for ``x < 0`` (NaN against a real root); the pattern comes from the
+    CasADi backend's cube root (:func:`sgdstat.backend._ca_cbrt`), whose ``x`` is ``|v|``
+    or 1, never negative.
 
     Raises
     ------
@@ -117,8 +119,8 @@ def emit(fun: ca.Function, invariant_ref, lane_ref, prefix: str = "t", *,
     current: dict[int, tuple[str, bool]] = {}  # work register -> (C name, varies per lane)
     invariant, lane, calls, inverses = [], [], set(), {}
     outputs = [None] * fun.nnz_out(0)
-    divisors: dict[str, int] = {}
-    for k in range(fun.n_instructions()):  # lane values that divide more than once
+    divisors: dict[int, int] = {}  # divisions per work register; CasADi reuses registers,
+    for k in range(fun.n_instructions()):  # so an over-count only costs a reciprocal
         if fun.instruction_id(k) == ca.OP_DIV:
             d = fun.instruction_input(k)[1]
             divisors[d] = divisors.get(d, 0) + 1
