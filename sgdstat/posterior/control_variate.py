@@ -116,7 +116,8 @@ class QuadraticCorrection:
         }
 
 
-def quadratic_correction(full, sub, z_hat, cov=None) -> QuadraticCorrection:
+def quadratic_correction(full, sub, z_hat, cov=None, *, engine: str = "auto"
+                         ) -> QuadraticCorrection:
     """Control variate for ``sub`` (subsample likelihood) against ``full`` around ``z_hat``.
 
     Parameters
@@ -128,10 +129,12 @@ def quadratic_correction(full, sub, z_hat, cov=None) -> QuadraticCorrection:
     cov : array_like, shape (d, d), optional
         Covariance of the posterior around ``z_hat`` (the Laplace covariance divided by
         the temper factor), which sets the taper radius; None: no taper.
+    engine : str
+        Derivative engine of :func:`loglike_derivatives`.
     """
     z_hat = np.asarray(z_hat, dtype=float)
-    vf, gf, hf = loglike_derivatives(full, z_hat)
-    vs, gs, hs = loglike_derivatives(sub, z_hat)
+    vf, gf, hf = loglike_derivatives(full, z_hat, engine)
+    vs, gs, hs = loglike_derivatives(sub, z_hat, engine)
     precision = None
     if cov is not None:
         w, v = np.linalg.eigh(0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T))

@@ -617,7 +617,9 @@ def sample_posterior(
     backend_path : str or Path, optional
         HDF5 chain file (resumed when it holds a started run).
     engine : {"auto", "compiled", "numpy"}
-        Log-likelihood evaluation (:data:`ENGINES`).
+        Log-likelihood evaluation (:data:`ENGINES`); the control variate's derivatives
+        follow it (compiled fit objective, or CasADi AD of the symbolic likelihood for
+        ``"numpy"``).
 
     Returns
     -------
@@ -630,6 +632,8 @@ def sample_posterior(
     from sgdstat.posterior.scale import residual_jacobian, scale_correction
     from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
 
+    if engine not in ENGINES:
+        raise ValueError(f"unknown posterior engine {engine!r}; expected one of {ENGINES}")
     config = config or SamplerConfig()
     fit_z = np.asarray(fit_z, dtype=float)
     full = Likelihood(data, model, kind)
@@ -646,7 +650,8 @@ def sample_posterior(
     like = Likelihood(sub, model, kind, space=space)
     cv = None
     if len(sub) < len(data):
-        cv = quadratic_correction(full, like, fit_z, np.asarray(fit_cov, float) / corr.temper)
+        cv = quadratic_correction(full, like, fit_z, np.asarray(fit_cov, float) / corr.temper,
+                                  engine="symbolic" if engine == "numpy" else engine)
     loglike = batched_loglike(like, engine)
     post = LogPosterior(loglike, space, Prior(space.names, prior_config), temper=corr.temper,
                         correction=cv)
