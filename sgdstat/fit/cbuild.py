@@ -13,9 +13,10 @@ import shutil
 import subprocess
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 
-__all__ = ["FLAGS", "KernelUnavailable", "compile_source", "compiler"]
+__all__ = ["FLAGS", "KernelUnavailable", "compile_source", "compiled_or_none", "compiler"]
 
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 """Default compiler flags: portable (no ``-march=native``), no FMA contraction."""
@@ -103,3 +104,22 @@ def _build(path: Path, source: str, cc: str, command: tuple, stem: str) -> str:
             os.chmod(tmp, 0o755)
             os.replace(tmp, path)
     return str(path)
+
+
+_WARNED: set = set()
+
+
+def compiled_or_none(make, engine: str, fallback: str, stacklevel: int = 2):
+    """``make()``, or None when it raises :class:`KernelUnavailable` and ``engine`` is
+    ``"auto"`` (one ``RuntimeWarning`` per message: ``"<reason>; <fallback>"``); with
+    ``engine == "compiled"`` the error propagates."""
+    try:
+        return make()
+    except KernelUnavailable as exc:
+        if engine == "compiled":
+            raise
+        message = f"{exc}; {fallback}"
+        if message not in _WARNED:
+            _WARNED.add(message)
+            warnings.warn(message, RuntimeWarning, stacklevel=stacklevel + 1)
+        return None

@@ -242,12 +242,11 @@ ENGINES = ("auto", "compiled", "symbolic")
     ``"compiled"`` when a C compiler works, otherwise ``"symbolic"`` with a warning.
 """
 
-_ENGINE_WARNED: set = set()
-
 
 def _compiled_objective(likelihood: Likelihood, engine: str):
     """The likelihood's compiled objective (cached on it), or None for the symbolic engine."""
-    from sgdstat.fit.kernel import CompiledObjective, KernelUnavailable
+    from sgdstat.fit.cbuild import compiled_or_none
+    from sgdstat.fit.kernel import CompiledObjective
 
     if engine not in ENGINES:
         raise ValueError(f"unknown fit engine {engine!r}; expected one of {ENGINES}")
@@ -256,17 +255,10 @@ def _compiled_objective(likelihood: Likelihood, engine: str):
     cached = likelihood.__dict__.get("_compiled_objective")
     if cached is not None:
         return cached
-    try:
-        compiled = CompiledObjective(likelihood)
-    except KernelUnavailable as exc:
-        if engine == "compiled":
-            raise
-        if str(exc) not in _ENGINE_WARNED:
-            _ENGINE_WARNED.add(str(exc))
-            warnings.warn(f"{exc}; using the symbolic CasADi objective (slower)",
-                          RuntimeWarning, stacklevel=3)
-        return None
-    likelihood.__dict__["_compiled_objective"] = compiled
+    compiled = compiled_or_none(lambda: CompiledObjective(likelihood), engine,
+                                "using the symbolic CasADi objective (slower)", stacklevel=3)
+    if compiled is not None:
+        likelihood.__dict__["_compiled_objective"] = compiled
     return compiled
 
 

@@ -24,7 +24,6 @@ chain as an uninterrupted one (tested).
 from __future__ import annotations
 
 import sys
-import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -191,13 +190,10 @@ ENGINES = ("auto", "compiled", "numpy")
 walkers), ``"numpy"`` (``Likelihood.loglike`` batched over walkers in NumPy) or
 ``"auto"`` (compiled when a C compiler works, else NumPy with a warning)."""
 
-_ENGINE_WARNED: set = set()
-
-
 def batched_loglike(likelihood, engine: str = "auto") -> Callable:
     """The log-likelihood of ``likelihood`` that :class:`LogPosterior` calls (see
     :data:`ENGINES`); both engines give the same values to rounding."""
-    from sgdstat.fit.kernel import KernelUnavailable
+    from sgdstat.fit.cbuild import compiled_or_none
 
     if engine not in ENGINES:
         raise ValueError(f"unknown posterior engine {engine!r}; expected one of {ENGINES}")
@@ -205,16 +201,9 @@ def batched_loglike(likelihood, engine: str = "auto") -> Callable:
         return likelihood.loglike
     from sgdstat.fit.batch_kernel import BatchLoglike
 
-    try:
-        return BatchLoglike(likelihood)
-    except KernelUnavailable as exc:
-        if engine == "compiled":
-            raise
-        if str(exc) not in _ENGINE_WARNED:
-            _ENGINE_WARNED.add(str(exc))
-            warnings.warn(f"{exc}; the sampler uses the NumPy log-likelihood (slower)",
-                          RuntimeWarning, stacklevel=2)
-        return likelihood.loglike
+    compiled = compiled_or_none(lambda: BatchLoglike(likelihood), engine,
+                                "the sampler uses the NumPy log-likelihood (slower)")
+    return likelihood.loglike if compiled is None else compiled
 
 
 _CORR_EIG_FLOOR = 1e-6
