@@ -19,7 +19,6 @@ equal to ``Likelihood.loglike`` to about ``1e-14`` relative.
 from __future__ import annotations
 
 import ctypes
-import threading
 
 import numpy as np
 
@@ -104,20 +103,6 @@ int sgdstat_value_batch(long long int n, long long int nw, const double* feat,
 """
 
 
-_BATCH: dict = {}
-_BATCH_LOCK = threading.Lock()
-
-
-def _batch_library(space, trace) -> simd.Built:
-    key = (space.model, space.kind, space.names)
-    with _BATCH_LOCK:
-        lib = _BATCH.get(key)
-        if lib is None:
-            lib = _BATCH[key] = simd.build(lambda fns: _source(trace, fns),
-                                           f"batch_{space.model}_{space.kind}")
-        return lib
-
-
 class BatchLoglike(_Samples):
     """``likelihood.loglike`` for a batch of walkers by one compiled, vectorised loop.
 
@@ -138,7 +123,8 @@ class BatchLoglike(_Samples):
 
     def __init__(self, likelihood):
         super().__init__(likelihood)
-        self.batch = _batch_library(self.space, self.kernels.trace)
+        self.batch = simd.build_once("batch", self.space,
+                                     lambda fns: _source(self.kernels.trace, fns))
 
     def __call__(self, natural: dict) -> np.ndarray:
         names = self.space.names

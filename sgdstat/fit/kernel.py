@@ -233,8 +233,8 @@ class _Kernels:
 
     def __init__(self, space):
         self.trace = tr = _Trace(space)
-        self.features = simd.build(lambda fns: _features_source(tr, fns),
-                                   f"features_{space.model}_{space.kind}")
+        self.features = simd.build_once("features", space,
+                                        lambda fns: _features_source(tr, fns))
 
     def feature_rows(self, angles: np.ndarray) -> np.ndarray:
         """Features and G1 angles of ``angles`` (3 x n, ``n`` a multiple of ``LANES``),
@@ -318,20 +318,6 @@ int sgdstat_objective(long long int n, const double* restrict featT,
 """
 
 
-_OBJECTIVES: dict = {}
-_OBJ_LOCK = threading.Lock()
-
-
-def _objective_library(space, trace) -> simd.Built:
-    key = (space.model, space.kind, space.names)
-    with _OBJ_LOCK:
-        lib = _OBJECTIVES.get(key)
-        if lib is None:
-            lib = _OBJECTIVES[key] = simd.build(lambda fns: _objective_source(trace, fns),
-                                                f"objective_{space.model}_{space.kind}")
-        return lib
-
-
 class _Samples:
     """A likelihood's samples laid out for the kernels: angle features, data columns
     ``(T(y), w / W, cos theta_i)``, G1 design rows and weights.
@@ -404,7 +390,8 @@ class CompiledObjective(_Samples):
 
     def __init__(self, likelihood):
         super().__init__(likelihood, sample_major=True)
-        self.objective = _objective_library(self.space, self.kernels.trace)
+        self.objective = simd.build_once(
+            "objective", self.space, lambda fns: _objective_source(self.kernels.trace, fns))
         self.coef = np.zeros((_ORDERS, self.n_u))
         self._memo: tuple | None = None
 

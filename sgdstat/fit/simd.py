@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import platform
+import threading
 from dataclasses import dataclass
 
 import casadi as ca
@@ -36,6 +37,7 @@ __all__ = [
     "PRELUDE",
     "Emitted",
     "build",
+    "build_once",
     "cbrt_pays",
     "emit",
     "isa_flags",
@@ -273,3 +275,18 @@ def build(make_source, stem: str) -> Built:
         except (KernelUnavailable, OSError) as exc:
             error = exc
     raise KernelUnavailable(str(error))
+
+
+_BUILT: dict = {}
+_BUILT_LOCK = threading.Lock()
+
+
+def build_once(stem: str, space, make_source) -> Built:
+    """:func:`build` of ``make_source`` for one parameter space, once per process
+    (keyed by ``stem`` and the space's model, kind and names)."""
+    key = (stem, space.model, space.kind, space.names)
+    with _BUILT_LOCK:
+        found = _BUILT.get(key)
+        if found is None:
+            found = _BUILT[key] = build(make_source, f"{stem}_{space.model}_{space.kind}")
+        return found

@@ -89,7 +89,7 @@ def test_every_build_tier_gives_the_same_values(monkeypatch, tmp_path):
             return real(source, stem, flags, libs=libs)
 
         monkeypatch.setattr(simd, "compile_source", compile_source)
-        monkeypatch.setattr(batch_kernel, "_BATCH", {})
+        monkeypatch.setattr(simd, "_BUILT", {})
         batch = batch_kernel.BatchLoglike(lik)
         if refused == ("-lmvec",):
             assert batch.batch.vector_math == () and batch.batch.flags == ()
@@ -111,7 +111,7 @@ def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setattr(kernel, "_KERNELS", {})
-    monkeypatch.setattr(batch_kernel, "_BATCH", {})
+    monkeypatch.setattr(simd, "_BUILT", {})
     lik = _likelihood("ggx", "gaussian_cbrt", dims=(6, 6, 12))
     with pytest.raises(kernel.KernelUnavailable, match="no-such-compiler"):
         batched_loglike(lik, "compiled")

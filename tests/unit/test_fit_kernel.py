@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from sgdstat.backend import CASADI
-from sgdstat.fit import kernel
+from sgdstat.fit import kernel, simd
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import IpoptProblem, fit_channel
 from sgdstat.models.sgd_table import get_table
@@ -139,7 +139,7 @@ def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setattr(kernel, "_KERNELS", {})
-    monkeypatch.setattr(kernel, "_OBJECTIVES", {})
+    monkeypatch.setattr(simd, "_BUILT", {})
     lik, _ = _likelihood("ggx", "gaussian_log", dims=(6, 6, 12))
     with pytest.raises(kernel.KernelUnavailable, match="no-such-compiler"):
         IpoptProblem(lik, lik.space.model_names, engine="compiled")
@@ -155,7 +155,7 @@ def test_unwritable_cache_compiles_into_a_private_folder(monkeypatch, tmp_path):
     blocker.write_text("a file where the cache folder should be")
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(blocker))
     monkeypatch.setattr(kernel, "_KERNELS", {})
-    monkeypatch.setattr(kernel, "_OBJECTIVES", {})
+    monkeypatch.setattr(simd, "_BUILT", {})
     lik, truth = _likelihood("beckmann", "gaussian_cbrt", dims=(6, 6, 12))
     compiled = kernel.CompiledObjective(lik)
     y = _points(lik, truth, n=1)[0]
@@ -165,7 +165,6 @@ def test_unwritable_cache_compiles_into_a_private_folder(monkeypatch, tmp_path):
 
 def test_scalar_build_tier_gives_the_same_objective(monkeypatch, tmp_path):
     """The portable scalar build (no libmvec, no -march) agrees with the vector build."""
-    from sgdstat.fit import simd
 
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(tmp_path))
     lik, truth = _likelihood("sgd", "student_t_cbrt")
@@ -179,7 +178,7 @@ def test_scalar_build_tier_gives_the_same_objective(monkeypatch, tmp_path):
         return real(source, stem, flags, libs=libs)
 
     monkeypatch.setattr(simd, "compile_source", no_vector_math)
-    monkeypatch.setattr(kernel, "_OBJECTIVES", {})
+    monkeypatch.setattr(simd, "_BUILT", {})
     scalar = kernel.CompiledObjective(lik)
     assert scalar.objective.vector_math == () and scalar.objective.flags == ()
     for a, b in zip(scalar.evaluate(y), vector, strict=True):
