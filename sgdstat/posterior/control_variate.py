@@ -5,8 +5,9 @@ the subsample moves the posterior mode by about ``sqrt(n_eff / n_sub)`` posterio
 standard deviations, which is far outside the intervals when the data are nearly
 independent (``n_eff`` close to ``n``). Following the difference estimator of Quiroz,
 Kohn, Villani & Tran (JASA 2019) and Bardenet, Doucet & Holmes (JMLR 2017), we add the
-second-order Taylor expansion of ``l_full - l_sub`` around the maximum-likelihood point
-``z_hat``, computed once with exact derivatives (CasADi):
+second-order Taylor expansion of ``l_full - l_sub`` around the mode ``z_hat`` of the
+sampled density (:mod:`sgdstat.posterior.mode`; the maximum-likelihood point when there
+is no prior), computed once with exact derivatives:
 
     l_cv(z) = l_sub(z) + D0 + D1 . (z - z_hat) + (z - z_hat)^T D2 (z - z_hat) / 2,
 
@@ -33,18 +34,23 @@ import numpy as np
 
 from sgdstat.backend import CASADI
 
-__all__ = ["QuadraticCorrection", "loglike_derivatives", "quadratic_correction"]
+__all__ = [
+    "QuadraticCorrection",
+    "loglike_derivative_fn",
+    "loglike_derivatives",
+    "quadratic_correction",
+]
 
 
-def loglike_derivatives(likelihood, z, engine: str = "auto") -> tuple[float, np.ndarray,
-                                                                    np.ndarray]:
-    """Value, gradient (d,) and Hessian (d, d) of ``loglike(natural(z))`` at ``z`` (exact AD).
+def loglike_derivative_fn(likelihood, engine: str = "auto"):
+    """``z -> (value, gradient (d,), Hessian (d, d))`` of ``loglike(natural(z))`` (exact AD).
 
-    ``engine`` as for the fit (:data:`sgdstat.fit.mle.ENGINES`): the compiled objective's
-    value, gradient and Hessian in box coordinates, turned into ``-loglike``'s
-    (:func:`~sgdstat.fit.laplace.nll_box_derivatives`) and chained to ``z``
-    (:func:`~sgdstat.fit.laplace.derivatives_box_to_z`); or CasADi AD of the symbolic
-    log-likelihood (``"symbolic"``, or ``"auto"`` without a compiler).
+    Built once per likelihood, so repeated calls (a Newton search) pay only the
+    evaluation. ``engine`` as for the fit (:data:`sgdstat.fit.mle.ENGINES`): the compiled
+    objective's value, gradient and Hessian in box coordinates, turned into
+    ``-loglike``'s (:func:`~sgdstat.fit.laplace.nll_box_derivatives`) and chained to
+    ``z`` (:func:`~sgdstat.fit.laplace.derivatives_box_to_z`); or CasADi AD of the
+    symbolic log-likelihood (``"symbolic"``, or ``"auto"`` without a compiler).
     """
     from sgdstat.fit.laplace import derivatives_box_to_z, nll_box_derivatives
     from sgdstat.fit.likelihood import loglike_from_objective
@@ -53,24 +59,39 @@ def loglike_derivatives(likelihood, z, engine: str = "auto") -> tuple[float, np.
     space = likelihood.space
     compiled = _compiled_objective(likelihood, engine)
     if compiled is not None:
-        nat = {k: float(np.asarray(v).reshape(-1)[0])
-               for k, v in space.to_natural(np.asarray(z, float)).items()}
-        objective, g, h = compiled.evaluate(space.to_box(nat))
-        if likelihood.kind != "student_t_cbrt":  # the objective does not involve sigma
-            k = len(space.model_names)
-            g, h = g[:k], h[:k, :k]
-        grad_y, hess_y = nll_box_derivatives(likelihood, nat, g, h, objective=objective)
-        grad, hess = derivatives_box_to_z(space, z, grad_y, hess_y)
-        value = loglike_from_objective(likelihood.kind, objective, nat.get("sigma"),
-                                       likelihood.total_weight)
-        return float(value), -grad, -hess
+        k = len(space.model_names) if likelihood.kind != "student_t_cbrt" else None
+
+        def derivatives(z):
+            nat = {n: float(np.asarray(v).reshape(-1)[0])
+                   for n, v in space.to_natural(np.asarray(z, float)).items()}
+            objective, g, h = compiled.evaluate(space.to_box(nat))
+            # the Gaussian objectives do not involve sigma: keep the model rows only
+            grad_y, hess_y = nll_box_derivatives(likelihood, nat, g[:k], h[:k, :k],
+                                                 objective=objective)
+            grad, hess = derivatives_box_to_z(space, z, grad_y, hess_y)
+            value = loglike_from_objective(likelihood.kind, objective, nat.get("sigma"),
+                                           likelihood.total_weight)
+            return float(value), -grad, -hess
+
+        return derivatives
     zs = ca.MX.sym("z", space.ndim)
     ll = likelihood.loglike(space.to_natural(zs, xp=CASADI), xp=CASADI)
     hess, grad = ca.hessian(ll, zs)
     f = ca.Function("ll_derivatives", [zs], [ll, grad, hess])
-    value, g, h = f(np.asarray(z, dtype=float))
-    h = np.asarray(h, dtype=float)
-    return float(value), np.asarray(g, dtype=float).ravel(), 0.5 * (h + h.T)
+
+    def symbolic(z):
+        value, g, h = f(np.asarray(z, dtype=float))
+        h = np.asarray(h, dtype=float)
+        return float(value), np.asarray(g, dtype=float).ravel(), 0.5 * (h + h.T)
+
+    return symbolic
+
+
+def loglike_derivatives(likelihood, z, engine: str = "auto") -> tuple[float, np.ndarray,
+                                                                    np.ndarray]:
+    """Value, gradient (d,) and Hessian (d, d) of ``loglike(natural(z))`` at one ``z``
+    (:func:`loglike_derivative_fn`)."""
+    return loglike_derivative_fn(likelihood, engine)(z)
 
 
 @dataclass(frozen=True)
@@ -116,8 +137,8 @@ class QuadraticCorrection:
         }
 
 
-def quadratic_correction(full, sub, z_hat, cov=None, *, engine: str = "auto"
-                         ) -> QuadraticCorrection:
+def quadratic_correction(full, sub, z_hat, cov=None, *, engine: str = "auto",
+                         full_at=None) -> QuadraticCorrection:
     """Control variate for ``sub`` (subsample likelihood) against ``full`` around ``z_hat``.
 
     Parameters
@@ -125,15 +146,19 @@ def quadratic_correction(full, sub, z_hat, cov=None, *, engine: str = "auto"
     full, sub : sgdstat.fit.likelihood.Likelihood
         Likelihoods of all samples and of the subsample (same model, kind and space).
     z_hat : array_like, shape (d,)
-        Expansion point, the maximum-likelihood point in unconstrained coordinates.
+        Expansion point in unconstrained coordinates (the sampler uses the mode of the
+        density it samples, :func:`sgdstat.posterior.mode.posterior_mode`).
     cov : array_like, shape (d, d), optional
         Covariance of the posterior around ``z_hat`` (the Laplace covariance divided by
         the temper factor), which sets the taper radius; None: no taper.
     engine : str
         Derivative engine of :func:`loglike_derivatives`.
+    full_at : tuple, optional
+        ``(value, gradient, Hessian)`` of ``full`` at ``z_hat`` when already known
+        (:class:`sgdstat.posterior.mode.PosteriorMode` has them).
     """
     z_hat = np.asarray(z_hat, dtype=float)
-    vf, gf, hf = loglike_derivatives(full, z_hat, engine)
+    vf, gf, hf = full_at if full_at is not None else loglike_derivatives(full, z_hat, engine)
     vs, gs, hs = loglike_derivatives(sub, z_hat, engine)
     precision = None
     if cov is not None:

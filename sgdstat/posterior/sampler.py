@@ -152,6 +152,25 @@ class LogPosterior:
         """Parameter names in coordinate order."""
         return tuple(self.space.names)
 
+    def prior_and_jacobian(self, z):
+        """``log prior(natural(z)) + log |det d natural / d z|`` and the natural values.
+
+        Parameters
+        ----------
+        z : array[n, ndim]
+
+        Returns
+        -------
+        base : array[n]
+            ``-inf`` outside the prior support.
+        natural : dict of str to array[n]
+        """
+        natural = {k: np.asarray(v, dtype=float) for k, v in self.space.to_natural(z).items()}
+        base = np.asarray(self.prior.log_prob(natural), dtype=float) + np.asarray(
+            self.space.log_jacobian(z), dtype=float
+        )
+        return base, natural
+
     def __call__(self, z):
         """Log density of each walker.
 
@@ -165,10 +184,7 @@ class LogPosterior:
             ``-inf`` outside the prior support or where the likelihood is not finite.
         """
         z = np.atleast_2d(np.asarray(z, dtype=float))
-        natural = {k: np.asarray(v, dtype=float) for k, v in self.space.to_natural(z).items()}
-        base = np.asarray(self.prior.log_prob(natural), dtype=float) + np.asarray(
-            self.space.log_jacobian(z), dtype=float
-        )
+        base, natural = self.prior_and_jacobian(z)
         out = np.full(z.shape[0], -np.inf)
         ok = np.isfinite(base)
         if np.any(ok):
@@ -509,6 +525,8 @@ class PosteriorResult:
         Samples in the likelihood the sampler used.
     engine : str
         Log-likelihood engine used, ``"compiled"`` or ``"numpy"`` (:data:`ENGINES`).
+    mode : sgdstat.posterior.mode.PosteriorMode, optional
+        Mode search that centred the walkers and the control variate.
     """
 
     model: str
@@ -519,6 +537,7 @@ class PosteriorResult:
     scale: object
     n_sub: int
     engine: str = "numpy"
+    mode: object = None
 
     @property
     def diagnostics(self) -> Diagnostics:
@@ -536,6 +555,7 @@ class PosteriorResult:
             "scale": self.scale.as_dict(),
             "n_sub": int(self.n_sub),
             "engine": self.engine,
+            "mode": self.mode.as_dict() if self.mode is not None else None,
         }
 
     def inference_data(self):
@@ -580,8 +600,10 @@ def sample_posterior(
     (:mod:`sgdstat.posterior.control_variate`) removes the subsampling error of the mode
     and curvature (alone it would move the mode by about ``sqrt(n_eff / n_sub)`` posterior
     standard deviations);
-    (3) walkers start from ``N(fit_z, fit_cov / temper)`` inside the support
-    (:func:`start_inside`, then :func:`laplace_walkers`);
+    (3) the mode of the sampled density in unconstrained coordinates and its Laplace
+    covariance (:func:`sgdstat.posterior.mode.posterior_mode`, started from ``fit_z``
+    moved inside the prior support by :func:`start_inside`) centre the control variate
+    and the initial walkers (:func:`laplace_walkers`);
     (4) :func:`run_ensemble`; (5) natural draws, derived ``K`` and the summary table.
 
     Parameters
@@ -594,7 +616,9 @@ def sample_posterior(
     fit_z : array[d]
         Maximum-likelihood point in unconstrained coordinates (``FitResult.z``).
     fit_cov : array[d, d]
-        Laplace covariance there (``FitResult.covariance``), for the full data.
+        Laplace covariance there (``FitResult.covariance``), for the full data; the
+        walkers' covariance (divided by ``temper``) only when the mode search does not
+        converge.
     prior_config : mapping, optional
         Prior overrides (:class:`sgdstat.posterior.priors.Prior`).
     scale : {"power", "sandwich", "none"}
@@ -617,6 +641,7 @@ def sample_posterior(
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood, sample_weights
     from sgdstat.posterior.control_variate import quadratic_correction
+    from sgdstat.posterior.mode import posterior_mode
     from sgdstat.posterior.priors import Prior
     from sgdstat.posterior.scale import residual_jacobian, scale_correction
     from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
@@ -637,21 +662,24 @@ def sample_posterior(
     n_sub = int(np.clip(np.ceil(subsample_factor * corr.n_eff), n_sub_min, n_sub_max))
     sub = subsample(data, min(n_sub, len(data)), seed=seed)
     like = Likelihood(sub, model, kind, space=space)
+    prior = Prior(space.names, prior_config)
+    derivative_engine = "symbolic" if engine == "numpy" else engine
+    mode = posterior_mode(full, LogPosterior(None, space, prior, temper=corr.temper),
+                          start_inside(space, prior, fit_z), engine=derivative_engine)
+    centre, cov = mode.z, mode.covariance
+    if not mode.converged:
+        print(f"[sgdstat.posterior] mode search stopped after {mode.iterations} steps "
+              "without converging; walkers start from its best point with the Laplace "
+              "covariance of the fit", file=sys.stderr)
+        cov = np.asarray(fit_cov, dtype=float) / corr.temper
     cv = None
     if len(sub) < len(data):
-        cv = quadratic_correction(full, like, fit_z, np.asarray(fit_cov, float) / corr.temper,
-                                  engine="symbolic" if engine == "numpy" else engine)
+        cv = quadratic_correction(full, like, centre, cov, engine=derivative_engine,
+                                  full_at=(mode.loglike, mode.gradient, mode.hessian))
     loglike = batched_loglike(like, engine)
-    post = LogPosterior(loglike, space, Prior(space.names, prior_config), temper=corr.temper,
-                        correction=cv)
-    init = laplace_walkers(
-        start_inside(space, post.prior, fit_z),
-        np.asarray(fit_cov, dtype=float) / corr.temper,
-        config.nwalkers,
-        post,
-        seed,
-        max_tries=config.max_init_tries,
-    )
+    post = LogPosterior(loglike, space, prior, temper=corr.temper, correction=cv)
+    init = laplace_walkers(centre, cov, config.nwalkers, post, seed,
+                           max_tries=config.max_init_tries)
     ens = run_ensemble(post, init, space.names, seed=seed, config=config, backend_path=backend_path)
     draws = add_derived(natural_draws(space, ens.kept()), model)
     return PosteriorResult(
@@ -663,6 +691,7 @@ def sample_posterior(
         scale=corr,
         n_sub=len(sub),
         engine="numpy" if loglike == like.loglike else "compiled",
+        mode=mode,
     )
 
 

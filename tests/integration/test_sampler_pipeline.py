@@ -53,4 +53,5 @@ def test_synthetic_channel_posterior(tmp_path):
     idata = res.inference_data()
     idata.to_netcdf(tmp_path / "post.nc")
     report = json.loads(idata.posterior.attrs["sgdstat"])
+    assert report["mode"]["converged"]
     assert report["scale"]["method"] == "power" and report["converged"]
