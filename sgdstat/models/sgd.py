@@ -298,9 +298,13 @@ def _q_minus_arctan_q(q):
     Below ``_Q_SERIES`` the Taylor series ``sum_k (-1)**k q**(2k+3) / (2k+3)`` is summed to
     ``k = 7`` (truncation ~q**14 relative, < 1e-14).
     """
-    q2 = q * q
-    series = np.polynomial.polynomial.polyval(q2, _ATAN_SERIES)
-    return np.where(q < _Q_SERIES, q * q2 * series, q - np.arctan(q))
+    out = q - np.arctan(q)
+    small = q < _Q_SERIES
+    if small.any():  # the series only where it is used (most nodes have q >= _Q_SERIES)
+        qs = q[small]
+        q2 = qs * qs
+        out[small] = qs * q2 * np.polynomial.polynomial.polyval(q2, _ATAN_SERIES)
+    return out
 
 
 def _lambda_block(a, alpha, p, log_k):
