@@ -125,9 +125,9 @@ class LogPosterior:
     temper : float, optional
         Power applied to the likelihood, in (0, 1] (default 1).
     correction : callable, optional
-        ``correction(z) -> array[n]`` added to the log-likelihood before tempering, e.g.
-        the control variate of :mod:`sgdstat.posterior.control_variate` that makes a
-        subsample likelihood track the full one.
+        ``correction(z, loglike) -> array[n]``, the corrected log-likelihood before
+        tempering, e.g. the control variate of :mod:`sgdstat.posterior.control_variate`
+        that makes a subsample likelihood track the full one.
     """
 
     def __init__(
@@ -194,7 +194,7 @@ class LogPosterior:
                 sub = {k: np.broadcast_to(v, ok.shape)[ok][:, None] for k, v in natural.items()}
             ll = np.asarray(self.loglike(sub), dtype=float).reshape(-1)
             if self.correction is not None:
-                ll = ll + np.asarray(self.correction(z[ok]), dtype=float).reshape(-1)
+                ll = np.asarray(self.correction(z[ok], ll), dtype=float).reshape(-1)
             out[ok] = base[ok] + self.temper * ll
         out[~np.isfinite(out)] = -np.inf
         return out
@@ -674,8 +674,7 @@ def sample_posterior(
         cov = np.asarray(fit_cov, dtype=float) / corr.temper
     cv = None
     if len(sub) < len(data):
-        cv = quadratic_correction(full, like, centre, cov, engine=derivative_engine,
-                                  full_at=(mode.loglike, mode.gradient, mode.hessian))
+        cv = quadratic_correction(full, like, centre, cov, engine=derivative_engine)
     loglike = batched_loglike(like, engine)
     post = LogPosterior(loglike, space, prior, temper=corr.temper, correction=cv)
     init = laplace_walkers(centre, cov, config.nwalkers, post, seed,

@@ -64,24 +64,46 @@ def test_corrected_subsample_tracks_full_likelihood(setting):
     l_sub = sub.loglike(nat)
     raw = l_sub + corr.d0 - l_full
     raw_spread = np.ptp(raw)
-    cv_err = np.abs(l_sub + corr(z) - l_full)
+    cv_err = np.abs(corr(z, l_sub) - l_full)
     assert raw_spread > 5.0, "the subsample alone must visibly distort the likelihood"
     assert np.max(cv_err) < 0.05
 
 
-def test_taper_keeps_the_bulk_and_bounds_the_tails(setting):
-    """Inside r_inner the tapered correction equals the quadratic; far out it is constant."""
+def _loglike(lik, z):
+    nat = {k: np.asarray(v)[:, None] for k, v in lik.space.to_natural(np.atleast_2d(z)).items()}
+    return lik.loglike(nat)
+
+
+def test_taper_keeps_the_bulk_and_falls_off_outside(setting):
+    """Inside r_inner the tapered value is the corrected subsample; beyond r_outer it is the
+    full data's own quadratic expansion (the subsample value is not used), below the mode."""
     full, sub, z_hat, cov = setting
     plain = quadratic_correction(full, sub, z_hat)
     tapered = quadratic_correction(full, sub, z_hat, cov)
     rng = np.random.default_rng(1)
     bulk = z_hat + rng.multivariate_normal(np.zeros(z_hat.size), cov, size=32)
-    np.testing.assert_allclose(tapered(bulk), plain(bulk), rtol=0, atol=1e-9)
+    l_sub = _loglike(sub, bulk)
+    np.testing.assert_allclose(tapered(bulk, l_sub), plain(bulk, l_sub), rtol=0, atol=1e-9)
     direction = np.linalg.cholesky(cov) @ np.ones(z_hat.size) / np.sqrt(z_hat.size)
     far = z_hat + np.outer([20.0, 50.0, 1e3], direction)
-    np.testing.assert_allclose(tapered(far), tapered.d0, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(tapered(far, np.full(3, np.nan)), tapered.full_expansion(far))
+    assert np.all(tapered.full_expansion(far) < _loglike(full, z_hat)[0] - 100.0)
     mid = z_hat + np.outer(np.linspace(8.0, 16.0, 50), direction)
-    assert np.all(np.isfinite(tapered(mid)))
+    assert np.all(np.isfinite(tapered(mid, _loglike(sub, mid))))
+
+
+def test_no_spurious_mode_outside_the_bulk(setting):
+    """Along random rays from the mode, the tapered likelihood at 4 to 40 standard radii stays
+    below its value at the mode: the walkers have nowhere else to go."""
+    full, sub, z_hat, cov = setting
+    tapered = quadratic_correction(full, sub, z_hat, cov)
+    at_mode = tapered(z_hat, _loglike(sub, z_hat))[0]
+    rng = np.random.default_rng(2)
+    root = np.linalg.cholesky(cov)
+    for _ in range(8):
+        u = rng.standard_normal(z_hat.size)
+        ray = z_hat + np.outer(np.linspace(4.0, 40.0, 60), root @ (u / np.linalg.norm(u)))
+        assert np.all(tapered(ray, _loglike(sub, ray)) < at_mode)
 
 
 @pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt", "gaussian_log"])
