@@ -168,26 +168,29 @@ class QuadraticCorrection:
         t = np.clip((r - self.r_inner) / (self.r_outer - self.r_inner), 0.0, 1.0)
         return np.where(t < 1.0, np.cos(0.5 * np.pi * t) ** 2, 0.0)  # exactly 0 outside
 
+    @staticmethod
+    def _quadratic(c0, c1, c2, dy):
+        return c0 + dy @ c1 + 0.5 * np.einsum("ni,ij,nj->n", dy, c2, dy)
+
     def difference(self, z) -> np.ndarray:
         """Expansion of ``l_full - l_sub`` at ``z`` (n, d) (untapered), shape (n,)."""
-        dy = self.offsets(z)
-        return self.d0 + dy @ self.d1 + 0.5 * np.einsum("ni,ij,nj->n", dy, self.d2, dy)
+        return self._quadratic(self.d0, self.d1, self.d2, self.offsets(z))
 
     def full_expansion(self, z) -> np.ndarray:
         """``q``: the full data's expansion at ``z`` (n, d), shape (n,)."""
-        dy = self.offsets(z)
-        return self.l0 + dy @ self.l1 + 0.5 * np.einsum("ni,ij,nj->n", dy, self.l2, dy)
+        return self._quadratic(self.l0, self.l1, self.l2, self.offsets(z))
 
     def __call__(self, z, loglike_sub) -> np.ndarray:
         """``l_cv`` at ``z`` (n, d) from the subsample log-likelihood there, shape (n,)."""
         z = np.atleast_2d(np.asarray(z, dtype=float))
         w = self.taper(z - self.z_hat)
-        out = self.full_expansion(z)
+        dy = self.offsets(z)
+        out = self._quadratic(self.l0, self.l1, self.l2, dy)
         inner = w > 0  # beyond r_outer the subsample value is not used (it may be -inf)
         if np.any(inner):
             sub = np.asarray(loglike_sub, dtype=float).reshape(-1)[inner]
-            out[inner] = (w[inner] * (sub + self.difference(z[inner]))
-                          + (1.0 - w[inner]) * out[inner])
+            diff = self._quadratic(self.d0, self.d1, self.d2, dy[inner])
+            out[inner] = w[inner] * (sub + diff) + (1.0 - w[inner]) * out[inner]
         return out
 
     def as_dict(self) -> dict:

@@ -46,8 +46,6 @@ class PosteriorMode:
         taken in absolute value and raised to ``1e-10`` of the largest.
     log_density : float
         ``f(z)``.
-    loglike : float, gradient : ndarray (d,), hessian : ndarray (d, d)
-        Full-data log-likelihood derivatives at ``z`` (reused by the control variate).
     iterations : int
         Newton steps taken.
     converged : bool
@@ -57,9 +55,6 @@ class PosteriorMode:
     z: np.ndarray
     covariance: np.ndarray
     log_density: float
-    loglike: float
-    gradient: np.ndarray
-    hessian: np.ndarray
     iterations: int
     converged: bool
 
@@ -148,10 +143,10 @@ def posterior_mode(full, post, z0, *, engine: str = "auto", max_iter: int = 50,
     def evaluate(z):
         ll, g, h = derivatives(z)
         pv, pg, ph = _prior_derivatives(post, z)
-        return temper * ll + pv, temper * g + pg, temper * h + ph, (ll, g, h)
+        return temper * ll + pv, temper * g + pg, temper * h + ph
 
     z = np.asarray(z0, dtype=float).copy()
-    f, g, h, at = evaluate(z)
+    f, g, h = evaluate(z)
     if not np.isfinite(f):
         raise ValueError("log density at the sampler's starting point is not finite")
     steps = 0
@@ -172,7 +167,7 @@ def posterior_mode(full, post, z0, *, engine: str = "auto", max_iter: int = 50,
         else:
             break  # no ascent along the step: rounding level, or a boundary of the support
         z = z + t * step
-        f, g, h, at = trial
+        f, g, h = trial
         steps += 1
     step, covariance, definite = _newton_step(g, h)
     converged = definite and float(g @ step) / 2 < tol
@@ -180,9 +175,6 @@ def posterior_mode(full, post, z0, *, engine: str = "auto", max_iter: int = 50,
         z=z,
         covariance=covariance,
         log_density=float(f),
-        loglike=float(at[0]),
-        gradient=np.asarray(at[1], dtype=float),
-        hessian=np.asarray(at[2], dtype=float),
         iterations=steps,
         converged=bool(converged),
     )

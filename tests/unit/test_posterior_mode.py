@@ -73,16 +73,6 @@ def test_mode_scale_is_finite_where_the_fit_is_on_a_bound(bounded):
     assert np.sqrt(mode.covariance[j, j]) < 5.0
 
 
-def test_mode_holds_the_full_data_derivatives(bounded):
-    """The control variate reuses them: they are the log-likelihood's at the mode."""
-    full, post, _, _, mode = bounded
-    value = _density(full, LogPosterior(None, full.space, post.prior, temper=1.0), mode.z)[0]
-    base = post.prior_and_jacobian(mode.z[None, :])[0][0]
-    assert mode.loglike == pytest.approx(value - base, rel=1e-12)
-    assert mode.gradient.shape == (full.space.ndim,)
-    assert mode.hessian.shape == (full.space.ndim, full.space.ndim)
-
-
 def test_start_outside_the_prior_is_refused(bounded):
     full, post, z0, _, _ = bounded
     z = z0.copy()
