@@ -17,10 +17,13 @@ on all samples) from the same start, plus the whole ``fit_channel`` (multi-start
 ``auto``: the compiled C kernel when gcc works). The compiled libraries are built once
 per machine and cached on disk, and loaded once per process by an untimed fit on 2,000
 samples (the SciPy side likewise starts with its NumPy sample geometry cached); the
-timed IPOPT runs include setting up the kernel's per-sample arrays for their data.
+timed IPOPT runs include setting up the kernel's per-sample arrays for their data (a fresh
+``Likelihood`` each round). Each case runs ``--rounds`` interleaved rounds (default 5) of
+IPOPT, SciPy and, at full resolution, the staged path, and prints the best CPU time of
+each: a single 50 ms run varies by a factor of 2 on a shared machine.
 
 Run ``python benchmarks/bench_fit.py [--models beckmann sgd] [--sizes 50000 full]
-[--engine symbolic]``; single core (set ``OMP_NUM_THREADS=1``). CPU time is reported
+[--engine symbolic] [--rounds 5]``; single core (set ``OMP_NUM_THREADS=1``). CPU time is reported
 because the machine may be shared.
 """
 
@@ -118,6 +121,8 @@ def main(argv=None):
     parser.add_argument("--models", nargs="+", default=["beckmann", "sgd"])
     parser.add_argument("--sizes", nargs="+", default=["50000", "full"])
     parser.add_argument("--no-full-fit", action="store_true", help="skip the fit_channel timing")
+    parser.add_argument("--rounds", type=int, default=5,
+                        help="interleaved rounds per case; the best CPU time of each is kept")
     parser.add_argument("--engine", default="auto", choices=ENGINES,
                         help="IPOPT objective engine (default auto: compiled when gcc works)")
     args = parser.parse_args(argv)
@@ -133,14 +138,20 @@ def main(argv=None):
             lik = Likelihood(d, model)
             starts = start_points(lik)
             start = min(starts, key=lik.objective)
-            f_ip, t_ip, it, status = _ipopt_fit(lik, start, args.engine)
-            f_sp, t_sp, nfev = _scipy_fit(lik, start)
-            print(f"{model:9s} n={lik.n:8d}  ipopt {t_ip:7.2f} s ({it} it, {status})  "
-                  f"scipy {t_sp:7.2f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
+            t_ip = t_sp = t_st = math.inf
+            for _ in range(args.rounds):  # interleaved; each IPOPT round sets up afresh
+                f_ip, t, it, status = _ipopt_fit(Likelihood(d, model), start, args.engine)
+                t_ip = min(t_ip, t)
+                f_sp, t, nfev = _scipy_fit(lik, start)
+                t_sp = min(t_sp, t)
+                if len(d) > 50000:
+                    f_st, t = _staged_fit(d, model, start, args.engine)
+                    t_st = min(t_st, t)
+            print(f"{model:9s} n={lik.n:8d}  ipopt {t_ip:7.3f} s ({it} it, {status})  "
+                  f"scipy {t_sp:7.3f} s ({nfev} fev)  time scipy/ipopt {t_sp / t_ip:6.2f}  "
                   f"objective ipopt/scipy {f_ip / f_sp:.9f}", flush=True)
             if len(d) > 50000:
-                f_st, t_st = _staged_fit(d, model, start, args.engine)
-                print(f"{model:9s} n={lik.n:8d}  staged ipopt (50,000 then all) {t_st:7.2f} s  "
+                print(f"{model:9s} n={lik.n:8d}  staged ipopt (50,000 then all) {t_st:7.3f} s  "
                       f"time scipy/staged {t_sp / t_st:6.2f}  "
                       f"objective staged/scipy {f_st / f_sp:.9f}", flush=True)
         if not args.no_full_fit:

@@ -112,6 +112,8 @@ _DEGREE = 3
 _ORDER = _DEGREE + 1
 #: Points per chunk in the general-broadcasting NumPy evaluator (bounds temporaries).
 _CHUNK = 1 << 14
+#: Distinct angle arrays whose design matrix :meth:`G1Table.design` keeps.
+_DESIGN_CACHE = 4
 #: Floor of alpha before the logarithm (keeps alpha <= 0 finite; then clipped).
 _TINY = 1e-300
 
@@ -455,7 +457,9 @@ class G1Table:
         B : scipy.sparse.csr_array, shape (n, n_u)
             4 stored entries per row, in columns ``start .. start + 3`` (zeros for
             ``theta >= pi/2``); ``G1 = B @ coefficients(alpha, p)``. Cached by content
-            of ``theta`` (the last two distinct arrays) and read-only.
+            of ``theta`` (the last four distinct arrays, about 50 MB each at full MERL
+            resolution: ``theta_i`` and ``theta_o`` of a likelihood's NumPy model and of
+            its compiled kernel, whose angles agree only to rounding) and read-only.
         """
         theta = np.ascontiguousarray(theta, dtype=float)
         if theta.ndim != 1:
@@ -477,7 +481,7 @@ class G1Table:
             arr.flags.writeable = False
         with self._lock:
             self._design_cache[digest] = mat
-            while len(self._design_cache) > 2:
+            while len(self._design_cache) > _DESIGN_CACHE:
                 self._design_cache.popitem(last=False)
         return mat
 
