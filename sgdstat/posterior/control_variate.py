@@ -155,22 +155,25 @@ class QuadraticCorrection:
     r_inner: float = 8.0
     r_outer: float = 16.0
 
+    def __post_init__(self):
+        y_hat = self.space.to_box(self.space.to_natural(self.z_hat[None, :]))
+        object.__setattr__(self, "_y_hat", y_hat)
+
     def offsets(self, z) -> np.ndarray:
         """``dy = y(z) - y(z_hat)``, shape (n, d)."""
-        box = self.space.to_box(self.space.to_natural(np.atleast_2d(z)))
-        return box - self.space.to_box(self.space.to_natural(self.z_hat[None, :]))
+        return self.space.to_box(self.space.to_natural(np.atleast_2d(z))) - self._y_hat
 
     def taper(self, dz) -> np.ndarray:
         """Weight in [0, 1] of the corrected subsample at offsets ``dz = z - z_hat`` (n, d)."""
         if self.precision is None:
             return np.ones(dz.shape[0])
-        r = np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", dz, self.precision, dz), 0.0))
+        r = np.sqrt(np.maximum(np.sum((dz @ self.precision) * dz, axis=1), 0.0))
         t = np.clip((r - self.r_inner) / (self.r_outer - self.r_inner), 0.0, 1.0)
         return np.where(t < 1.0, np.cos(0.5 * np.pi * t) ** 2, 0.0)  # exactly 0 outside
 
     @staticmethod
     def _quadratic(c0, c1, c2, dy):
-        return c0 + dy @ c1 + 0.5 * np.einsum("ni,ij,nj->n", dy, c2, dy)
+        return c0 + dy @ c1 + 0.5 * np.sum((dy @ c2) * dy, axis=1)
 
     def difference(self, z) -> np.ndarray:
         """Expansion of ``l_full - l_sub`` at ``z`` (n, d) (untapered), shape (n,)."""
