@@ -49,6 +49,7 @@ __all__ = [
     "run_ensemble",
     "PosteriorResult",
     "sample_posterior",
+    "sampler_start",
     "settings_from_config",
 ]
 
@@ -249,6 +250,41 @@ def start_inside(space, prior, z):
     if np.isfinite(prior.log_prob(natural)[0]):
         return z
     return np.asarray(space.to_unconstrained(prior.clip(natural, 1e-6)), dtype=float)[0]
+
+
+def sampler_start(full, post, fit_z, fit_cov, *, engine: str = "auto"):
+    """Centre and covariance of the initial walkers (and of the control variate).
+
+    The mode of ``post``'s density with the full-data likelihood
+    (:func:`sgdstat.posterior.mode.posterior_mode`, started from ``fit_z`` moved inside
+    the prior by :func:`start_inside`) and its Laplace covariance; when the search does not
+    converge, its best point with ``fit_cov / post.temper`` (and a message on stderr).
+
+    Parameters
+    ----------
+    full : Likelihood
+        All samples.
+    post : LogPosterior
+        Prior, Jacobian and ``temper`` of the sampled density.
+    fit_z, fit_cov : array[d], array[d, d]
+        Maximum-likelihood point and its Laplace covariance (full data, untempered).
+    engine : str
+        Derivative engine of the mode search.
+
+    Returns
+    -------
+    mode : PosteriorMode
+    cov : array[d, d]
+    """
+    from sgdstat.posterior.mode import posterior_mode
+
+    mode = posterior_mode(full, post, start_inside(post.space, post.prior, fit_z), engine=engine)
+    if mode.converged:
+        return mode, mode.covariance
+    print(f"[sgdstat.posterior] mode search stopped after {mode.iterations} steps without "
+          "converging; walkers start from its best point with the Laplace covariance of the "
+          "fit", file=sys.stderr)
+    return mode, np.asarray(fit_cov, dtype=float) / post.temper
 
 
 def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, max_tries: int = 100):
@@ -641,7 +677,6 @@ def sample_posterior(
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood, sample_weights
     from sgdstat.posterior.control_variate import quadratic_correction
-    from sgdstat.posterior.mode import posterior_mode
     from sgdstat.posterior.priors import Prior
     from sgdstat.posterior.scale import residual_jacobian, scale_correction
     from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
@@ -664,14 +699,9 @@ def sample_posterior(
     like = Likelihood(sub, model, kind, space=space)
     prior = Prior(space.names, prior_config)
     derivative_engine = "symbolic" if engine == "numpy" else engine
-    mode = posterior_mode(full, LogPosterior(None, space, prior, temper=corr.temper),
-                          start_inside(space, prior, fit_z), engine=derivative_engine)
-    centre, cov = mode.z, mode.covariance
-    if not mode.converged:
-        print(f"[sgdstat.posterior] mode search stopped after {mode.iterations} steps "
-              "without converging; walkers start from its best point with the Laplace "
-              "covariance of the fit", file=sys.stderr)
-        cov = np.asarray(fit_cov, dtype=float) / corr.temper
+    mode, cov = sampler_start(full, LogPosterior(None, space, prior, temper=corr.temper),
+                              fit_z, fit_cov, engine=derivative_engine)
+    centre = mode.z
     cv = None
     if len(sub) < len(data):
         cv = quadratic_correction(full, like, centre, cov, engine=derivative_engine)

@@ -20,8 +20,9 @@ assumed and the simulating noise are the same model) and optionally a spatially
 correlated component from :func:`sgdstat.synth.gaussian_random_field` over the three
 grid axes (``corr_axes = 2``: over ``(theta_h, theta_d)`` only, shared by the ``phi_d``
 of a bin), fits the maximum likelihood, and samples the
-posterior started from the Laplace approximation, with or without the power-posterior
-correction (:mod:`sgdstat.posterior.scale`).
+posterior started as the workflow's sampler is (:func:`sgdstat.posterior.sampler.sampler_start`:
+the mode of the sampled density and its Laplace covariance), with or without the
+power-posterior correction (:mod:`sgdstat.posterior.scale`).
 
 Statistics are plain functions; :func:`write_report` only renders (CSV, markdown,
 rank-histogram PNG with matplotlib's Agg backend).
@@ -394,7 +395,7 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
         SamplerConfig,
         laplace_walkers,
         run_ensemble,
-        start_inside,
+        sampler_start,
     )
     from sgdstat.posterior.scale import residual_jacobian, scale_correction
 
@@ -420,8 +421,8 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
             sim.scale, resid, indices, shape=tuple(sim.dims), jacobian=jac, weights=like.weight
         )
         post = LogPosterior(like.loglike, space, prior, temper=corr.temper)
-        z0 = start_inside(space, prior, z_hat)
-        init = laplace_walkers(z0, cov / corr.temper, sim.nwalkers, post, seed)
+        mode, start_cov = sampler_start(like, post, z_hat, cov)
+        init = laplace_walkers(mode.z, start_cov, sim.nwalkers, post, seed)
         res = run_ensemble(post, init, space.names, seed=seed, config=cfg)
         d = res.diagnostics
         kept = res.chain[sim.burn :: d.thin]
