@@ -4,12 +4,15 @@ Submodules: :mod:`~sgdstat.posterior.priors` (explicit configurable priors),
 :mod:`~sgdstat.posterior.sampler` (vectorised log posterior in unconstrained
 coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diagnostics`
 (emcee autocorrelation times, ArviZ split R-hat and bulk/tail ESS),
+:mod:`~sgdstat.posterior.mode` (the sampler's start: mode of the sampled density),
+:mod:`~sgdstat.posterior.control_variate` (subsample likelihood corrected to all samples),
 :mod:`~sgdstat.posterior.summary` (tables, InferenceData), :mod:`~sgdstat.posterior.scale`
 (power-posterior likelihood scale from residual autocorrelation) and
 :mod:`~sgdstat.posterior.sbc` (simulation-based calibration). See ``docs/posterior.md``.
 """
 
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
+from sgdstat.posterior.mode import PosteriorMode, posterior_mode
 from sgdstat.posterior.priors import DEFAULT_PRIORS, Prior
 from sgdstat.posterior.sampler import (
     EnsembleResult,
@@ -19,6 +22,7 @@ from sgdstat.posterior.sampler import (
     laplace_walkers,
     run_ensemble,
     sample_posterior,
+    sampler_start,
     settings_from_config,
 )
 from sgdstat.posterior.scale import ScaleCorrection, correlation_lengths, scale_correction
@@ -37,7 +41,10 @@ __all__ = [
     "run_ensemble",
     "PosteriorResult",
     "sample_posterior",
+    "sampler_start",
     "settings_from_config",
+    "PosteriorMode",
+    "posterior_mode",
     "ScaleCorrection",
     "correlation_lengths",
     "scale_correction",
