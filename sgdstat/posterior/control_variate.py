@@ -18,9 +18,10 @@ difference, negligible at the scale of a concentrated posterior, so the posterio
 centred on the full-data likelihood while each step costs only the subsample. The
 expansion is in ``y`` rather than in the sampler's ``z`` because the difference is smooth
 in the natural parameters: near a bound ``z`` is the logarithm of the distance to it, the
-posterior bulk spans orders of magnitude of that distance, and a quadratic in ``z`` was
-measured to miss the difference by 770 nats 2.5 units of ``z_F0`` from the mode (MERL
-grid, silver-paint green, ``F0`` near 0), which made the walkers settle on a spurious mode.
+posterior bulk spans orders of magnitude of that distance: on the MERL grid
+(silver-paint green, ``F0`` near 0, 4,000 of 923,688 samples) the quadratic in ``z``
+misses the difference by 640 nats 2.5 units of ``z_F0`` from the mode, the one in ``y``
+by 0.05.
 
 The expansion is only valid near ``z_hat``. Far away neither an unbounded quadratic nor
 the raw subsample can be trusted: the raw subsample likelihood is biased by about
