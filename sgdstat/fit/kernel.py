@@ -141,7 +141,8 @@ class _Trace:
         rho, fsyms, fexprs = ca.extract_parametric(rho, ang)
         self.nf = len(fsyms)
         self.ng = len(calls)
-        self.feat = ca.Function("feat", [ang], [ca.vertcat(*fexprs, *(t for t, _ in calls))])
+        self.feat = ca.Function("feat", [ang], [ca.vertcat(*fexprs)])
+        self.g1_args = ca.Function("g1_args", [ang], [ca.vertcat(*(t for t, _ in calls))])
         feat = ca.vertcat(*fsyms) if fsyms else ca.SX(0, 1)
         rho_sym = ca.SX.sym("rho")
         r = data[0] - transform(space.kind, rho_sym, data[2], CASADI)
@@ -202,11 +203,11 @@ class _Trace:
 
 
 def _features_source(trace, vector_math) -> str:
-    """C source of ``sgdstat_features``: ``trace.feat`` (angle features, then the G1
-    angles) at every sample, vectorised over samples (:mod:`sgdstat.fit.simd`); angles
-    ``angT`` (3 x n) and the output ``outT`` (nnz_out x n) are sample-major. The rows of
-    ``outT`` never overlap, which ``GCC ivdep`` tells the compiler (it cannot prove it
-    for an unknown ``n`` and gives up vectorising with 13 rows to check)."""
+    """C source of ``sgdstat_features``: ``trace.feat`` (the angle features) at every
+    sample, vectorised over samples (:mod:`sgdstat.fit.simd`); angles ``angT`` (3 x n) and
+    the output ``outT`` (nnz_out x n) are sample-major. The rows of ``outT`` never
+    overlap, which ``GCC ivdep`` tells the compiler (it cannot prove it for an unknown
+    ``n`` and gives up vectorising with a dozen rows to check)."""
     code = simd.emit(trace.feat, None, lambda i_in, nz: f"a{nz}[i]", prefix="f")
     pad = "\n    "
     rows = [f"const double* restrict a{k} = angT + {k} * n;" for k in range(3)]
@@ -237,8 +238,7 @@ class _Kernels:
                                         lambda fns: _features_source(tr, fns))
 
     def feature_rows(self, angles: np.ndarray) -> np.ndarray:
-        """Features and G1 angles of ``angles`` (3 x n, ``n`` a multiple of ``LANES``),
-        shape (nf + ng, n)."""
+        """Features of ``angles`` (3 x n, ``n`` a multiple of ``LANES``), shape (nf, n)."""
         angles = np.ascontiguousarray(angles, dtype=float)
         out = np.empty((self.trace.feat.nnz_out(0), angles.shape[1]))
         ptr = ctypes.c_void_p
@@ -351,17 +351,29 @@ class _Samples:
         feats = self.kernels.feature_rows(rows_of(L.theta_h, L.theta_d, L.phi_d))
         data = rows_of(L.target, L.weight / L.total_weight, L.cos_i)
         data[1, n:] = 0.0  # with weight 0
-        cols = {"feat": feats[: tr.nf], "data": data}
+        cols = {"feat": feats, "data": data}
         if tr.ng:
             from sgdstat.models.sgd_table import get_table
 
             self.table = get_table()
+            # the traced G1 calls are G1(theta_i), G1(theta_o) of the specular term; their
+            # design rows come from the NumPy model's own angles, so the table's design
+            # cache serves both routes
+            geo = L.geometry()
+            angles = [np.asarray(a, dtype=float).reshape(-1) for a in (geo.theta_i, geo.theta_o)]
+            probe = np.unique(np.linspace(0, n - 1, 16).astype(int))  # spread over the data
+            traced = np.asarray(tr.g1_args.map(probe.size)(
+                np.vstack([L.theta_h[probe], L.theta_d[probe], L.phi_d[probe]])))
+            if traced.shape[0] != len(angles) or not np.allclose(
+                    traced, [a[probe] for a in angles], rtol=0.0, atol=1e-12):
+                raise RuntimeError("the traced G1 arguments are not (theta_i, theta_o)")
             offsets = np.arange(TABLE_NNZ, dtype=np.int32)[:, None]
             rows, b = [], []
-            for k in range(tr.ng):
-                start, w = self.table.design_rows(feats[tr.nf + k])
-                rows.append(start.astype(np.int32)[None, :] + offsets)
-                b.append(w.T)
+            for theta in angles:
+                start, w = self.table.design_rows(theta)
+                rows.append(rows_of(*(start.astype(np.int32)[None, :] + offsets))
+                            .astype(np.int32))
+                b.append(rows_of(*w.T))
             cols["rows"], cols["b"] = np.concatenate(rows), np.concatenate(b)
             self.n_u = self.table.n_u
             self._ia, self._ip = space.names.index("alpha"), space.names.index("p")

@@ -246,10 +246,16 @@ class Likelihood:
         if xp is not NUMPY:
             return brdf_at(self.model, params,
                            Geometry(self.theta_h, self.theta_d, self.phi_d, xp), xp=xp)
+        params = {k: _as_column(v) for k, v in params.items()}
+        return brdf_at(self.model, params, self.geometry(), xp=NUMPY)
+
+    def geometry(self):
+        """The samples' NumPy :class:`~sgdstat.models.cook_torrance.Geometry` (cached)."""
+        from sgdstat.models.cook_torrance import Geometry
+
         if self._geometry is None:
             self._geometry = Geometry(self.theta_h, self.theta_d, self.phi_d, NUMPY)
-        params = {k: _as_column(v) for k, v in params.items()}
-        return brdf_at(self.model, params, self._geometry, xp=NUMPY)
+        return self._geometry
 
     def _data(self, xp, data):
         """``(target, weight, W)``: NumPy arrays, CasADi constants, or the given symbols."""

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sgdstat.backend import CASADI
+from sgdstat.backend import CASADI, NUMPY
 from sgdstat.fit import kernel, simd
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import IpoptProblem, fit_channel
@@ -184,3 +184,23 @@ def test_scalar_build_tier_gives_the_same_objective(monkeypatch, tmp_path):
     for a, b in zip(scalar.evaluate(y), vector, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.max(np.abs(b)))
 
+
+
+def test_g1_design_uses_the_numpy_angles_of_the_traced_calls(monkeypatch):
+    """The kernel's G1 design rows come from the NumPy model's (theta_i, theta_o), checked
+    against the traced G1 arguments; angles in another order are refused."""
+    from sgdstat.models.cook_torrance import Geometry
+
+    lik, _ = _likelihood("sgd", "gaussian_cbrt")
+    geo = lik.geometry()
+    design = get_table().design(geo.theta_i)
+    compiled = kernel.CompiledObjective(lik)
+    n = lik.n
+    np.testing.assert_array_equal(compiled.rows[0, :n], design.indices[::4])
+    np.testing.assert_array_equal(compiled.b[:4, :n], design.data.reshape(-1, 4).T)
+    swapped = Geometry(lik.theta_h, lik.theta_d, lik.phi_d, NUMPY)
+    swapped.theta_i, swapped.theta_o = geo.theta_o, geo.theta_i
+    other, _ = _likelihood("sgd", "gaussian_cbrt")
+    monkeypatch.setattr(other, "geometry", lambda: swapped)
+    with pytest.raises(RuntimeError, match="theta_i, theta_o"):
+        kernel.CompiledObjective(other)
