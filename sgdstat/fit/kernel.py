@@ -29,6 +29,9 @@ The SGD masking term is the table :mod:`sgdstat.models.sgd_table`,
 ``G1_k = b_k . c(alpha, p)[rows_k]`` (4 design weights per sample): the traced formula
 gets a placeholder per G1 factor; the loop gathers ``c`` and its first and second
 derivatives in ``(alpha, p)`` at the sample's rows, and the kernel chains them exactly.
+The design rows are those of the NumPy model's ``theta_i, theta_o``
+(:meth:`Likelihood.geometry`), checked against the traced G1 arguments on a few samples,
+so the table's content-keyed design cache serves the NumPy and the compiled route.
 
 The feature map and the objective loop are built with the tiers of
 :func:`sgdstat.fit.simd.build` and cached under ``<cache_dir>/kernels/``
@@ -114,7 +117,8 @@ def _total_derivatives(e, z, u, du, d2u):
 class _Trace:
     """The split formula of one parameter space (see the module docstring).
 
-    Attributes: ``feat`` (angles (3) -> features and the G1 angles), ``kernel``
+    Attributes: ``feat`` (angles (3) -> features), ``g1_args`` (angles -> the traced G1
+    arguments, for the check of the design angles), ``kernel``
     (per-sample inputs ``feat``, ``data`` = (T(y), w/W, cos theta_i), per G1 factor ``b_k``
     (4) and the gathered ``C_k`` (4 x 6); shared ``z``; output ``e``, ``grad_z e`` and the
     non-zeros of the upper triangle of ``hess_z e``), ``value`` (``e`` alone, from the
