@@ -346,8 +346,8 @@ class _Samples:
         self.total_weight = L.total_weight
         self.n_pad = n_pad = -(-n // simd.LANES) * simd.LANES
 
-        def rows_of(*columns):  # (k, n_pad), the padding copies sample 0
-            out = np.empty((len(columns), n_pad))
+        def rows_of(*columns):  # (k, n_pad) of the columns' dtype, padding copies sample 0
+            out = np.empty((len(columns), n_pad), dtype=np.result_type(*columns))
             for r, col in enumerate(columns):
                 out[r, :n], out[r, n:] = col, col[0]
             return out
@@ -375,8 +375,7 @@ class _Samples:
             rows, b = [], []
             for theta in angles:
                 start, w = self.table.design_rows(theta)
-                rows.append(rows_of(*(start.astype(np.int32)[None, :] + offsets))
-                            .astype(np.int32))
+                rows.append(rows_of(*(start.astype(np.int32)[None, :] + offsets)))
                 b.append(rows_of(*w.T))
             cols["rows"], cols["b"] = np.concatenate(rows), np.concatenate(b)
             self.n_u = self.table.n_u

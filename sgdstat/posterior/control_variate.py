@@ -176,10 +176,6 @@ class QuadraticCorrection:
     def _quadratic(c0, c1, c2, dy):
         return c0 + dy @ c1 + 0.5 * np.sum((dy @ c2) * dy, axis=1)
 
-    def difference(self, z) -> np.ndarray:
-        """Expansion of ``l_full - l_sub`` at ``z`` (n, d) (untapered), shape (n,)."""
-        return self._quadratic(self.d0, self.d1, self.d2, self.offsets(z))
-
     def full_expansion(self, z) -> np.ndarray:
         """``q``: the full data's expansion at ``z`` (n, d), shape (n,)."""
         return self._quadratic(self.l0, self.l1, self.l2, self.offsets(z))
