@@ -132,3 +132,26 @@ def to_inference_data(
     )
     idata.posterior.attrs.update(dict(attrs or {}))
     return idata
+
+
+def read_posterior(path):
+    """The ``posterior`` group of an InferenceData netCDF file (as written by
+    :func:`to_inference_data`), loaded into memory.
+
+    Reads the group with xarray alone: importing ArviZ (about 2 s, most of it SciPy's
+    statistics and plotting modules) is not needed to read draws.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    xarray.Dataset
+        Variables of shape ``(chain, draw)``, the group's attributes kept.
+    """
+    import xarray as xr
+
+    with xr.open_dataset(path, group="posterior", engine="h5netcdf") as ds:
+        return ds.load()
+

@@ -132,9 +132,8 @@ def load_material_inputs(data, *, fits: Iterable, idata: Iterable, summaries: It
     -------
     MaterialInputs
     """
-    import arviz as az
-
     from sgdstat.dataset import Material
+    from sgdstat.posterior.summary import read_posterior
 
     material = Material.from_file(data, name=name)
     fit_map = {}
@@ -143,7 +142,7 @@ def load_material_inputs(data, *, fits: Iterable, idata: Iterable, summaries: It
         fit_map[fit["model"]] = fit
     posteriors = {}
     for channel, path in _by_channel(idata, "idata.nc", material.name).items():
-        posteriors[channel] = az.from_netcdf(path).posterior.load()
+        posteriors[channel] = read_posterior(path)
     renders = list(renders)
     return MaterialInputs(
         material=material,

@@ -10,6 +10,7 @@ from sgdstat.posterior.summary import (
     add_derived,
     natural_draws,
     posterior_table,
+    read_posterior,
     to_inference_data,
 )
 
@@ -62,3 +63,18 @@ def test_inference_data_roundtrip(tmp_path):
     back = az.from_netcdf(path)
     np.testing.assert_array_equal(back.posterior["a"].values, draws["a"])
     assert back.posterior.attrs["note"] == "x" and "lp" in back.sample_stats
+
+
+def test_read_posterior_equals_arviz_posterior_group(tmp_path):
+    import arviz as az
+    import xarray as xr
+
+    rng = np.random.default_rng(4)
+    draws = {"a": rng.normal(size=(4, 50)), "b": rng.gamma(2.0, size=(4, 50))}
+    path = tmp_path / "post.nc"
+    to_inference_data(draws, log_prob=np.zeros((4, 50)), attrs={"note": "x"}).to_netcdf(path)
+    ours = read_posterior(path)
+    xr.testing.assert_identical(ours, az.from_netcdf(path).posterior)
+    assert "lp" not in ours  # sample_stats stays in its own group
+    path.unlink()  # loaded into memory: the file is not needed any more
+    np.testing.assert_array_equal(ours["b"].values, draws["b"])

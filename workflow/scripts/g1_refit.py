@@ -7,9 +7,8 @@ JSON of :func:`sgdstat.evaluate.g1_posterior_refit`.
 
 import json
 
-import arviz as az
-
 from sgdstat.evaluate import g1_posterior_refit, select_draws
+from sgdstat.posterior.summary import read_posterior
 from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
@@ -21,7 +20,7 @@ if fit["model"] != "sgd":
     raise ValueError(f"material {material!r}, channel {channel}: the G1 refit needs the SGD "
                      f"posterior, not {fit['model']!r}")
 ml = fit["channels"][channel]["params"]
-posterior = az.from_netcdf(snakemake.input.idata).posterior  # noqa: F821
+posterior = read_posterior(snakemake.input.idata)  # noqa: F821
 draws = select_draws(posterior, ("alpha", "p"), int(snakemake.params.g1["draws"]),  # noqa: F821
                      int(snakemake.params.seed))  # noqa: F821
 print(f"{material} {channel}: refitting G1 on {len(draws['alpha'])} draws", file=log)
