@@ -44,7 +44,9 @@ compiler works; callers then fall back to the symbolic CasADi objective
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import threading
+from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
@@ -237,6 +239,7 @@ class _Kernels:
     """The trace of one parameter space and its compiled feature map."""
 
     def __init__(self, space):
+        self.key = (space.model, space.kind, tuple(space.names))
         self.trace = tr = _Trace(space)
         self.features = simd.build_once("features", space,
                                         lambda fns: _features_source(tr, fns))
@@ -322,6 +325,22 @@ int sgdstat_objective(long long int n, const double* restrict featT,
 """
 
 
+_LAYOUT_CACHE = 3
+"""Angle layouts (features and G1 design rows) kept by :class:`_Samples`: a fit job's
+channels share the angles of its subsample, intermediate subsample and full data."""
+_LAYOUTS: OrderedDict = OrderedDict()
+_LAYOUTS_LOCK = threading.Lock()
+
+
+def _padded_rows(n_pad: int, *columns) -> np.ndarray:
+    """``(k, n_pad)`` array of the columns' dtype; the padding copies sample 0."""
+    n = columns[0].size
+    out = np.empty((len(columns), n_pad), dtype=np.result_type(*columns))
+    for r, col in enumerate(columns):
+        out[r, :n], out[r, n:] = col, col[0]
+    return out
+
+
 class _Samples:
     """A likelihood's samples laid out for the kernels: angle features, data columns
     ``(T(y), w / W, cos theta_i)``, G1 design rows and weights.
@@ -329,7 +348,8 @@ class _Samples:
     ``sample_major=False``: arrays ``(n, k)`` (one sample's values together, for the
     walker-batched kernel); ``True``: ``(k, n_pad)`` with ``n_pad`` the next multiple of
     ``simd.LANES`` and zero-weight copies of the first sample as padding (for the
-    sample-vectorised objective).
+    sample-vectorised objective). The angle-only arrays (features, design rows and
+    weights) are cached, read-only, by content of the angles (:data:`_LAYOUT_CACHE`).
 
     Raises
     ------
@@ -341,51 +361,68 @@ class _Samples:
         L = likelihood
         self.space = space = L.space
         self.kernels = _kernels(space)
-        tr = self.kernels.trace
         self.n = n = L.n
         self.total_weight = L.total_weight
         self.n_pad = n_pad = -(-n // simd.LANES) * simd.LANES
-
-        def rows_of(*columns):  # (k, n_pad) of the columns' dtype, padding copies sample 0
-            out = np.empty((len(columns), n_pad), dtype=np.result_type(*columns))
-            for r, col in enumerate(columns):
-                out[r, :n], out[r, n:] = col, col[0]
-            return out
-
-        feats = self.kernels.feature_rows(rows_of(L.theta_h, L.theta_d, L.phi_d))
-        data = rows_of(L.target, L.weight / L.total_weight, L.cos_i)
+        data = _padded_rows(n_pad, L.target, L.weight / L.total_weight, L.cos_i)
         data[1, n:] = 0.0  # with weight 0
-        cols = {"feat": feats, "data": data}
+        self.data = self._layout(data, sample_major)
+        for key, v in self._angle_layout(L, sample_major).items():
+            setattr(self, key, v)
+        if self.table is not None:
+            self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
+
+    def _layout(self, rows: np.ndarray, sample_major: bool) -> np.ndarray:
+        return np.ascontiguousarray(rows if sample_major else rows[:, :self.n].T)
+
+    def _angle_layout(self, L, sample_major: bool) -> dict:
+        """``feat``, ``rows``, ``b``, ``table``, ``n_u`` of the likelihood's angles."""
+        angles = _padded_rows(self.n_pad, L.theta_h, L.theta_d, L.phi_d)
+        key = (self.kernels.key, sample_major, self.n,
+               hashlib.sha256(memoryview(angles).cast("B")).digest())
+        with _LAYOUTS_LOCK:
+            hit = _LAYOUTS.get(key)
+            if hit is not None:
+                _LAYOUTS.move_to_end(key)
+                return hit
+        tr = self.kernels.trace
+        out = {"feat": self.kernels.feature_rows(angles)}
         if tr.ng:
             from sgdstat.models.sgd_table import get_table
 
-            self.table = get_table()
+            out["table"] = table = get_table()
+            out["n_u"] = table.n_u
             # the traced G1 calls are G1(theta_i), G1(theta_o) of the specular term; their
             # design rows come from the NumPy model's own angles, so the table's design
             # cache serves both routes
+            n = self.n
             geo = L.geometry()
-            angles = [np.asarray(a, dtype=float).reshape(-1) for a in (geo.theta_i, geo.theta_o)]
+            g1_angles = [np.asarray(a, dtype=float).reshape(-1)
+                         for a in (geo.theta_i, geo.theta_o)]
             probe = np.unique(np.linspace(0, n - 1, 16).astype(int))  # spread over the data
-            traced = np.asarray(tr.g1_args.map(probe.size)(
-                np.vstack([L.theta_h[probe], L.theta_d[probe], L.phi_d[probe]])))
-            if traced.shape[0] != len(angles) or not np.allclose(
-                    traced, [a[probe] for a in angles], rtol=0.0, atol=1e-12):
+            traced = np.asarray(tr.g1_args.map(probe.size)(angles[:, probe]))
+            if traced.shape[0] != len(g1_angles) or not np.allclose(
+                    traced, [a[probe] for a in g1_angles], rtol=0.0, atol=1e-12):
                 raise RuntimeError("the traced G1 arguments are not (theta_i, theta_o)")
             offsets = np.arange(TABLE_NNZ, dtype=np.int32)[:, None]
             rows, b = [], []
-            for theta in angles:
-                start, w = self.table.design_rows(theta)
-                rows.append(rows_of(*(start.astype(np.int32)[None, :] + offsets)))
-                b.append(rows_of(*w.T))
-            cols["rows"], cols["b"] = np.concatenate(rows), np.concatenate(b)
-            self.n_u = self.table.n_u
-            self._ia, self._ip = space.names.index("alpha"), space.names.index("p")
-        else:  # no G1 table: placeholders the kernels never read
-            self.table, self.n_u = None, 1
-            self.rows = np.zeros((TABLE_NNZ, 1), dtype=np.int32)
-            self.b = np.zeros((TABLE_NNZ, 1))
-        for key, v in cols.items():
-            setattr(self, key, np.ascontiguousarray(v if sample_major else v[:, :n].T))
+            for theta in g1_angles:
+                start, w = table.design_rows(theta)
+                rows.append(_padded_rows(self.n_pad, *(start.astype(np.int32)[None, :] + offsets)))
+                b.append(_padded_rows(self.n_pad, *w.T))
+            out["rows"], out["b"] = np.concatenate(rows), np.concatenate(b)
+        for k in ("feat", "rows", "b"):
+            if k in out:
+                out[k] = self._layout(out[k], sample_major)
+                out[k].flags.writeable = False
+        if not tr.ng:  # no G1 table: placeholders the kernels never read
+            out.update(table=None, n_u=1, rows=np.zeros((TABLE_NNZ, 1), dtype=np.int32),
+                       b=np.zeros((TABLE_NNZ, 1)))
+        with _LAYOUTS_LOCK:
+            _LAYOUTS[key] = out
+            while len(_LAYOUTS) > _LAYOUT_CACHE:
+                _LAYOUTS.popitem(last=False)
+        return out
 
 
 class CompiledObjective(_Samples):

@@ -19,6 +19,7 @@ import pytest
 
 from sgdstat.backend import CASADI, NUMPY
 from sgdstat.fit import kernel, simd
+from sgdstat.fit.batch_kernel import BatchLoglike
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import IpoptProblem, fit_channel
 from sgdstat.models.sgd_table import get_table
@@ -202,5 +203,29 @@ def test_g1_design_uses_the_numpy_angles_of_the_traced_calls(monkeypatch):
     swapped.theta_i, swapped.theta_o = geo.theta_o, geo.theta_i
     other, _ = _likelihood("sgd", "gaussian_cbrt")
     monkeypatch.setattr(other, "geometry", lambda: swapped)
+    monkeypatch.setattr(kernel, "_LAYOUTS", type(kernel._LAYOUTS)())  # no cached layout
     with pytest.raises(RuntimeError, match="theta_i, theta_o"):
         kernel.CompiledObjective(other)
+
+
+@pytest.mark.parametrize("model", ["sgd", "beckmann"])
+def test_angle_layout_is_shared_by_channels_and_equals_a_fresh_build(model, monkeypatch):
+    """Two channels of the same samples share one read-only angle layout (features, G1
+    design rows); the objective from the shared layout equals one built from scratch."""
+    truth = params_from_sgd(model, published_params("alum-bronze", "green"))
+    data = synthesize(model, truth, dims=(10, 10, 20), noise=NoiseModel(sigma=0.03), seed=4)
+    red, blue = (Likelihood(data.channel(c), model, "gaussian_cbrt") for c in (0, 2))
+    monkeypatch.setattr(kernel, "_LAYOUTS", type(kernel._LAYOUTS)())
+    first = kernel.CompiledObjective(red)
+    second = kernel.CompiledObjective(blue)
+    assert second.feat is first.feat and second.rows is first.rows
+    assert not second.feat.flags.writeable
+    assert not np.array_equal(second.data, first.data)  # the data columns are the channel's
+    y = _points(blue, truth, n=1)[0]
+    shared = second.evaluate(y)
+    monkeypatch.setattr(kernel, "_LAYOUTS", type(kernel._LAYOUTS)())
+    fresh = kernel.CompiledObjective(blue).evaluate(y)
+    for a, b in zip(shared, fresh, strict=True):
+        np.testing.assert_array_equal(a, b)
+    batch = BatchLoglike(blue)  # walker-major layout: its own cache entry
+    assert batch.feat.shape == first.feat.T[: blue.n].shape
