@@ -76,6 +76,11 @@ def measurement(wildcards):
     return f"results/data/{wildcards.material}.binary"
 
 
+def per_channel(name):
+    """The files ``results/posterior/{material}/<channel>/<name>`` of every channel."""
+    return expand(f"results/posterior/{{{{material}}}}/{{channel}}/{name}", channel=CHANNELS)
+
+
 def all_outputs():
     """Every final target of the default run."""
     targets = [

@@ -1,26 +1,31 @@
-# Refit of the shadowing approximation G1 ~ (lambda, c, k, theta0) over the SGD posterior,
+# Refit of the shadowing approximation G1 ~ (lambda, c, k, theta0) over the SGD posterior
+# (one job per material, its three channels in turn),
 # and the comparison with the published approximation on all 300 published rows.
 
 
 rule g1_refit:
     input:
-        idata="results/posterior/{material}/{channel}/idata.nc",
+        idata=expand("results/posterior/{{material}}/{channel}/idata.nc", channel=CHANNELS),
         fit=f"results/fits/{POSTERIOR_MODEL}/{{material}}.json",
     output:
-        "results/g1/{material}/{channel}.json",
+        expand("results/g1/{{material}}/{channel}.json", channel=CHANNELS),
     log:
-        "logs/g1_refit/{material}/{channel}.log",
+        "logs/g1_refit/{material}.log",
     benchmark:
-        "results/benchmarks/g1_refit/{material}/{channel}.tsv"
+        "results/benchmarks/g1_refit/{material}.tsv"
     params:
         g1=config["g1"],
-        seed=lambda wc: material_seed(config["g1"]["seed"], f"{wc.material}/{wc.channel}"),
+        channels=CHANNELS,
+        seeds=lambda wc: [
+            material_seed(config["g1"]["seed"], f"{wc.material}/{channel}")
+            for channel in CHANNELS
+        ],
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=2000,
-        runtime=20,
+        runtime=45,
     script:
         "../scripts/g1_refit.py"
 

@@ -1,4 +1,6 @@
-# emcee posterior of one material and channel, started from the maximum-likelihood fit.
+# emcee posterior of one material, its three channels in turn (one process: the imports,
+# the compiled kernels and the angle layout of the samples are shared by the channels),
+# each started from its maximum-likelihood fit.
 
 
 rule posterior:
@@ -6,25 +8,29 @@ rule posterior:
         data=measurement,
         fit=f"results/fits/{POSTERIOR_MODEL}/{{material}}.json",
     output:
-        chain="results/posterior/{material}/{channel}/chain.h5",
-        idata="results/posterior/{material}/{channel}/idata.nc",
-        summary="results/posterior/{material}/{channel}/summary.csv",
-        diagnostics="results/posterior/{material}/{channel}/diagnostics.json",
+        chain=per_channel("chain.h5"),
+        idata=per_channel("idata.nc"),
+        summary=per_channel("summary.csv"),
+        diagnostics=per_channel("diagnostics.json"),
     log:
-        "logs/posterior/{material}/{channel}.log",
+        "logs/posterior/{material}.log",
     benchmark:
-        "results/benchmarks/posterior/{material}/{channel}.tsv"
+        "results/benchmarks/posterior/{material}.tsv"
     params:
         data=config["data"],
         fit=config["fit"],
         posterior=config["posterior"],
         model=POSTERIOR_MODEL,
-        seed=lambda wc: material_seed(config["posterior"]["seed"], f"{wc.material}/{wc.channel}"),
+        channels=CHANNELS,
+        seeds=lambda wc: [
+            material_seed(config["posterior"]["seed"], f"{wc.material}/{channel}")
+            for channel in CHANNELS
+        ],
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=60,
+        runtime=120,
     script:
         "../scripts/posterior.py"

@@ -1,8 +1,11 @@
-"""Snakemake script: refit of the G1 approximation over the SGD posterior of one channel.
+"""Snakemake script: refit of the G1 approximation over the SGD posterior of each channel
+of one material.
 
-Inputs: ``input.idata`` (posterior draws), ``input.fit`` (the SGD fit JSON: the ML point).
-Params: ``g1`` (``draws``: number of posterior draws refitted), ``seed``. Output: the G1
-JSON of :func:`sgdstat.evaluate.g1_posterior_refit`.
+Inputs: ``input.idata`` (posterior draws, one file per channel in the order of
+``params.channels``), ``input.fit`` (the SGD fit JSON: the ML points). Params: ``g1``
+(``draws``: number of posterior draws refitted per channel), ``channels``, ``seeds`` (one
+per channel). Outputs: one G1 JSON per channel, of
+:func:`sgdstat.evaluate.g1_posterior_refit`.
 """
 
 import json
@@ -12,20 +15,22 @@ from sgdstat.posterior.summary import read_posterior
 from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
+params = snakemake.params  # noqa: F821
 material = snakemake.wildcards.material  # noqa: F821
-channel = snakemake.wildcards.channel  # noqa: F821
 with open(snakemake.input.fit) as fh:  # noqa: F821
     fit = json.load(fh)
 if fit["model"] != "sgd":
-    raise ValueError(f"material {material!r}, channel {channel}: the G1 refit needs the SGD "
-                     f"posterior, not {fit['model']!r}")
-ml = fit["channels"][channel]["params"]
-posterior = read_posterior(snakemake.input.idata)  # noqa: F821
-draws = select_draws(posterior, ("alpha", "p"), int(snakemake.params.g1["draws"]),  # noqa: F821
-                     int(snakemake.params.seed))  # noqa: F821
-print(f"{material} {channel}: refitting G1 on {len(draws['alpha'])} draws", file=log)
-result = g1_posterior_refit(draws["alpha"], draws["p"], alpha_ml=ml["alpha"], p_ml=ml["p"],
-                            material=material, channel=channel)
-print(f"ML point: {result['point']}", file=log)
-with open(snakemake.output[0], "w") as fh:  # noqa: F821
-    json.dump(result, fh, indent=1)
+    raise ValueError(f"material {material!r}: the G1 refit needs the SGD posterior, not "
+                     f"{fit['model']!r}")
+jobs = zip(params.channels, params.seeds, snakemake.input.idata, snakemake.output,  # noqa: F821
+           strict=True)
+for channel, seed, idata, output in jobs:
+    ml = fit["channels"][channel]["params"]
+    draws = select_draws(read_posterior(idata), ("alpha", "p"), int(params.g1["draws"]), int(seed))
+    print(f"{material} {channel}: refitting G1 on {len(draws['alpha'])} draws", file=log,
+          flush=True)
+    result = g1_posterior_refit(draws["alpha"], draws["p"], alpha_ml=ml["alpha"], p_ml=ml["p"],
+                                material=material, channel=channel)
+    print(f"{material} {channel}: ML point {result['point']}", file=log, flush=True)
+    with open(output, "w") as fh:
+        json.dump(result, fh, indent=1)

@@ -1,6 +1,10 @@
-"""Snakemake script: emcee posterior of one material and channel (chain, idata, summary)."""
+"""Snakemake script: emcee posteriors of one material, channel by channel (chain, idata,
+summary, diagnostics of each). The outputs are lists in the order of ``params.channels``,
+with one seed per channel in ``params.seeds``."""
 
 import json
+import sys
+import time
 from pathlib import Path
 
 from sgdstat.dataset import Material
@@ -9,20 +13,29 @@ from sgdstat.workflow_config import log_to_file
 
 log_to_file(snakemake.log[0])  # noqa: F821
 out = snakemake.output  # noqa: F821
+params = snakemake.params  # noqa: F821
 material = Material.from_file(snakemake.input.data, name=snakemake.wildcards.material)  # noqa: F821
 with open(snakemake.input.fit) as fh:  # noqa: F821
     fit = json.load(fh)
-chain = Path(out.chain)
-result = sample_channel(
-    material,
-    fit,
-    snakemake.wildcards.channel,  # noqa: F821
-    data=snakemake.params.data,  # noqa: F821
-    posterior=snakemake.params.posterior,  # noqa: F821
-    seed=snakemake.params.seed,  # noqa: F821
-    backend_path=chain,
-)
-result.inference_data().to_netcdf(out.idata)
-result.table.to_csv(out.summary, index_label="parameter")
-with open(out.diagnostics, "w") as fh:
-    json.dump(result.report(), fh, indent=1)
+name = material.name
+for i, (channel, seed) in enumerate(zip(params.channels, params.seeds, strict=True)):
+    print(f"{name} {channel}: sampling the {params.model} posterior", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    result = sample_channel(
+        material,
+        fit,
+        channel,
+        data=params.data,
+        posterior=params.posterior,
+        seed=seed,
+        backend_path=Path(out.chain[i]),
+    )
+    result.inference_data().to_netcdf(out.idata[i])
+    result.table.to_csv(out.summary[i], index_label="parameter")
+    with open(out.diagnostics[i], "w") as fh:
+        json.dump(result.report(), fh, indent=1)
+    diag = result.diagnostics
+    state = "converged" if diag.converged else f"NOT converged ({diag.reason})"
+    print(f"{name} {channel}: {state} after {diag.nsteps} steps, "
+          f"{time.perf_counter() - t0:.1f} s",
+          file=sys.stderr, flush=True)

@@ -18,9 +18,9 @@ set-resources:
   fit:
     mem_mb: 4000
     runtime: 30
-  posterior:
+  posterior:               # one job per material, its three channels in turn
     mem_mb: 4000
-    runtime: 90
+    runtime: 240
   render:
     mem_mb: 3000
     runtime: 30
