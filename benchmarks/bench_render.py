@@ -4,9 +4,11 @@ Target (tracker issue 8): the measured-data, SGD, Beckmann and GGX renders of on
 at 256 x 256 with 64 samples per pixel take at most 30 s together on one core. The baseline
 measured in the same run is the deterministic point-light render of the data at the same
 resolution, and the script prints every time and its ratio to that baseline, so runs on
-loaded or different machines stay comparable; it reports wall-clock and CPU (process)
-time, and the target applies to the CPU time of the four renders (what one dedicated core
-takes; the wall time is longer when other jobs share the core).
+loaded or different machines stay comparable: each render alone with its own proposal,
+their total, and the four rendered from one set of samples (``shared``, as the workflow
+renders them). It reports wall-clock and CPU (process) time, and the target applies to
+the CPU time of the shared render (what one dedicated core takes; the wall time is longer
+when other jobs share the core).
 
 Usage::
 
@@ -35,7 +37,13 @@ from sgdstat.models.cook_torrance import brdf
 from sgdstat.reference import published_params
 from sgdstat.render.lighting import PointLight, SkyEnvironment
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import Material, SeedProposal, analytic_material, render_sphere
+from sgdstat.render.sphere import (
+    Material,
+    SeedProposal,
+    analytic_material,
+    render_sphere,
+    render_spheres,
+)
 
 __all__ = ["TARGET_S", "benchmark_fits", "tabulate", "run", "main"]
 
@@ -86,8 +94,11 @@ def run(values, fits, *, resolution=256, spp=64, repeat=1, seed=0):
     dict
         ``(wall, cpu)`` seconds of ``baseline_point_light`` and of each render, their
         ``total``, the ``ratio`` of the total to the baseline (wall and CPU) and
-        ``target_s``. CPU (process) time is what one dedicated core would take when the
-        machine is shared; the target applies to it.
+        ``target_s``, and ``shared``: the four rendered by one
+        :func:`~sgdstat.render.sphere.render_spheres` call from the data render's proposal,
+        as :func:`~sgdstat.render.compare.render_comparison` does. CPU (process) time is
+        what one dedicated core would take when the machine is shared; the target applies
+        to the shared time.
     """
     table = MerlTable(values)
     data = Material(table, SeedProposal(*fits["sgd"], defensive=0.5), "data")
@@ -103,6 +114,12 @@ def run(values, fits, *, resolution=256, spp=64, repeat=1, seed=0):
         )
     out["total"] = tuple(sum(out[k][i] for k in materials) for i in range(2))
     out["ratio"] = tuple(out["total"][i] / out["baseline_point_light"][i] for i in range(2))
+    brdfs = {label: mat.evaluate for label, mat in materials.items()}
+    out["shared"] = _timed(
+        lambda: render_spheres(brdfs, data.proposal, sky, resolution=resolution, spp=spp,
+                               seed=seed),
+        repeat,
+    )
     out["target_s"] = TARGET_S
     return out
 
@@ -133,8 +150,12 @@ def main(argv=None):
         print(f"  {k:>9}  {res[k][0]:8.2f} {res[k][1]:8.2f} {res[k][1] / base[1]:17.1f}")
     total = res["total"]
     print(f"  {'total':>9}  {total[0]:8.2f} {total[1]:8.2f} {res['ratio'][1]:17.1f}")
-    verdict = "met" if total[1] <= TARGET_S else "NOT met"
-    print(f"  target {TARGET_S:.0f} s on one core (cpu): {verdict}")
+    shared = res["shared"]
+    print(f"  {'shared':>9}  {shared[0]:8.2f} {shared[1]:8.2f} {shared[1] / base[1]:17.1f}"
+          f"   (the four from the data's samples, as render_comparison does: "
+          f"{total[1] / shared[1]:.2f}x faster than the total)")
+    verdict = "met" if shared[1] <= TARGET_S else "NOT met"
+    print(f"  target {TARGET_S:.0f} s on one core (cpu, shared): {verdict}")
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ from sgdstat.render.sphere import (
     SphereView,
     analytic_material,
     render_sphere,
+    render_spheres,
 )
 
 __all__ = [
@@ -61,6 +62,7 @@ __all__ = [
     "reinhard_exposure",
     "render_comparison",
     "render_sphere",
+    "render_spheres",
     "rgb_to_lab",
     "save_heatmap",
     "save_image",

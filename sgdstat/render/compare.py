@@ -28,7 +28,7 @@ from sgdstat.models.distributions import get_distribution
 from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display
 from sgdstat.render.lighting import make_lighting
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import Material, SeedProposal, analytic_material, render_sphere
+from sgdstat.render.sphere import AnalyticBRDF, SeedProposal, render_spheres
 
 __all__ = [
     "CHANNEL_NAMES",
@@ -344,7 +344,13 @@ def render_comparison(
     defensive=0.5,
     operator="reinhard",
 ):
-    """Render the measured data and every fit, and compare them.
+    """Render the measured data and every fit with the same sampled directions, and
+    compare them.
+
+    All renders share one proposal, the data render's (the seed importance sampling of
+    the ``proposal`` fit, made defensive), and its samples
+    (:func:`sgdstat.render.sphere.render_spheres`): a fit equal to the data renders
+    identically, and the Delta E of a fit carries little Monte Carlo noise.
 
     Parameters
     ----------
@@ -357,13 +363,12 @@ def render_comparison(
         ``"sky"``, ``"point"`` (:func:`sgdstat.render.lighting.make_lighting`) or a
         :class:`SkyEnvironment` / :class:`PointLight`.
     resolution, spp, seed : int, optional
-        Passed to :func:`sgdstat.render.sphere.render_sphere` for every render (so the
-        renders share their uniforms).
+        Passed to :func:`sgdstat.render.sphere.render_spheres`.
     proposal : str, optional
-        Label of the fit whose seed importance sampling drives the data render (default
+        Label of the fit whose seed importance sampling drives every render (default
         ``"sgd"``; without it the first SGD fit, else the first fit).
     defensive : float, optional
-        Defensive fraction of the data render's proposal (see
+        Defensive fraction of the shared proposal (see
         :class:`~sgdstat.render.sphere.SeedProposal`; default 0.5).
     operator : {"reinhard", "clip"}, optional
         Tone-mapping operator.
@@ -384,13 +389,11 @@ def render_comparison(
     light = make_lighting(lighting) if isinstance(lighting, str) else lighting
     kw = dict(resolution=resolution, spp=spp, seed=seed)
     model, params = _proposal_fit(fits, proposal)
-    data = Material(
-        MerlTable(measured), SeedProposal(model, params, defensive=defensive), DATA_LABEL
+    brdfs = {DATA_LABEL: MerlTable(measured)}
+    brdfs.update({label: AnalyticBRDF(m, p) for label, (m, p) in fits.items()})
+    renders, mask = render_spheres(
+        brdfs, SeedProposal(model, params, defensive=defensive), light, **kw
     )
-    renders = {}
-    renders[DATA_LABEL], mask = render_sphere(data, light, **kw)
-    for label, (model, params) in fits.items():
-        renders[label] = render_sphere(analytic_material(model, params, label), light, **kw)[0]
     display, maps, rows, exposure = compare_renders(renders, DATA_LABEL, mask, operator=operator)
     return Comparison(renders, display, maps, rows, exposure, mask)
 

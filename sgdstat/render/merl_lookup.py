@@ -161,6 +161,9 @@ class MerlTable:
         f : ndarray, shape (..., 3)
             BRDF in 1/sr; 0 below the horizon and where no neighbouring bin is valid.
         """
-        above, theta_h, theta_d, phi_d = half_diff_above(wi, wo)
+        return self.at_angles(*half_diff_above(wi, wo))
+
+    def at_angles(self, above, theta_h, theta_d, phi_d):
+        """:meth:`__call__` from the angles of :func:`~sgdstat.geometry.half_diff_above`."""
         f, _ = self.lookup(theta_h, theta_d, phi_d)
         return np.where(above[..., None], f, 0.0)

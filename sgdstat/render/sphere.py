@@ -32,16 +32,15 @@ use well):
 
 Both are unbiased for any proposal that covers the hemisphere, so the proposal changes
 the variance only. The proposal of an analytic material is the seed's importance
-sampling (Bagher et al. 2012 supplemental, via :mod:`sgdstat.models.sampling`); the
-measured data use the same proposal built from the SGD fit, made defensive
-(:class:`SeedProposal` with ``defensive=0.5``, see
-:func:`sgdstat.render.compare.render_comparison`). One proposal serves the three
-channels of a render (see :class:`SeedProposal`).
+sampling (Bagher et al. 2012 supplemental, via :mod:`sgdstat.models.sampling`). One
+proposal serves the three channels of a render (see :class:`SeedProposal`), and
+:func:`render_spheres` renders several BRDFs from one proposal's samples: a comparison
+(:func:`sgdstat.render.compare.render_comparison`) renders the data and every fit from
+the SGD fit's proposal made defensive (``defensive=0.5``), so their Monte Carlo errors
+are correlated and their differences carry little noise.
 
 Random numbers come from ``numpy.random.default_rng([seed, chunk])`` per chunk of
-``CHUNK_PIXELS`` pixels, so a render is a deterministic function of its seed, and renders
-that share a seed share their uniforms (common random numbers), which makes their
-per-pixel noise correlated and their differences less noisy.
+``CHUNK_PIXELS`` pixels, so a render is a deterministic function of its seed.
 """
 
 from __future__ import annotations
@@ -66,6 +65,7 @@ __all__ = [
     "AnalyticBRDF",
     "analytic_material",
     "render_sphere",
+    "render_spheres",
 ]
 
 CHUNK_PIXELS = 2048
@@ -326,7 +326,10 @@ class AnalyticBRDF:
 
     def __call__(self, wi, wo):
         """BRDF in 1/sr, shape (..., 3), of unit local direction pairs (shape (..., 3))."""
-        above, theta_h, theta_d, phi_d = half_diff_above(wi, wo)
+        return self.at_angles(*half_diff_above(wi, wo))
+
+    def at_angles(self, above, theta_h, theta_d, phi_d):
+        """BRDF in 1/sr, shape (..., 3), from :func:`~sgdstat.geometry.half_diff_above`."""
         f = brdf(
             self.model, self._stacked, theta_h[..., None], theta_d[..., None], phi_d[..., None]
         )
@@ -355,53 +358,139 @@ def analytic_material(
     return Material(AnalyticBRDF(model, params), SeedProposal(model, params), name or model)
 
 
-def _shade_point(material, light, view, sel):
+def _evaluate_all(brdfs, wi, wo):
+    """``{label: f(wi, wo)}``; BRDFs with ``at_angles`` share one
+    :func:`~sgdstat.geometry.half_diff_above` of the direction pairs."""
+    angles = None
+    out = {}
+    for label, f in brdfs.items():
+        at_angles = getattr(f, "at_angles", None)
+        if at_angles is None:
+            out[label] = f(wi, wo)
+            continue
+        if angles is None:
+            angles = half_diff_above(wi, wo)
+        out[label] = at_angles(*angles)
+    return out
+
+
+def _shade_point(brdfs, light, view, sel):
     wl = view.to_local(np.broadcast_to(light.unit_direction, (len(view.normals[sel]), 3)), sel)
     wo = view.view_local[sel]
-    cos_l = np.maximum(wl[..., 2], 0.0)
-    return material.evaluate(wl, wo) * (light.irradiance_rgb * cos_l[..., None])
+    e_cos = light.irradiance_rgb * np.maximum(wl[..., 2], 0.0)[..., None]
+    return {k: f * e_cos for k, f in _evaluate_all(brdfs, wl, wo).items()}
 
 
-def _shade_sky(material, env, view, sel, spp, sun_spp, rng):
+def _shade_sky(brdfs, proposal, env, view, sel, spp, sun_spp, rng):
     wo = view.view_local[sel][:, None, :]
     n_pix = wo.shape[0]
     u = rng.random((n_pix, spp, 3))
     u_sun = rng.random((n_pix, sun_spp, 2))
-    # BRDF-proposal samples: sky by plain importance sampling, sun by the power heuristic
-    wi_b = material.proposal.sample(wo, u)
-    p_b = material.proposal.pdf(wi_b, wo)
+    # proposal samples: sky by plain importance sampling, sun by the power heuristic
+    wi_b = proposal.sample(wo, u)
+    p_b = proposal.pdf(wi_b, wo)
     ww_b = view.to_world(wi_b, sel)
     cos_b = np.maximum(wi_b[..., 2], 0.0)
     ok_b = (cos_b > 0) & (p_b > 0)
-    f_cos = material.evaluate(wi_b, wo) * np.where(ok_b, cos_b, 0.0)[..., None]
-    sky = f_cos * env.sky_radiance(ww_b) / np.where(ok_b, p_b, 1.0)[..., None]
+    sky_w = (np.where(ok_b, cos_b, 0.0) / np.where(ok_b, p_b, 1.0))[..., None] * env.sky_radiance(
+        ww_b
+    )
     in_sun = env.in_sun(ww_b) & ok_b
-    out = sky.mean(axis=1)
     if np.any(in_sun):
         nb = spp * p_b[in_sun]
-        mis = nb / (nb * nb + (sun_spp * env.sun_pdf(ww_b[in_sun])) ** 2)
-        hits = np.zeros(f_cos.shape)
-        hits[in_sun] = f_cos[in_sun] * (env.sun_radiance * mis[:, None])
-        out = out + hits.sum(axis=1)
+        sun_w = (cos_b[in_sun] * nb / (nb * nb + (sun_spp * env.sun_pdf(ww_b[in_sun])) ** 2))
+        sun_w = sun_w[:, None] * env.sun_radiance
     # sun-disc samples, only for pixels whose tangent plane the disc reaches
     vis = view.normals[sel] @ env.sun_unit_direction > -np.sin(env.sun_radius)
-    if sun_spp > 0 and np.any(vis):
+    disc = sun_spp > 0 and np.any(vis)
+    if disc:
         idx = np.flatnonzero(vis)
         ww_s, p_s = env.sample_sun(u_sun[idx, :, 0], u_sun[idx, :, 1])
-        sub = np.arange(sel.start, sel.stop)[idx]
-        wi_s = view.to_local(ww_s, sub)
+        wi_s = view.to_local(ww_s, np.arange(sel.start, sel.stop)[idx])
         wo_s = wo[idx]
         cos_s = np.maximum(wi_s[..., 2], 0.0)
         ok_s = cos_s > 0
-        p_bs = np.where(
-            ok_s, material.proposal.pdf(np.where(ok_s[..., None], wi_s, wo_s), wo_s), 0.0
-        )
+        p_bs = np.where(ok_s, proposal.pdf(np.where(ok_s[..., None], wi_s, wo_s), wo_s), 0.0)
         ns = sun_spp * p_s
-        f_s = (
-            material.evaluate(wi_s, wo_s) * (cos_s * ns / ((spp * p_bs) ** 2 + ns * ns))[..., None]
-        )
-        out[idx] += np.sum(f_s, axis=1) * env.sun_radiance
+        disc_w = (cos_s * ns / ((spp * p_bs) ** 2 + ns * ns))[..., None]
+        f_disc = _evaluate_all(brdfs, wi_s, wo_s)
+    out = {}
+    for label, f in _evaluate_all(brdfs, wi_b, wo).items():
+        shaded = (f * sky_w).mean(axis=1)
+        if np.any(in_sun):
+            hits = np.zeros(f.shape)
+            hits[in_sun] = f[in_sun] * sun_w
+            shaded += hits.sum(axis=1)
+        if disc:
+            shaded[idx] += np.sum(f_disc[label] * disc_w, axis=1) * env.sun_radiance
+        out[label] = shaded
     return out
+
+
+def render_spheres(
+    brdfs: Mapping[str, Callable],
+    proposal,
+    lighting,
+    *,
+    resolution: int = 256,
+    spp: int = 64,
+    sun_spp=None,
+    seed: int = 0,
+):
+    """Render several BRDFs on the unit sphere with the same sampled directions.
+
+    Every BRDF is estimated from the same proposal samples and sun-disc samples (the
+    direction sampling, densities, sky radiance and MIS weights are computed once), so the
+    renders' Monte Carlo errors are strongly correlated and their differences carry
+    little noise; each render alone is unbiased, as with :func:`render_sphere`.
+
+    Parameters
+    ----------
+    brdfs : mapping of str to callable
+        Label to ``evaluate(wi, wo)`` (see :class:`Material`). Objects that also have
+        ``at_angles(above, theta_h, theta_d, phi_d)`` (:class:`AnalyticBRDF`,
+        :class:`~sgdstat.render.merl_lookup.MerlTable`) share one computation of the
+        Rusinkiewicz angles.
+    proposal : object
+        Importance-sampling proposal (``sample``, ``pdf``; e.g. :class:`SeedProposal`).
+    lighting, resolution, spp, sun_spp, seed
+        As in :func:`render_sphere`.
+
+    Returns
+    -------
+    images : dict of str to ndarray, shape (resolution, resolution, 3)
+        Linear RGB radiance per label, 0 off the sphere.
+    mask : ndarray of bool, shape (resolution, resolution)
+
+    Raises
+    ------
+    TypeError
+        For an unknown lighting type.
+    ValueError
+        If ``brdfs`` is empty, ``spp < 1`` or ``sun_spp < 0``.
+    """
+    if not brdfs:
+        raise ValueError("need at least one BRDF to render")
+    if spp < 1:
+        raise ValueError(f"spp must be at least 1, got {spp!r}")
+    sun_spp = max(1, spp // 8) if sun_spp is None else int(sun_spp)
+    if sun_spp < 0:
+        raise ValueError(f"sun_spp must be non-negative, got {sun_spp!r}")
+    if not isinstance(lighting, PointLight | SkyEnvironment):
+        raise TypeError(f"unknown lighting {type(lighting).__name__}")
+    view = SphereView(resolution)
+    n_pix = len(view.normals)
+    out = {label: np.empty((n_pix, 3)) for label in brdfs}
+    for chunk, start in enumerate(range(0, n_pix, CHUNK_PIXELS)):
+        sel = slice(start, min(start + CHUNK_PIXELS, n_pix))
+        if isinstance(lighting, PointLight):
+            shaded = _shade_point(brdfs, lighting, view, sel)
+        else:
+            rng = np.random.default_rng([seed, chunk])
+            shaded = _shade_sky(brdfs, proposal, lighting, view, sel, spp, sun_spp, rng)
+        for label, values in shaded.items():
+            out[label][sel] = values
+    return {label: view.image(v) for label, v in out.items()}, view.mask
 
 
 def render_sphere(
@@ -445,21 +534,8 @@ def render_sphere(
     ValueError
         If ``spp < 1`` or ``sun_spp < 0``.
     """
-    if spp < 1:
-        raise ValueError(f"spp must be at least 1, got {spp!r}")
-    sun_spp = max(1, spp // 8) if sun_spp is None else int(sun_spp)
-    if sun_spp < 0:
-        raise ValueError(f"sun_spp must be non-negative, got {sun_spp!r}")
-    view = SphereView(resolution)
-    n_pix = len(view.normals)
-    out = np.empty((n_pix, 3))
-    for chunk, start in enumerate(range(0, n_pix, CHUNK_PIXELS)):
-        sel = slice(start, min(start + CHUNK_PIXELS, n_pix))
-        if isinstance(lighting, PointLight):
-            out[sel] = _shade_point(material, lighting, view, sel)
-        elif isinstance(lighting, SkyEnvironment):
-            rng = np.random.default_rng([seed, chunk])
-            out[sel] = _shade_sky(material, lighting, view, sel, spp, sun_spp, rng)
-        else:
-            raise TypeError(f"unknown lighting {type(lighting).__name__}")
-    return view.image(out), view.mask
+    images, mask = render_spheres(
+        {"": material.evaluate}, material.proposal, lighting, resolution=resolution, spp=spp,
+        sun_spp=sun_spp, seed=seed,
+    )
+    return images[""], mask

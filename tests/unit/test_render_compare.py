@@ -134,11 +134,15 @@ def test_point_light_comparison_of_a_tabulated_model_is_close_to_zero(tmp_path):
     assert mpimg.imread(tmp_path / "img" / "ggx.png").shape[:2] == (48, 48)
 
 
-def test_sky_comparison_of_a_model_with_itself_is_only_noise():
+def test_sky_comparison_of_a_model_with_its_table_shares_the_samples():
+    """The data and the fit are estimated from the same directions, so only the table's
+    interpolation separates them: mean Delta E about 0.05 at 32 spp (with a proposal per
+    render, as before the shared samples, Monte Carlo noise gave about 0.42)."""
     table = _tabulate("ggx", GGX)
-    comp = render_comparison(table, {"ggx": ("ggx", GGX)}, resolution=24, spp=32, seed=3)
-    assert comp.renders[DATA_LABEL].shape == (24, 24, 3)
-    assert comp.rows[0]["mean_delta_e"] < 2.0
+    for seed in (3, 4):
+        comp = render_comparison(table, {"ggx": ("ggx", GGX)}, resolution=24, spp=32, seed=seed)
+        assert comp.renders[DATA_LABEL].shape == (24, 24, 3)
+        assert comp.rows[0]["mean_delta_e"] < 0.15
 
 
 def test_render_comparison_argument_errors():

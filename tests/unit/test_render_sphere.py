@@ -14,6 +14,7 @@ from sgdstat.render.sphere import (
     SphereView,
     analytic_material,
     render_sphere,
+    render_spheres,
 )
 
 RHO_D = (0.6, 0.4, 0.2)
@@ -237,12 +238,21 @@ def test_lambertian_error_falls_as_inverse_square_root_of_samples():
     assert abs(slope + 0.5) < 0.15, (slope, rms)
 
 
-def test_glossy_sky_render_matches_quadrature_at_a_few_pixels():
+# the fit's own seed proposal, and a foreign one as render_comparison shares between the
+# data and every fit: another model's lobe, twice as rough, made defensive
+FOREIGN = SeedProposal("sgd", [dict(p, p=0.8, alpha=0.5) for p in GLOSSY], defensive=0.5)
+
+
+@pytest.mark.parametrize("proposal", ["own", "foreign"])
+def test_glossy_sky_render_matches_quadrature_at_a_few_pixels(proposal):
     env = SkyEnvironment()
     res = 10
     view = SphereView(res)
     f_eval = AnalyticBRDF("ggx", GLOSSY)
-    est = _repeats(analytic_material("ggx", GLOSSY), env, res, 128, range(32))[:, view.mask]
+    material = analytic_material("ggx", GLOSSY)
+    if proposal == "foreign":
+        material = Material(f_eval, FOREIGN)
+    est = _repeats(material, env, res, 128, range(32))[:, view.mask]
     # pixels: the sun's highlight, facing the sun, the bottom edge, facing away from the sun
     s = normalize(env.sun_direction)
     n = view.normals
@@ -313,3 +323,23 @@ def test_render_argument_errors():
         AnalyticBRDF("ggx", [dict(p, F0=np.nan) for p in GLOSSY])
     with pytest.raises(ValueError):
         render_sphere(material, SkyEnvironment(), resolution=8, sun_spp=-1)
+
+
+def test_render_spheres_share_samples_and_angles():
+    """One call renders each BRDF as its own render_sphere call with the same proposal
+    would; a plain callable and an at_angles object of the same BRDF agree."""
+    env = SkyEnvironment()
+    glossy, other = AnalyticBRDF("ggx", GLOSSY), AnalyticBRDF("ggx", LAMBERT)
+    brdfs = {"glossy": glossy, "plain": lambda wi, wo: glossy(wi, wo), "other": other}
+    images, mask = render_spheres(brdfs, FOREIGN, env, resolution=16, spp=8, seed=2)
+    np.testing.assert_array_equal(images["glossy"], images["plain"])
+    for label, f in (("glossy", glossy), ("other", other)):
+        alone, mask_alone = render_sphere(Material(f, FOREIGN), env, resolution=16, spp=8, seed=2)
+        np.testing.assert_allclose(images[label], alone, rtol=1e-12, atol=0)
+        np.testing.assert_array_equal(mask, mask_alone)
+    point, _ = render_spheres(brdfs, FOREIGN, PointLight(), resolution=16)
+    np.testing.assert_allclose(
+        point["other"], render_sphere(Material(other, FOREIGN), PointLight(), resolution=16)[0]
+    )
+    with pytest.raises(ValueError, match="at least one"):
+        render_spheres({}, FOREIGN, env)
