@@ -385,7 +385,11 @@ def _chunked_hdf_backend(path):
     """emcee ``HDFBackend`` that buffers steps in memory and writes them on ``flush()``.
 
     emcee's backend opens the file on every step (about 10 ms each here); this one
-    writes one chunk per file opening. The file layout is emcee's, readable with
+    writes one chunk per file opening. emcee's per-step check of the state reads the
+    ensemble's shape, blob flag and iteration, each by opening the file (about 1.4 ms per
+    step together, as much as the rest of a step); the first two are constant between
+    resets, so they are read once and kept, and the blob check needs no iteration because
+    these chains never carry blobs. The file layout is emcee's, readable with
     ``emcee.backends.HDFBackend(path, name="mcmc", read_only=True)``; an interruption
     loses at most the unflushed steps, and the stored generator state always belongs to
     the last stored step, so resuming stays exact.
@@ -396,6 +400,29 @@ def _chunked_hdf_backend(path):
         def __init__(self, filename):
             super().__init__(filename, name="mcmc")
             self._buffer = []
+            self._meta = None  # (nwalkers, ndim, has_blobs) as stored
+
+        def reset(self, nwalkers, ndim):
+            super().reset(nwalkers, ndim)
+            self._meta = None
+
+        def _stored_meta(self):
+            if self._meta is None:
+                with self.open() as f:
+                    attrs = f[self.name].attrs
+                    self._meta = (attrs["nwalkers"], attrs["ndim"], attrs["has_blobs"])
+            return self._meta
+
+        @property
+        def shape(self):
+            return self._stored_meta()[:2]
+
+        def has_blobs(self):
+            return self._stored_meta()[2]
+
+        def _check_blobs(self, blobs):  # emcee's reads the file's iteration at every step
+            if blobs is not None or self.has_blobs():
+                raise ValueError("sgdstat's chains carry no blobs")
 
         def save_step(self, state, accepted):
             self._check(state, accepted)

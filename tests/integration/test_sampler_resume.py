@@ -57,3 +57,29 @@ def test_in_memory_and_hdf5_runs_agree(tmp_path):
         target, init, ("a", "b"), seed=3, config=cfg, backend_path=tmp_path / "c.h5"
     )
     np.testing.assert_array_equal(mem.chain, disk.chain)
+
+
+def test_hdf5_file_is_opened_per_chunk_not_per_step(tmp_path, monkeypatch):
+    """The backend opens the file a bounded number of times per chunk of steps: emcee's
+    per-step state check reads the ensemble's shape and blob flag from memory."""
+    import emcee
+
+    opened = {"n": 0}
+    original = emcee.backends.HDFBackend.open
+
+    def counting_open(self, mode="r"):
+        opened["n"] += 1
+        return original(self, mode)
+
+    monkeypatch.setattr(emcee.backends.HDFBackend, "open", counting_open)
+    init = np.random.default_rng(5).standard_normal((16, 2))
+    runs = {}
+    for steps in (200, 400):  # the difference is the cost of two more chunks of 100 steps
+        opened["n"] = 0
+        cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=steps, progress=False)
+        runs[steps] = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg,
+                                   backend_path=tmp_path / f"c{steps}.h5")
+        runs[steps] = (runs[steps], opened["n"])
+    per_chunk = (runs[400][1] - runs[200][1]) / 2
+    assert per_chunk <= 10, f"{per_chunk} file openings per chunk of 100 steps"
+    np.testing.assert_array_equal(runs[400][0].chain[:200], runs[200][0].chain)
