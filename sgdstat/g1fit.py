@@ -87,6 +87,7 @@ __all__ = [
     "theta_grid",
     "fit_g1_curve",
     "fit_g1",
+    "exact_g1_draws",
     "propagate",
     "compare_with_published",
     "comparison_stats",
@@ -531,6 +532,85 @@ def _exact_g1(theta, alpha, p):
     return sgd_G1(theta, alpha, p)
 
 
+_INTERP_NODES = 7
+"""Chebyshev-Lobatto nodes per axis of the interpolated exact G1 of many draws."""
+_INTERP_CHECKS = 8
+"""Draws at which the interpolated exact G1 is checked against the quadrature."""
+_INTERP_TOL = 1e-10
+"""Largest accepted ``|G1|`` error of the interpolation at the checked draws (the exact
+G1's own error is about 1e-14; fitted approximations miss it by 1e-4 to 1e-2)."""
+
+
+def _lobatto(lo: float, hi: float, n: int):
+    """Chebyshev-Lobatto nodes on ``[lo, hi]`` and their barycentric weights."""
+    j = np.arange(n)
+    nodes = 0.5 * (lo + hi) - 0.5 * (hi - lo) * np.cos(np.pi * j / (n - 1))
+    weights = (-1.0) ** j * np.where((j == 0) | (j == n - 1), 0.5, 1.0)
+    return nodes, weights
+
+
+def _barycentric(x, nodes, weights):
+    """Lagrange basis of ``nodes`` at the points ``x``, shape (x.size, nodes.size)."""
+    d = x[:, None] - nodes[None, :]
+    hit = d == 0.0
+    d = np.where(hit, 1.0, d)
+    basis = weights / d
+    basis /= basis.sum(axis=1, keepdims=True)
+    rows = hit.any(axis=1)
+    basis[rows] = hit[rows].astype(float)  # a point on a node takes that node's value
+    return basis
+
+
+def exact_g1_draws(theta, alpha, p) -> np.ndarray:
+    """Exact SGD ``G1(theta)`` for many draws of ``(alpha, p)``, shape (n, theta.size).
+
+    Posterior draws fill a small box of ``(ln alpha, p)``, over which ``G1`` is smooth: it
+    is interpolated (tensor Chebyshev-Lobatto, :data:`_INTERP_NODES` per axis, one node
+    on an axis of zero width) from exact curves at the nodes. The interpolation is
+    checked against the quadrature at :data:`_INTERP_CHECKS` draws spread over the box;
+    if it misses any by more than :data:`_INTERP_TOL` every draw is computed exactly. The
+    checked draws keep their exact curves.
+
+    Parameters
+    ----------
+    theta : array_like, shape (m,)
+        Angles, radians.
+    alpha, p : array_like, shape (n,)
+        Draws (``alpha > 0``, ``p >= 0``).
+
+    Returns
+    -------
+    ndarray, shape (n, m)
+    """
+    theta = np.asarray(theta, dtype=float)
+    alpha, p = np.asarray(alpha, dtype=float), np.asarray(p, dtype=float)
+    x = np.stack([np.log(alpha), p])
+    axes = []
+    for v in x:
+        lo, hi = float(v.min()), float(v.max())
+        axes.append(_lobatto(lo, hi, _INTERP_NODES) if hi > lo else (np.array([lo]), None))
+    n_grid = axes[0][0].size * axes[1][0].size
+    if alpha.size <= n_grid + _INTERP_CHECKS:
+        return _exact_g1(theta[None, :], alpha[:, None], p[:, None])
+    la, pp = np.meshgrid(axes[0][0], axes[1][0], indexing="ij")
+    grid = _exact_g1(theta[None, :], np.exp(la).reshape(-1, 1), pp.reshape(-1, 1))
+    grid = grid.reshape(la.shape + (theta.size,))
+    bases = [np.ones((alpha.size, 1)) if w is None else _barycentric(v, nodes, w)
+             for v, (nodes, w) in zip(x, axes, strict=True)]
+    out = np.einsum("ia,ib,abt->it", bases[0], bases[1], grid)
+    # checks: the draws at the extremes of each coordinate, then spread by rank
+    order = np.argsort(x[0] + 1e-3 * x[1])
+    picks = np.unique(np.concatenate([
+        [np.argmin(x[0]), np.argmax(x[0]), np.argmin(x[1]), np.argmax(x[1])],
+        order[np.linspace(0, alpha.size - 1, _INTERP_CHECKS - 4).astype(int)],
+    ]))
+    exact = _exact_g1(theta[None, :], alpha[picks, None], p[picks, None])
+    if not np.max(np.abs(out[picks] - exact)) <= _INTERP_TOL:
+        return _exact_g1(theta[None, :], alpha[:, None], p[:, None])
+    out[picks] = exact
+    return out
+
+
 def fit_g1(alpha: float, p: float, *, theta=None, n_polish: int = 3,
            start: G1Fit | None = None) -> G1Fit:
     """Fit the G1 approximation to the exact SGD ``G1(theta; alpha, p)``.
@@ -566,7 +646,9 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
     is fitted after a multi-start fit at the median itself; every other draw, in order of
     distance from the median, is warm-started from the nearest draw already fitted. A
     draw whose max error exceeds 1.25 times that of its warm start is refitted from the
-    full design and the better result kept.
+    full design and the better result kept. The exact curves come from
+    :func:`exact_g1_draws` (interpolated over the draws' box when that is checked to
+    1e-10).
 
     Parameters
     ----------
@@ -605,7 +687,7 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
 
     reference = fit_g1(float(np.median(alpha)), float(np.median(p)), theta=theta,
                        n_polish=n_polish)
-    targets = _exact_g1(theta[None, :], alpha[:, None], p[:, None])
+    targets = exact_g1_draws(theta, alpha, p)
     x = np.stack([np.log(alpha), p], axis=-1)
     spread = x.std(axis=0)
     x = (x - np.median(x, axis=0)) / np.where(spread > 0, spread, 1.0)

@@ -241,6 +241,37 @@ def test_propagation_band_tracks_the_exact_band(tight_cloud):
                                                                   + 1e-12)
 
 
+@pytest.mark.parametrize("spread", ["tight", "p_on_its_bound", "alpha_fixed"])
+def test_interpolated_exact_g1_matches_the_quadrature_of_every_draw(spread, monkeypatch):
+    """Over a posterior-sized box the interpolation equals the per-draw quadrature to
+    1e-12 (it evaluates about 60 exact curves for 400 draws)."""
+    rng = np.random.default_rng(7)
+    alpha = 0.05 * np.exp(0.03 * rng.standard_normal(400))
+    p = 0.6 + 0.02 * rng.standard_normal(400)
+    if spread == "p_on_its_bound":
+        p = np.abs(0.002 * rng.standard_normal(400))
+    elif spread == "alpha_fixed":
+        alpha = np.full(400, 0.05)
+    theta = g1fit.theta_grid(129, 128)
+    calls = []
+    original = g1fit._exact_g1
+    monkeypatch.setattr(g1fit, "_exact_g1", lambda t, a, q: calls.append(np.size(a))
+                        or original(t, a, q))
+    got = g1fit.exact_g1_draws(theta, alpha, p)
+    assert sum(calls) <= 7 * 7 + 8
+    exact = sgdstat.sgd_G1(theta[None, :], alpha[:, None], p[:, None])
+    np.testing.assert_allclose(got, exact, rtol=0, atol=1e-12)
+
+
+def test_interpolated_exact_g1_falls_back_to_the_quadrature_over_a_wide_box():
+    rng = np.random.default_rng(8)
+    alpha = np.exp(rng.uniform(np.log(0.003), np.log(1.0), 200))
+    p = rng.uniform(0.0, 2.5, 200)
+    theta = g1fit.theta_grid(65, 64)
+    exact = sgdstat.sgd_G1(theta[None, :], alpha[:, None], p[:, None])
+    np.testing.assert_array_equal(g1fit.exact_g1_draws(theta, alpha, p), exact)
+
+
 def test_propagation_rejects_bad_draws():
     with pytest.raises(ValueError, match="same length"):
         g1fit.propagate([0.01, 0.02], [0.4])
