@@ -55,6 +55,8 @@ def _materials():
 MATERIALS = _materials()
 FIT_MODELS = config["fit"]["models"]
 POSTERIOR_MODEL = config["posterior"]["model"]
+# models the fit rule fits: those compared in the tables, and the posterior's start
+FITTED_MODELS = list(dict.fromkeys([*FIT_MODELS, POSTERIOR_MODEL]))
 
 
 wildcard_constraints:

@@ -1,4 +1,5 @@
-# Maximum-likelihood fits of every model to every material (three channels per job).
+# Maximum-likelihood fits of every model to every material: one job per material, its
+# models and channels in turn (one process: imports, data and sample geometry shared).
 
 
 rule fit:
@@ -6,19 +7,20 @@ rule fit:
         data=measurement,
         summary="results/data/{material}.summary.json",
     output:
-        "results/fits/{model}/{material}.json",
+        expand("results/fits/{model}/{{material}}.json", model=FITTED_MODELS),
     log:
-        "logs/fit/{model}/{material}.log",
+        "logs/fit/{material}.log",
     benchmark:
-        "results/benchmarks/fit/{model}/{material}.tsv"
+        "results/benchmarks/fit/{material}.tsv"
     params:
         data=config["data"],
         fit=config["fit"],
+        models=FITTED_MODELS,
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=4000,
-        runtime=30,
+        runtime=60,
     script:
         "../scripts/fit.py"

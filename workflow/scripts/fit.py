@@ -1,4 +1,5 @@
-"""Snakemake script: maximum-likelihood fits of one model to one material (three channels)."""
+"""Snakemake script: maximum-likelihood fits of every model to one material (three
+channels each). ``params.models`` gives the models in the order of ``output``."""
 
 import json
 
@@ -9,14 +10,15 @@ from sgdstat.workflow_config import log_to_file
 log_to_file(snakemake.log[0])  # noqa: F821
 cfg = snakemake.params.fit  # noqa: F821
 material = Material.from_file(snakemake.input.data, name=snakemake.wildcards.material)  # noqa: F821
-result = fit_material(
-    material,
-    snakemake.wildcards.model,  # noqa: F821
-    data=snakemake.params.data,  # noqa: F821
-    kind=cfg["likelihood"],
-    subsample=cfg["subsample"],
-    seed=cfg["seed"],
-    engine=cfg["engine"],
-)
-with open(snakemake.output[0], "w") as fh:  # noqa: F821
-    json.dump(result, fh, indent=1)
+for model, output in zip(snakemake.params.models, snakemake.output, strict=True):  # noqa: F821
+    result = fit_material(
+        material,
+        model,
+        data=snakemake.params.data,  # noqa: F821
+        kind=cfg["likelihood"],
+        subsample=cfg["subsample"],
+        seed=cfg["seed"],
+        engine=cfg["engine"],
+    )
+    with open(output, "w") as fh:
+        json.dump(result, fh, indent=1)

@@ -15,9 +15,9 @@ default-resources:
   runtime: 30             # minutes
   cpus_per_task: 1
 set-resources:
-  fit:
+  fit:                     # one job per material, every model in turn
     mem_mb: 4000
-    runtime: 30
+    runtime: 60
   posterior:               # one job per material, its three channels in turn
     mem_mb: 4000
     runtime: 240
