@@ -66,15 +66,14 @@ def _field(residuals, indices, shape):
         raise ValueError("grid indices must be non-negative")
     shape = tuple(int(s) for s in (shape if shape is not None else indices.max(axis=0) + 1))
     ok = np.isfinite(residuals)
-    field = np.zeros(shape)
-    mask = np.zeros(shape)
-    idx = tuple(indices[ok].T)
-    centred = residuals[ok] - residuals[ok].mean()
-    np.add.at(field, idx, centred)
-    np.add.at(mask, idx, 1.0)
-    if np.any(mask > 1):
+    cell = np.ravel_multi_index(tuple(indices[ok].T), shape)
+    count = np.bincount(cell, minlength=int(np.prod(shape)))
+    if count.max(initial=0) > 1:
         raise ValueError("several residuals share a grid cell")
-    return field, mask
+    field = np.zeros(shape)
+    centred = residuals[ok]
+    field.flat[cell] = centred - centred.mean()
+    return field, count.reshape(shape).astype(float)
 
 
 def axis_autocorrelation(field, mask, axis: int, max_lag: int, *,
@@ -250,7 +249,10 @@ def integrated_autocorrelation(residuals, indices, *, shape, bandwidth) -> float
     float
         ``kappa`` (1 for iid residuals up to noise).
     """
-    field, mask = _field(residuals, indices, shape)
+    return _integrated_autocorrelation(*_field(residuals, indices, shape), bandwidth)
+
+
+def _integrated_autocorrelation(field, mask, bandwidth) -> float:
     bandwidth = tuple(int(b) for b in bandwidth)
     pad = tuple(n + b for n, b in zip(field.shape, bandwidth, strict=True))
     f = np.fft.rfftn(field, s=pad, axes=(0, 1, 2))
@@ -348,8 +350,7 @@ def scale_correction(
     taus = np.array([1.0 + 2.0 * float(np.sum(rho)) for rho in positive])
     if method == "power":
         band = [min(g - 1, rho.size) for g, rho in zip(grid, positive, strict=True)]
-        factor = max(1.0, integrated_autocorrelation(residuals, indices, shape=grid,
-                                                     bandwidth=band))
+        factor = max(1.0, _integrated_autocorrelation(field, mask, band))
     else:
         if jacobian is None:
             raise ValueError("the sandwich correction needs the residual Jacobian")
