@@ -55,7 +55,7 @@ def _materials():
 MATERIALS = _materials()
 FIT_MODELS = config["fit"]["models"]
 POSTERIOR_MODEL = config["posterior"]["model"]
-# models the fit rule fits: those compared in the tables, and the posterior's start
+# models fitted to every material: those compared in the tables, and the posterior's start
 FITTED_MODELS = list(dict.fromkeys([*FIT_MODELS, POSTERIOR_MODEL]))
 
 
