@@ -1,9 +1,11 @@
-# Default workflow profile: Snakemake reads it for every run started from this checkout
-# (its location next to the Snakefile; `--workflow-profile none` skips it).
-#
+# Default workflow profile: Snakemake loads it for every run of this workflow (it looks
+# for profiles/default next to the Snakefile; `--workflow-profile none` skips it).
+keep-going: true          # a bad input file fails only its material's jobs
+rerun-incomplete: true    # after an interruption, redo the jobs that did not finish
+printshellcmds: true
 # Snakemake's default job-rate limit (100 jobs per 1 s) makes the scheduler re-run its
 # job selection over every ready job once a second while jobs run. With the 804 jobs of
-# config/benchmark_100.yaml that kept the main Snakemake process at 43% of a core, on a
+# config/benchmark_100.yaml that kept the main Snakemake process at 43% of a core on a
 # 2-core machine. A limit per minute bounds the same submissions and re-runs the
 # selection once a minute (it still runs whenever a job finishes).
 max-jobs-per-timespan: 1000/1m

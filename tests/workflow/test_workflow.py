@@ -7,6 +7,7 @@ folder, never in the checkout.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -81,6 +82,15 @@ def test_missing_merl_material_is_named(tmp_path):
     proc = run(tmp_path, "--configfile", str(cfg), "-n", check=False)
     assert proc.returncode != 0
     assert "chrome" in proc.stdout + proc.stderr
+
+
+def test_default_profile_is_loaded(tmp_path):
+    """profiles/default (keep-going, rerun-incomplete, the job-rate limit) applies to
+    every run, from any working directory, without a --profile option."""
+    cfg = write_config(tmp_path / "c.yaml")
+    proc = run(tmp_path, "--configfile", str(cfg), "-n")
+    out = proc.stdout + proc.stderr
+    assert re.search(r"Using workflow specific profile \S*profiles/default for", out), out
 
 
 def test_slurm_profile_dry_run(tmp_path):
