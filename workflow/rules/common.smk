@@ -83,6 +83,13 @@ def per_channel(name):
     return expand(f"results/posterior/{{{{material}}}}/{{channel}}/{name}", channel=CHANNELS)
 
 
+def channel_seeds(section):
+    """Input function: one seed per channel, derived from ``config[section]["seed"]``."""
+    return lambda wc: [
+        material_seed(config[section]["seed"], f"{wc.material}/{channel}") for channel in CHANNELS
+    ]
+
+
 def all_outputs():
     """Every final target of the default run."""
     targets = [

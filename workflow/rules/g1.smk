@@ -5,7 +5,7 @@
 
 rule g1_refit:
     input:
-        idata=expand("results/posterior/{{material}}/{channel}/idata.nc", channel=CHANNELS),
+        idata=per_channel("idata.nc"),
         fit=f"results/fits/{POSTERIOR_MODEL}/{{material}}.json",
     output:
         expand("results/g1/{{material}}/{channel}.json", channel=CHANNELS),
@@ -16,10 +16,7 @@ rule g1_refit:
     params:
         g1=config["g1"],
         channels=CHANNELS,
-        seeds=lambda wc: [
-            material_seed(config["g1"]["seed"], f"{wc.material}/{channel}")
-            for channel in CHANNELS
-        ],
+        seeds=channel_seeds("g1"),
     conda:
         "../envs/sgdstat.yaml"
     threads: 1

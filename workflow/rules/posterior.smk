@@ -22,10 +22,7 @@ rule posterior:
         posterior=config["posterior"],
         model=POSTERIOR_MODEL,
         channels=CHANNELS,
-        seeds=lambda wc: [
-            material_seed(config["posterior"]["seed"], f"{wc.material}/{channel}")
-            for channel in CHANNELS
-        ],
+        seeds=channel_seeds("posterior"),
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
