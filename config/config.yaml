@@ -56,6 +56,8 @@ posterior:
   nwalkers: 32            # emcee walkers
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
   tau_factor: 50          # converged when the chain is at least this many tau_max long
+  ess_min: 800            # ... every bulk and tail ESS exceeds this ...
+  rhat_max: 1.02          # ... and every split R-hat (each walker a chain) is below this (docs/posterior.md)
   seed: 11
   engine: auto            # log-likelihood: compiled (C vectorised over walkers, needs gcc/$CC), numpy, or auto (compiled if a compiler works)
   # Prior overrides, {name: {dist: ..., params}}; unset names keep the defaults of

@@ -32,9 +32,10 @@ class ConvergenceCriteria:
     thin_tau : float
         Thinning interval ``max(1, floor(thin_tau * tau_min))`` (default 0.5).
     rhat_max : float
-        Every split R-hat must be below this (default 1.01).
+        Every split R-hat must be below this (default 1.02; see docs/posterior.md for
+        why not 1.01).
     ess_min : float
-        Every bulk and tail ESS must exceed this (default 400).
+        Every bulk and tail ESS must exceed this (default 800).
     acceptance_range : tuple of float
         Mean acceptance fraction must lie in this range (default (0.1, 0.9)).
     """
@@ -42,8 +43,8 @@ class ConvergenceCriteria:
     min_tau_multiple: float = 50.0
     burn_tau: float = 3.0
     thin_tau: float = 0.5
-    rhat_max: float = 1.01
-    ess_min: float = 400.0
+    rhat_max: float = 1.02
+    ess_min: float = 800.0
     acceptance_range: tuple[float, float] = (0.1, 0.9)
 
     def __post_init__(self):
@@ -69,6 +70,8 @@ class Diagnostics:
         Acceptance fraction per walker.
     rhat, ess_bulk, ess_tail : array[ndim]
         ArviZ split R-hat and bulk/tail ESS of the burnt-in, thinned chain.
+    rhat_max, ess_min : float
+        The R-hat bound and ESS minimum applied (:class:`ConvergenceCriteria`).
     converged : bool
         All criteria met.
     reason : str
@@ -85,6 +88,8 @@ class Diagnostics:
     rhat: np.ndarray
     ess_bulk: np.ndarray
     ess_tail: np.ndarray
+    rhat_max: float
+    ess_min: float
     converged: bool
     reason: str
 
@@ -146,9 +151,11 @@ def _arviz_stats(chain_kept, names):
     import arviz as az
 
     posterior = {n: np.ascontiguousarray(chain_kept[:, :, i].T) for i, n in enumerate(names)}
-    ds = az.convert_to_dataset(posterior)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=RuntimeWarning)
+        # the layout is (chain, draw); a thinned chain may hold fewer draws than walkers
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        ds = az.convert_to_dataset(posterior)
         rhat = az.rhat(ds)
         bulk = az.ess(ds, method="bulk")
         tail = az.ess(ds, method="tail")
@@ -197,6 +204,7 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
     burn, thin = burn_and_thin(tau, nsteps, criteria)
     rhat, bulk, tail = _arviz_stats(chain[burn::thin], names)
     acceptance = np.asarray(acceptance, dtype=float)
+    rhat_max = float(criteria.rhat_max)
 
     failed = []
     if not np.all(np.isfinite(tau)):
@@ -207,16 +215,16 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
             f"chain {nsteps} steps < {criteria.min_tau_multiple:g} tau_max "
             f"(tau_max {np.max(tau):.1f} for {worst})"
         )
-    for label, values, bad in (
-        ("R-hat", rhat, ~(rhat < criteria.rhat_max)),
-        ("bulk ESS", bulk, ~(bulk > criteria.ess_min)),
-        ("tail ESS", tail, ~(tail > criteria.ess_min)),
+    for label, values, bad, bound in (
+        ("R-hat", rhat, ~(rhat < rhat_max), f"< {rhat_max:.4g}"),
+        ("bulk ESS", bulk, ~(bulk > criteria.ess_min), f"> {criteria.ess_min:g}"),
+        ("tail ESS", tail, ~(tail > criteria.ess_min), f"> {criteria.ess_min:g}"),
     ):
         if np.any(bad):
             items = ", ".join(
                 f"{n}={v:.3g}" for n, v, b in zip(names, values, bad, strict=True) if b
             )
-            failed.append(f"{label} {items}")
+            failed.append(f"{label} {items} (needs {bound})")
     lo, hi = criteria.acceptance_range
     acc = float(np.mean(acceptance))
     if not lo <= acc <= hi:
@@ -232,6 +240,8 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
         rhat=rhat,
         ess_bulk=bulk,
         ess_tail=tail,
+        rhat_max=rhat_max,
+        ess_min=float(criteria.ess_min),
         converged=not failed,
         reason="; ".join(failed) if failed else "converged",
     )

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +75,11 @@ class SamplerConfig:
         Print a line per chunk to stderr (default True).
     max_init_tries : int
         Redraws of initial walkers outside the support before shrinking (default 100).
+    give_up_after : float
+        Fraction of ``max_steps`` (default 0.25) from which a chain is stopped, not
+        converged, at a chunk boundary where ``min_tau_multiple * tau_max`` already
+        exceeds ``max_steps``: the length criterion cannot be met in time, because the
+        ``tau`` estimate of a slowly mixing chain grows with its length. 1 disables it.
     criteria : ConvergenceCriteria
         Stopping and ``converged`` thresholds.
     """
@@ -85,6 +90,7 @@ class SamplerConfig:
     moves: str = "de"
     progress: bool = True
     max_init_tries: int = 100
+    give_up_after: float = 0.25
     criteria: ConvergenceCriteria = field(default_factory=ConvergenceCriteria)
 
     @classmethod
@@ -530,6 +536,7 @@ def run_ensemble(
     else:
         state = backend.get_last_sample()
         resumed = True
+    gave_up = ""
     while True:
         it = backend.iteration
         if it >= config.max_steps:
@@ -551,6 +558,11 @@ def run_ensemble(
                 )
             if converged:
                 break
+            gave_up = give_up_reason(tau, it, config)
+            if gave_up:
+                if config.progress:
+                    print(f"[sgdstat.posterior] {gave_up}", file=sys.stderr)
+                break
         nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
         # emcee checks the linear independence of the initial walkers; later chunks
         # continue a chain and are not checked again (a run must not stop mid-way)
@@ -561,12 +573,25 @@ def run_ensemble(
             backend.flush()
     chain = backend.get_chain()
     acceptance = backend.accepted / backend.iteration
+    diagnostics = diagnose(chain, acceptance, names, config.criteria)
+    if gave_up:
+        diagnostics = replace(diagnostics, reason=f"{diagnostics.reason}; {gave_up}")
     return EnsembleResult(
         names=tuple(names),
         chain=chain,
         log_prob=backend.get_log_prob(),
-        diagnostics=diagnose(chain, acceptance, names, config.criteria),
+        diagnostics=diagnostics,
     )
+
+
+def give_up_reason(tau, it: int, config: SamplerConfig) -> str:
+    """Why a chain at step ``it`` with autocorrelation times ``tau`` is stopped before
+    ``max_steps`` (:attr:`SamplerConfig.give_up_after`), or ``""`` to go on."""
+    needed = config.criteria.min_tau_multiple * float(np.max(tau))
+    if it < config.give_up_after * config.max_steps or not needed > config.max_steps:
+        return ""
+    return (f"stopped at step {it}: {config.criteria.min_tau_multiple:g} tau_max = "
+            f"{needed:.0f} steps > max_steps {config.max_steps}")
 
 
 @dataclass
@@ -759,7 +784,8 @@ def settings_from_config(posterior: Mapping) -> dict:
     posterior : mapping
         ``config["posterior"]`` of ``config/config.yaml``: ``subsample`` (upper end of the
         sampler's subsample), ``correction`` (``power`` or ``none``), ``nwalkers``,
-        ``max_steps``, ``tau_factor`` (chain length in ``tau_max`` units), ``priors``
+        ``max_steps``, ``tau_factor`` (chain length in ``tau_max`` units), ``ess_min``
+        (bulk and tail ESS minimum), ``rhat_max`` (split R-hat bound), ``priors``
         (``rho_scale``: half-normal scale of ``rho_d`` and ``rho_s``; ``F0_max``: upper
         end of ``F0``; any :class:`~sgdstat.posterior.priors.Prior` entry is passed on),
         ``engine`` (:data:`ENGINES`).
@@ -786,7 +812,9 @@ def settings_from_config(posterior: Mapping) -> dict:
     prior_config.update(priors)
     defaults = SamplerConfig()
     criteria = ConvergenceCriteria(
-        min_tau_multiple=float(posterior.get("tau_factor", defaults.criteria.min_tau_multiple))
+        min_tau_multiple=float(posterior.get("tau_factor", defaults.criteria.min_tau_multiple)),
+        ess_min=float(posterior.get("ess_min", defaults.criteria.ess_min)),
+        rhat_max=float(posterior.get("rhat_max", defaults.criteria.rhat_max)),
     )
     config = SamplerConfig(
         nwalkers=int(posterior.get("nwalkers", defaults.nwalkers)),

@@ -168,6 +168,17 @@ def _inside(value: float, lo: float, hi: float) -> str:
     return "yes" if lo <= value <= hi else "no"
 
 
+def _thresholds(diagnostics: Mapping) -> tuple[float, float]:
+    """The R-hat bound and ESS minimum a run was judged by (``diagnostics.json``'s
+    ``diagnostics``); files written before they were recorded get the defaults of
+    :class:`~sgdstat.posterior.diagnostics.ConvergenceCriteria`."""
+    from sgdstat.posterior.diagnostics import ConvergenceCriteria
+
+    crit = ConvergenceCriteria()
+    return (as_float(diagnostics.get("rhat_max", crit.rhat_max)),
+            as_float(diagnostics.get("ess_min", crit.ess_min)))
+
+
 def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapping, *,
                     published: Mapping | None = None) -> pd.DataFrame:
     """One channel's parameters: ML, posterior summary, published value, diagnostics.
@@ -192,10 +203,8 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
         ``ESS bulk``, ``ESS tail``, ``tau`` (steps; empty for derived quantities), and ``ok``
         (R-hat and ESS within the thresholds met by a converged chain).
     """
-    from sgdstat.posterior.diagnostics import ConvergenceCriteria
-
-    crit = ConvergenceCriteria()
     d = diagnostics["diagnostics"]
+    rhat_max, ess_min = _thresholds(d)
     params = dict(fit_entry["params"])
     if "K" in summary.index and "alpha" in params and "p" in params:
         from sgdstat.models.sgd import sgd_K
@@ -216,7 +225,7 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
         bulk, tail = as_float(d["ess_bulk"].get(name)), as_float(d["ess_tail"].get(name))
         row.update({"R-hat": rhat, "ESS bulk": bulk, "ESS tail": tail,
                     "tau": as_float(d["tau"].get(name))})
-        row["ok"] = not (rhat >= crit.rhat_max or bulk < crit.ess_min or tail < crit.ess_min)
+        row["ok"] = not (rhat >= rhat_max or bulk < ess_min or tail < ess_min)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -472,9 +481,10 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     params_parts = [paragraph(
         "ML: maximum likelihood. Median and 2.5% / 97.5%: posterior median and 95% "
         "equal-tailed credible interval. R-hat (split, rank-normalised), bulk and tail "
-        "ESS, tau (integrated autocorrelation time, steps). Red rows miss R-hat < 1.01 "
-        "or ESS >= 400. K is derived from alpha and p. 'ML in 95%' says whether the ML "
-        "point lies in the interval; with a weak prior it should, and many 'no' point to "
+        "ESS, tau (integrated autocorrelation time, steps). Red rows miss the run's R-hat "
+        "bound or ESS minimum (stated under each channel). K is derived from alpha and p. "
+        "'ML in 95%' says whether the ML point lies in the interval; with a weak prior it "
+        "should, and many 'no' point to "
         "a posterior centred away from the full-data likelihood (e.g. by the sampler's "
         "subsample).")]
     for channel in CHANNELS:
@@ -485,7 +495,10 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
             pub = {k: float(row[k]) for k in ("rho_d", "rho_s", "alpha", "p", "F0", "F1", "K")}
         rep = inputs.diagnostics[channel]
         status = "converged" if rep["converged"] else f"NOT CONVERGED: {rep['reason']}"
+        rhat_max, ess_min = _thresholds(rep["diagnostics"])
         params_parts.append(f"<h3>{escape(channel)} ({escape(status)})</h3>")
+        params_parts.append(paragraph(f"Thresholds: R-hat < {rhat_max:.4g}, bulk and tail "
+                                      f"ESS > {ess_min:g}."))
         params_parts.append(table(parameter_table(fit["channels"][channel],
                                                   inputs.summaries[channel], rep,
                                                   published=pub), flag_column="ok"))

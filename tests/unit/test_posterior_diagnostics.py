@@ -64,3 +64,40 @@ def test_stuck_walker_is_flagged_not_raised():
     d = diagnose(chain, np.full(8, 0.3), ("a", "b"))
     assert not d.converged and "not finite" in d.reason
     assert d.burn == 500
+
+
+def ar1_chains(phi, nchains, nsteps, ndim, seed):
+    """Stationary AR(1) chains, ``array[nsteps, nchains, ndim]``, unit variance;
+    integrated autocorrelation time ``(1 + phi) / (1 - phi)``."""
+    rng = np.random.default_rng(seed)
+    x = np.empty((nsteps, nchains, ndim))
+    x[0] = rng.standard_normal((nchains, ndim))
+    e = np.sqrt(1 - phi**2) * rng.standard_normal((nsteps, nchains, ndim))
+    for t in range(1, nsteps):
+        x[t] = phi * x[t - 1] + e[t]
+    return x
+
+
+@pytest.mark.parametrize("nchains, ess", [(32, 800), (32, 400), (16, 800)])
+def test_split_rhat_follows_the_ess_relation_the_default_bound_relies_on(nchains, ess):
+    # docs/posterior.md: the split R-hat of m chains holding ESS effective draws is about
+    # sqrt(1 + 2 m / ESS) (Vats & Knudson 2021 with the split doubling m); checked on
+    # AR(1) chains whose ESS is known in closed form, m * n / tau
+    phi = 0.9
+    tau = (1 + phi) / (1 - phi)
+    nsteps = int(round(ess * tau / nchains))
+    chain = ar1_chains(phi, nchains, nsteps, 200, seed=nchains + ess)
+    ds = az.convert_to_dataset({f"x{i}": chain[:, :, i].T for i in range(200)})
+    rhat = np.array([float(v) for v in az.rhat(ds).data_vars.values()])
+    assert np.mean(rhat) == pytest.approx(np.sqrt(1 + 2 * nchains / ess), abs=0.006)
+
+
+def test_diagnostics_record_and_name_the_bounds():
+    chain = iid_chain()
+    d = diagnose(chain, np.full(16, 0.4), ("a", "b"))
+    assert (d.rhat_max, d.ess_min) == (1.02, 800.0)
+    assert d.as_dict()["rhat_max"] == 1.02
+    strict = diagnose(chain, np.full(16, 0.4), ("a", "b"),
+                      ConvergenceCriteria(rhat_max=1.0, ess_min=1e6))
+    assert not strict.converged
+    assert "(needs < 1)" in strict.reason and "(needs > 1e+06)" in strict.reason

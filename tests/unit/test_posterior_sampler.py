@@ -1,5 +1,7 @@
 """Unit tests of sgdstat.posterior.sampler (API behaviour and error cases)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -95,12 +97,37 @@ def test_run_rejects_other_seed_on_resume(tmp_path):
 
 
 def test_max_steps_stops_unconverged_run():
-    cfg = SamplerConfig(nwalkers=8, chunk=25, max_steps=60, progress=False)
+    cfg = SamplerConfig(nwalkers=8, chunk=25, max_steps=60, progress=False, give_up_after=1.0)
     init = np.random.default_rng(0).standard_normal((8, 2))
     res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg)
     assert res.chain.shape == (60, 8, 2) and res.log_prob.shape == (60, 8)
     assert not res.diagnostics.converged
     assert res.flat().shape[1] == 2
+
+
+def test_a_chain_that_cannot_meet_the_length_criterion_is_stopped_early(monkeypatch):
+    import sgdstat.posterior.diagnostics as diagnostics
+    import sgdstat.posterior.sampler as sampler
+
+    def slow(chain):  # every tau at 100 steps: 50 tau = 5000 > max_steps
+        return np.full(np.shape(chain)[2], 100.0)
+
+    monkeypatch.setattr(sampler, "autocorr_times", slow)
+    monkeypatch.setattr(diagnostics, "autocorr_times", slow)
+    init = np.random.default_rng(0).standard_normal((16, 2))
+    cfg = SamplerConfig(nwalkers=16, chunk=250, max_steps=2000, progress=False)
+    res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg)
+    d = res.diagnostics
+    assert res.chain.shape[0] == 500  # the first chunk boundary at or after 0.25 * max_steps
+    assert not d.converged
+    assert d.reason.endswith("stopped at step 500: 50 tau_max = 5000 steps > max_steps 2000")
+    full = run_ensemble(std_normal, init, ("a", "b"), seed=1,
+                        config=replace(cfg, give_up_after=1.0))
+    assert full.chain.shape[0] == 2000 and "stopped" not in full.diagnostics.reason
+    np.testing.assert_array_equal(full.chain[:500], res.chain)
+    monkeypatch.setattr(sampler, "autocorr_times", lambda chain: np.full(2, 39.0))
+    assert run_ensemble(std_normal, init, ("a", "b"), seed=1,  # 50 tau = 1950: go on
+                        config=cfg).chain.shape[0] == 2000
 
 
 def test_start_inside_projects_a_mode_outside_the_prior():

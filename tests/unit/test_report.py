@@ -85,6 +85,11 @@ def test_parameter_table_rows_and_flags():
     assert t.loc["sigma", "in 95%"] == ""  # not published
     assert t.loc["alpha", "R-hat"] == 1.05 and t.loc["alpha", "tau"] == 40.0
     assert list(t["ok"]) == [True, False, True, True]  # K has no chain diagnostics
+    # the bounds a run recorded in diagnostics.json decide the flags, not the defaults
+    d = _diag(True, rhat_alpha=1.015)
+    assert list(parameter_table(entry, summary, d)["ok"]) == [True, True, True, True]
+    d["diagnostics"].update(rhat_max=1.01, ess_min=850.0)
+    assert list(parameter_table(entry, summary, d)["ok"]) == [True, False, True, True]
 
 
 def test_diagnostics_table_flags_the_non_converged_channel():
@@ -281,6 +286,9 @@ def test_report_numbers_come_from_the_files(results):
                            if p.parts[-2] == "blue").read_text())
     assert f"<td>{diag['scale']['n_eff']:.4g}</td>" in html
     assert f"<td>{diag['scale']['temper']:.4g}</td>" in html
+    d = diag["diagnostics"]
+    assert f"Thresholds: R-hat &lt; {d['rhat_max']:.4g}, bulk and tail ESS &gt; " \
+           f"{d['ess_min']:g}." in html
     metrics = json.loads(results["metrics"].read_text())
     ggx = metrics["channels"]["green"]["models"]["ggx"]["cbrt_rms"]
     assert f"<td>{ggx:.4g}</td>" in html

@@ -71,6 +71,8 @@ properties:
       nwalkers: {type: integer, minimum: 4, default: 32}
       max_steps: {type: integer, minimum: 100, default: 20000}
       tau_factor: {type: number, minimum: 1, default: 50}
+      ess_min: {type: number, minimum: 0, default: 800}
+      rhat_max: {type: number, exclusiveMinimum: 1, default: 1.02}
       seed: {type: integer, minimum: 0, default: 11}
       engine: {type: string, enum: [auto, compiled, numpy], default: auto}
       priors:
