@@ -126,6 +126,21 @@ def test_rerun_redoes_only_unfinished_jobs(tmp_path):
     assert "material=red-fabric" in dry and "material=green-plastic" not in dry
 
 
+def test_materials_run_depth_first(tmp_path):
+    """Rule priorities (workflow/rules/common.smk) finish a material's chain before the
+    next material starts: on one core, the first material is fitted before the second
+    one's data check."""
+    folder = merl_folder(tmp_path)
+    (folder / "broken.binary").unlink()
+    cfg = write_config(tmp_path / "c.yaml", source="merl", merl_dir=str(folder), materials="all")
+    targets = [f"results/fits/beckmann/{m}.json" for m in ("green-plastic", "red-fabric")]
+    proc = run(tmp_path, *targets, "--configfile", str(cfg), "--cores", "1")
+    order = re.findall(r"^(?:local)?rule (\w+):\n(?:.*\n)*?\s+wildcards: material=([\w-]+)",
+                       proc.stdout + proc.stderr, flags=re.MULTILINE)
+    assert [rule for rule, _ in order] == ["check_data", "fit", "check_data", "fit"], order
+    assert order[0][1] == order[1][1] != order[2][1] == order[3][1]
+
+
 def test_two_runs_give_identical_tables(tmp_path):
     """The same config gives byte-identical tables (every random step is seeded)."""
     config = {

@@ -65,6 +65,24 @@ wildcard_constraints:
     model="sgd|beckmann|ggx",
 
 
+# Depth first: among the jobs that are ready, Snakemake starts those of the later stages
+# first, so each material goes through the whole chain before the next one starts its
+# fits. Reports appear as the run goes (an interrupted run leaves whole materials), and
+# few jobs wait with their inputs present: Snakemake checks the input files of every
+# waiting job each time it selects jobs, which breadth first kept its main process at
+# 14% of a core during the 100-material benchmark.
+PRIORITY = {
+    "synthesise": 0,
+    "check_data": 10,
+    "fit": 20,
+    "metrics": 25,
+    "posterior": 30,
+    "g1_refit": 40,
+    "render": 50,
+    "report": 60,
+}
+
+
 def material_seed(base, material):
     """A seed derived from a base seed and the material name (stable across runs)."""
     digest = hashlib.sha256(f"{base}:{material}".encode()).hexdigest()

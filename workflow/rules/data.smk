@@ -13,6 +13,7 @@ rule synthesise:
         seed=lambda wc: material_seed(config["synthetic"]["seed"], wc.material),
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["synthesise"]
     threads: 1
     resources:
         mem_mb=1500,
@@ -34,6 +35,7 @@ rule check_data:
         data=config["data"],
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["check_data"]
     threads: 1
     resources:
         mem_mb=1500,

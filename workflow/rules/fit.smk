@@ -18,6 +18,7 @@ rule fit:
         models=FITTED_MODELS,
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["fit"]
     threads: 1
     resources:
         mem_mb=4000,

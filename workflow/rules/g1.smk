@@ -19,6 +19,7 @@ rule g1_refit:
         seeds=channel_seeds("g1"),
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["g1_refit"]
     threads: 1
     resources:
         mem_mb=2000,

@@ -25,6 +25,7 @@ rule posterior:
         seeds=channel_seeds("posterior"),
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["posterior"]
     threads: 1
     resources:
         mem_mb=4000,

@@ -20,6 +20,7 @@ rule render:
         models=FIT_MODELS,
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["render"]
     threads: 1
     resources:
         mem_mb=3000,
@@ -64,6 +65,7 @@ rule report:
         seed=lambda wc: material_seed(config["posterior"]["seed"], f"report/{wc.material}"),
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["report"]
     threads: 1
     resources:
         mem_mb=3000,

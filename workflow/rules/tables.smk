@@ -17,6 +17,7 @@ rule metrics:
         models=FIT_MODELS,
     conda:
         "../envs/sgdstat.yaml"
+    priority: PRIORITY["metrics"]
     threads: 1
     resources:
         mem_mb=4000,
