@@ -215,14 +215,14 @@ def diagnose(chain, acceptance, names, criteria: ConvergenceCriteria | None = No
             f"chain {nsteps} steps < {criteria.min_tau_multiple:g} tau_max "
             f"(tau_max {np.max(tau):.1f} for {worst})"
         )
-    for label, values, bad, bound in (
-        ("R-hat", rhat, ~(rhat < rhat_max), f"< {rhat_max:.4g}"),
-        ("bulk ESS", bulk, ~(bulk > criteria.ess_min), f"> {criteria.ess_min:g}"),
-        ("tail ESS", tail, ~(tail > criteria.ess_min), f"> {criteria.ess_min:g}"),
+    for label, values, bad, bound, digits in (
+        ("R-hat", rhat, ~(rhat < rhat_max), f"< {rhat_max:.4g}", 4),
+        ("bulk ESS", bulk, ~(bulk > criteria.ess_min), f"> {criteria.ess_min:g}", 3),
+        ("tail ESS", tail, ~(tail > criteria.ess_min), f"> {criteria.ess_min:g}", 3),
     ):
         if np.any(bad):
             items = ", ".join(
-                f"{n}={v:.3g}" for n, v, b in zip(names, values, bad, strict=True) if b
+                f"{n}={v:.{digits}g}" for n, v, b in zip(names, values, bad, strict=True) if b
             )
             failed.append(f"{label} {items} (needs {bound})")
     lo, hi = criteria.acceptance_range
