@@ -405,7 +405,7 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
         chunk=sim.nsteps,
         max_steps=sim.nsteps,
         progress=False,
-        criteria=ConvergenceCriteria(ess_min=0.0, rhat_max=1.01),
+        criteria=ConvergenceCriteria(ess_min=0.0),
     )
 
     def replicate(truth, seed):

@@ -225,7 +225,7 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
         bulk, tail = as_float(d["ess_bulk"].get(name)), as_float(d["ess_tail"].get(name))
         row.update({"R-hat": rhat, "ESS bulk": bulk, "ESS tail": tail,
                     "tau": as_float(d["tau"].get(name))})
-        row["ok"] = not (rhat >= rhat_max or bulk < ess_min or tail < ess_min)
+        row["ok"] = not (rhat >= rhat_max or bulk <= ess_min or tail <= ess_min)
         rows.append(row)
     return pd.DataFrame(rows)
 
