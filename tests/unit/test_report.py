@@ -86,9 +86,11 @@ def test_parameter_table_rows_and_flags():
     assert t.loc["alpha", "R-hat"] == 1.05 and t.loc["alpha", "tau"] == 40.0
     assert list(t["ok"]) == [True, False, True, True]  # K has no chain diagnostics
     # the bounds a run recorded in diagnostics.json decide the flags, not the defaults
-    d = _diag(True, rhat_alpha=1.015)
+    d = _diag(True, rhat_alpha=1.015)  # alpha's bulk ESS is 800: not above the default
+    assert list(parameter_table(entry, summary, d)["ok"]) == [True, False, True, True]
+    d["diagnostics"].update(rhat_max=1.02, ess_min=799.0)
     assert list(parameter_table(entry, summary, d)["ok"]) == [True, True, True, True]
-    d["diagnostics"].update(rhat_max=1.01, ess_min=850.0)
+    d["diagnostics"].update(rhat_max=1.01)
     assert list(parameter_table(entry, summary, d)["ok"]) == [True, False, True, True]
 
 
