@@ -159,7 +159,8 @@ class FresnelPolygon:
     def log_prob(self, f0, f1):
         """Joint log-density, ``(array[...], array[...]) -> array[...]``."""
         f0, f1 = _as_array(f0), _as_array(f1)
-        fn = f0 - f1
+        with np.errstate(invalid="ignore"):  # inf - inf (a walker far out): NaN, outside
+            fn = f0 - f1
         inside = (f0 >= 0) & (f0 <= self.f0_max) & (fn >= self.f_normal_min) & (fn <= 1.0)
         return np.where(inside, -np.log(self.area), -np.inf)
 

@@ -1,5 +1,7 @@
 """Unit tests of sgdstat.posterior.priors."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import integrate, stats
@@ -54,6 +56,9 @@ def test_outside_support_is_minus_inf():
     assert HalfNormal(1.0).log_prob(-1e-3) == -np.inf
     assert FresnelPolygon().log_prob(0.5, -0.6) == -np.inf  # F0 - F1 = 1.1 > 1
     assert FresnelPolygon().log_prob(11.0, 10.5) == -np.inf  # F0 > f0_max
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert FresnelPolygon().log_prob(np.inf, np.inf) == -np.inf  # inf - inf: outside
 
 
 def test_fresnel_polygon_is_normalised_and_samples_inside():
