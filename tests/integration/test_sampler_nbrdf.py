@@ -3,8 +3,8 @@
 Slow (maximum-likelihood fit plus a converged chain per channel). Each channel is read
 on a reduced grid (``nbrdf_merl_dir`` fixture), fitted with ``fit_channel`` and sampled
 with ``sample_posterior`` at default settings (power correction). A channel passes when
-its run is converged with every split R-hat < 1.01 and every bulk and tail ESS > 400, or
-when it is flagged (``converged`` False) with a reason naming the failed criterion.
+its run is converged with every split R-hat and every bulk and tail ESS within the
+default bounds (R-hat < 1.02, ESS > 800, recorded in the diagnostics), or when it is flagged (``converged`` False) with a reason naming the failed criterion.
 """
 
 import numpy as np
@@ -48,7 +48,9 @@ def test_every_channel_converges_or_is_flagged(nbrdf_merl_dir, material, tmp_pat
         )
         d = res.diagnostics
         if d.converged:
-            assert np.all(d.rhat < 1.01) and np.all(d.ess_bulk > 400) and np.all(d.ess_tail > 400)
+            assert (d.rhat_max, d.ess_min) == (1.02, 800.0)
+            assert np.all(d.rhat < d.rhat_max) and np.all(d.ess_bulk > d.ess_min)
+            assert np.all(d.ess_tail > d.ess_min)
             assert d.reason == "converged"
         else:
             assert any(

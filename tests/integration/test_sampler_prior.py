@@ -4,7 +4,7 @@ Samples ``prior * |Jacobian|`` in the unconstrained SGD / GGX coordinates of
 ``sgdstat.fit.transforms`` with a zero log-likelihood and compares each natural
 marginal with the prior's by a K-S test at level 0.01, sample size = the run's bulk
 ESS (thinned MCMC draws are not iid). A wrong Jacobian term shifts mass towards a bound
-and fails this test. Slow (about a minute: R-hat < 1.01 needs long chains).
+and fails this test. Slow (about a minute: the convergence criteria need long chains).
 """
 
 import numpy as np
