@@ -185,10 +185,20 @@ def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
     Returns
     -------
     matplotlib.figure.Figure
+
+    Notes
+    -----
+    Each axis spans its draws (``corner``'s default). A parameter whose draws are all
+    equal (a posterior pinned to a bound, as in split or stuck ensembles) gets a span of
+    ``1e-6`` of its value around it, where ``corner`` would raise.
     """
     import corner
 
+    samples = np.asarray(samples, dtype=float)
+    lo, hi = np.nanmin(samples, axis=0), np.nanmax(samples, axis=0)
+    pad = np.where(hi > lo, 0.0, np.maximum(1e-6 * np.abs(lo), 1e-12))
     fig = plt.figure(figsize=(size_in, size_in))
     return corner.corner(samples, labels=labels, truths=truths, quantiles=(0.025, 0.5, 0.975),
+                         range=list(zip(lo - pad, hi + pad, strict=True)),
                          show_titles=True, title_fmt=".3g", title_kwargs={"fontsize": 7},
                          label_kwargs={"fontsize": 8}, max_n_ticks=3, fig=fig)

@@ -321,3 +321,19 @@ def test_tables_and_index_from_the_same_files(results, tmp_path):
     assert "sgd mean ΔE" in index
     with pytest.raises(ValueError, match="no report for materials"):
         index_page(tables["sgd_params"], comparison, {}, ["sgd"], base=results["root"])
+
+
+def test_corner_plot_of_a_pinned_parameter():
+    # light-brown-fabric green (100-material benchmark): alpha pinned at its bound in every
+    # draw; corner raises "no dynamic range" unless given a span
+    import matplotlib.pyplot as plt
+
+    from sgdstat.report.figures import corner_plot
+
+    rng = np.random.default_rng(0)
+    draws = np.column_stack([rng.normal(0.3, 0.01, 400), np.full(400, 2.0)])
+    fig = corner_plot(draws, ["rho_d", "alpha"])
+    lo, hi = fig.axes[3].get_xlim()  # the alpha histogram
+    assert lo < 2.0 < hi and hi - lo < 1e-5
+    assert fig.axes[0].get_xlim() == pytest.approx((draws[:, 0].min(), draws[:, 0].max()))
+    plt.close(fig)
