@@ -76,7 +76,8 @@ def test_hdf5_file_is_opened_per_chunk_not_per_step(tmp_path, monkeypatch):
     runs = {}
     for steps in (200, 400):  # the difference is the cost of two more chunks of 100 steps
         opened["n"] = 0
-        cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=steps, progress=False)
+        cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=steps, progress=False,
+                            give_up_after=1.0)  # run every chunk
         runs[steps] = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg,
                                    backend_path=tmp_path / f"c{steps}.h5")
         runs[steps] = (runs[steps], opened["n"])
