@@ -4,7 +4,8 @@ Slow (maximum-likelihood fit plus a converged chain per channel). Each channel i
 on a reduced grid (``nbrdf_merl_dir`` fixture), fitted with ``fit_channel`` and sampled
 with ``sample_posterior`` at default settings (power correction). A channel passes when
 its run is converged with every split R-hat and every bulk and tail ESS within the
-default bounds (R-hat < 1.02, ESS > 800, recorded in the diagnostics), or when it is flagged (``converged`` False) with a reason naming the failed criterion.
+default bounds (R-hat < 1.02, ESS > 800, recorded in the diagnostics), or when it is
+flagged (``converged`` False) with a reason naming the failed criterion.
 """
 
 import numpy as np
