@@ -66,11 +66,11 @@ wildcard_constraints:
 
 
 # Depth first: among the jobs that are ready, Snakemake starts those of the later stages
-# first, so each material goes through the whole chain before the next one starts its
-# fits. Reports appear as the run goes (an interrupted run leaves whole materials), and
-# few jobs wait with their inputs present: Snakemake checks the input files of every
-# waiting job each time it selects jobs, which breadth first kept its main process at
-# 14% of a core during the 100-material benchmark.
+# first, so about as many materials as cores are in flight. Reports appear as the run
+# goes (an interrupted run leaves whole materials), and fewer jobs wait with their inputs
+# present: Snakemake checks the input files of every waiting job each time it selects
+# jobs, and breadth first its main process used 14% of a core during the 100-material
+# benchmark (the effect of this order on that is not measured).
 PRIORITY = {
     "synthesise": 0,
     "check_data": 10,
