@@ -536,7 +536,7 @@ def run_ensemble(
     else:
         state = backend.get_last_sample()
         resumed = True
-    gave_up = ""
+    final = None  # diagnostics of the chain the loop stopped on, where it computed them
     while True:
         it = backend.iteration
         if it >= config.max_steps:
@@ -557,11 +557,14 @@ def run_ensemble(
                     file=sys.stderr,
                 )
             if converged:
+                final = diag
                 break
             gave_up = give_up_reason(tau, it, config)
             if gave_up:
                 if config.progress:
                     print(f"[sgdstat.posterior] {gave_up}", file=sys.stderr)
+                diag = diagnose(chain, backend.accepted / it, names, config.criteria, tau=tau)
+                final = replace(diag, reason=f"{diag.reason}; {gave_up}")
                 break
         nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
         # emcee checks the linear independence of the initial walkers; later chunks
@@ -572,15 +575,13 @@ def run_ensemble(
         if hasattr(backend, "flush"):
             backend.flush()
     chain = backend.get_chain()
-    acceptance = backend.accepted / backend.iteration
-    diagnostics = diagnose(chain, acceptance, names, config.criteria)
-    if gave_up:
-        diagnostics = replace(diagnostics, reason=f"{diagnostics.reason}; {gave_up}")
+    if final is None:  # stopped at max_steps
+        final = diagnose(chain, backend.accepted / backend.iteration, names, config.criteria)
     return EnsembleResult(
         names=tuple(names),
         chain=chain,
         log_prob=backend.get_log_prob(),
-        diagnostics=diagnostics,
+        diagnostics=final,
     )
 
 
