@@ -55,6 +55,7 @@ posterior:
   correction: power       # honest-scale correction: power (coarsened posterior, temper n_eff/n), sandwich (temper from the score covariance) or none
   nwalkers: 32            # emcee walkers
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
+  moves: laplace          # emcee moves: laplace (independence Student-t steps around the mode, plus differential evolution), de or stretch (docs/posterior.md)
   tau_factor: 50          # converged when the chain is at least this many tau_max long
   ess_min: 800            # ... every bulk and tail ESS exceeds this ...
   rhat_max: 1.02          # ... and every split R-hat (each walker a chain) is below this (docs/posterior.md)

@@ -37,6 +37,7 @@ from sgdstat.posterior.diagnostics import (
     diagnose,
     long_enough,
 )
+from sgdstat.posterior.moves import DEFAULT_MOVES, LaplaceProposal, laplace_root, make_moves
 
 __all__ = [
     "ENGINES",
@@ -67,10 +68,11 @@ class SamplerConfig:
     max_steps : int
         Hard limit on the chain length (default 20000).
     moves : str
-        ``"de"`` (default): emcee's ``DEMove`` with probability 0.8 and
-        ``DESnookerMove`` with 0.2 (ter Braak & Vrugt 2008), about three times shorter
-        autocorrelation times than the stretch move on 7-dimensional correlated
-        Gaussians; ``"stretch"``: Goodman & Weare's stretch move with ``a = 2``.
+        One of :data:`~sgdstat.posterior.moves.MOVES` (:func:`~sgdstat.posterior.moves.make_moves`).
+        ``"laplace"`` (default): half the steps an independence step from a Student-t
+        around the mode with the Laplace covariance, the rest differential evolution;
+        ``"de"``: emcee's ``DEMove`` (0.8) and ``DESnookerMove`` (0.2), ter Braak &
+        Vrugt (2008); ``"stretch"``: Goodman & Weare's stretch move with ``a = 2``.
     progress : bool
         Print a line per chunk to stderr (default True).
     max_init_tries : int
@@ -87,7 +89,7 @@ class SamplerConfig:
     nwalkers: int = 32
     chunk: int = 500
     max_steps: int = 20000
-    moves: str = "de"
+    moves: str = DEFAULT_MOVES
     progress: bool = True
     max_init_tries: int = 100
     give_up_after: float = 0.25
@@ -189,8 +191,13 @@ class LogPosterior:
         -------
         array[n]
             ``-inf`` outside the prior support or where the likelihood is not finite.
+            Floating-point overflow far out in the tails (where proposals such as the
+            Laplace t's land) is not warned about: such points get ``-inf``.
         """
-        z = np.atleast_2d(np.asarray(z, dtype=float))
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return self._log_density(np.atleast_2d(np.asarray(z, dtype=float)))
+
+    def _log_density(self, z):
         base, natural = self.prior_and_jacobian(z)
         out = np.full(z.shape[0], -np.inf)
         ok = np.isfinite(base)
@@ -227,9 +234,6 @@ def batched_loglike(likelihood, engine: str = "auto") -> Callable:
     compiled = compiled_or_none(lambda: BatchLoglike(likelihood), engine,
                                 "the sampler uses the NumPy log-likelihood (slower)")
     return likelihood.loglike if compiled is None else compiled
-
-
-_CORR_EIG_FLOOR = 1e-6
 
 
 def start_inside(space, prior, z):
@@ -305,10 +309,10 @@ def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, ma
     mean : array[ndim]
         Mode (maximum-likelihood point) in unconstrained coordinates.
     cov : array[ndim, ndim]
-        Laplace covariance in the same coordinates (symmetrised). The eigenvalues of
-        its correlation matrix are floored at ``1e-6`` of the largest, so that the
-        walkers span every direction (emcee rejects a linearly dependent ensemble, as a
-        near-singular Laplace covariance of a weakly identified channel would give).
+        Laplace covariance in the same coordinates, regularised by
+        :func:`~sgdstat.posterior.moves.laplace_root` so that the walkers span every
+        direction (emcee rejects a linearly dependent ensemble, as a near-singular
+        Laplace covariance of a weakly identified channel would give).
     nwalkers : int
     log_prob_fn : callable
         ``array[n, ndim] -> array[n]``.
@@ -326,15 +330,9 @@ def laplace_walkers(mean, cov, nwalkers: int, log_prob_fn: Callable, seed, *, ma
     """
     rng = np.random.default_rng(seed)
     mean = np.asarray(mean, dtype=float)
-    cov = np.asarray(cov, dtype=float)
-    cov = 0.5 * (cov + cov.T)
     if not np.isfinite(log_prob_fn(mean[None, :])[0]):
         raise ValueError("log density at the starting mode is not finite")
-    sd = np.sqrt(np.maximum(np.diag(cov), 1e-300))
-    corr = cov / np.outer(sd, sd)
-    evals, evecs = np.linalg.eigh(corr)
-    evals = np.maximum(evals, _CORR_EIG_FLOOR * np.max(evals))
-    root = sd[:, None] * (evecs * np.sqrt(evals))
+    root = laplace_root(cov)
     walkers = mean + rng.standard_normal((nwalkers, mean.size)) @ root.T
     bad = ~np.isfinite(log_prob_fn(walkers))
     for _ in range(max_tries):
@@ -375,16 +373,6 @@ class EnsembleResult:
         """Kept draws of all walkers, ``array[ndraws * nwalkers, ndim]``."""
         kept = self.kept()
         return kept.reshape(-1, kept.shape[-1])
-
-
-def _moves(name: str):
-    import emcee
-
-    if name == "de":
-        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
-    if name == "stretch":
-        return emcee.moves.StretchMove(a=2.0)
-    raise ValueError(f"unknown moves {name!r}; expected 'de' or 'stretch'")
 
 
 def _chunked_hdf_backend(path):
@@ -491,6 +479,7 @@ def run_ensemble(
     seed: int,
     config: SamplerConfig | None = None,
     backend_path=None,
+    laplace: LaplaceProposal | None = None,
 ) -> EnsembleResult:
     """Run emcee in chunks until converged or ``max_steps``, resuming a stored run.
 
@@ -508,6 +497,8 @@ def run_ensemble(
     config : SamplerConfig, optional
     backend_path : str or Path, optional
         emcee HDF5 backend file (group ``mcmc``). Without it the chain stays in memory.
+    laplace : LaplaceProposal, optional
+        Independence proposal of ``config.moves == "laplace"`` (required there).
 
     Returns
     -------
@@ -527,7 +518,7 @@ def run_ensemble(
         log_prob_fn,
         vectorize=True,
         backend=backend,
-        moves=_moves(config.moves),
+        moves=make_moves(config.moves, laplace),
     )
     if backend.iteration == 0:
         _record_seed(backend, seed)
@@ -762,7 +753,8 @@ def sample_posterior(
     post = LogPosterior(loglike, space, prior, temper=corr.temper, correction=cv)
     init = laplace_walkers(centre, cov, config.nwalkers, post, seed,
                            max_tries=config.max_init_tries)
-    ens = run_ensemble(post, init, space.names, seed=seed, config=config, backend_path=backend_path)
+    ens = run_ensemble(post, init, space.names, seed=seed, config=config,
+                       backend_path=backend_path, laplace=LaplaceProposal(centre, cov))
     draws = add_derived(natural_draws(space, ens.kept()), model)
     return PosteriorResult(
         model=model,
@@ -820,6 +812,7 @@ def settings_from_config(posterior: Mapping) -> dict:
     config = SamplerConfig(
         nwalkers=int(posterior.get("nwalkers", defaults.nwalkers)),
         max_steps=int(posterior.get("max_steps", defaults.max_steps)),
+        moves=str(posterior.get("moves", defaults.moves)),
         criteria=criteria,
     )
     return {

@@ -40,6 +40,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from sgdstat.posterior.moves import DEFAULT_MOVES, LaplaceProposal
+
 __all__ = [
     "SBCResult",
     "sbc_rank",
@@ -291,6 +293,10 @@ class BRDFSimulation:
     nsteps, burn : int
         Fixed chain length and burn-in of each replication (steps).
     nwalkers : int
+    moves : str
+        Sampler moves (:data:`sgdstat.posterior.moves.MOVES`; default
+        :data:`~sgdstat.posterior.moves.DEFAULT_MOVES`, so SBC checks the sampler the
+        workflow runs).
     """
 
     model: str = "sgd"
@@ -304,6 +310,7 @@ class BRDFSimulation:
     nsteps: int = 2000
     burn: int = 500
     nwalkers: int = 32
+    moves: str = DEFAULT_MOVES
 
 
 def _forward(kind, value, cos_i):
@@ -404,6 +411,7 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
         nwalkers=sim.nwalkers,
         chunk=sim.nsteps,
         max_steps=sim.nsteps,
+        moves=sim.moves,
         progress=False,
         criteria=ConvergenceCriteria(ess_min=0.0),
     )
@@ -423,7 +431,8 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
         post = LogPosterior(like.loglike, space, prior, temper=corr.temper)
         mode, start_cov = sampler_start(like, post, z_hat, cov)
         init = laplace_walkers(mode.z, start_cov, sim.nwalkers, post, seed)
-        res = run_ensemble(post, init, space.names, seed=seed, config=cfg)
+        res = run_ensemble(post, init, space.names, seed=seed, config=cfg,
+                           laplace=LaplaceProposal(mode.z, start_cov))
         d = res.diagnostics
         kept = res.chain[sim.burn :: d.thin]
         nat = space.to_natural(kept.reshape(-1, kept.shape[-1]))

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from sgdstat.posterior.moves import LaplaceProposal
 from sgdstat.posterior.sampler import SamplerConfig, laplace_walkers, run_ensemble
 
 MU = np.array([1.0, -2.0, 0.5])
@@ -28,11 +29,16 @@ def mvn_logp(z):
     return -0.5 * np.einsum("ni,ij,nj->n", d, np.linalg.inv(COV), d)
 
 
-@pytest.mark.parametrize("moves", ["de", "stretch"])
+# The Laplace proposal is deliberately wrong (shifted by half a standard deviation, half
+# the covariance): the moves must sample the target whatever the proposal.
+MISFIT = LaplaceProposal(MU + 0.5 * np.sqrt(np.diag(COV)), 0.5 * COV)
+
+
+@pytest.mark.parametrize("moves", ["laplace", "de", "stretch"])
 def test_correlated_gaussian_moments_and_marginals(moves):
     cfg = SamplerConfig(moves=moves, progress=False, max_steps=20000)
     init = laplace_walkers(MU, 0.5 * COV, cfg.nwalkers, mvn_logp, seed=11)
-    res = run_ensemble(mvn_logp, init, ("a", "b", "c"), seed=12, config=cfg)
+    res = run_ensemble(mvn_logp, init, ("a", "b", "c"), seed=12, config=cfg, laplace=MISFIT)
     d = res.diagnostics
     assert d.converged, d.reason
     flat = res.flat()
@@ -54,10 +60,14 @@ def banana_logp(z):
     return -0.5 * (z[:, 0] ** 2 / 100.0 + u**2)
 
 
-def test_banana_untwisted_coordinates_are_standard_normal():
-    cfg = SamplerConfig(progress=False, max_steps=40000)
-    init = laplace_walkers(np.zeros(2), np.diag([100.0, 1.0]), cfg.nwalkers, banana_logp, seed=21)
-    res = run_ensemble(banana_logp, init, ("x1", "x2"), seed=22, config=cfg)
+@pytest.mark.parametrize("moves", ["laplace", "de"])
+def test_banana_untwisted_coordinates_are_standard_normal(moves):
+    """The curved target is far from any Gaussian proposal (Var(x2) = 19, not 1)."""
+    cfg = SamplerConfig(moves=moves, progress=False, max_steps=40000)
+    cov = np.diag([100.0, 1.0])
+    init = laplace_walkers(np.zeros(2), cov, cfg.nwalkers, banana_logp, seed=21)
+    res = run_ensemble(banana_logp, init, ("x1", "x2"), seed=22, config=cfg,
+                       laplace=LaplaceProposal(np.zeros(2), cov))
     d = res.diagnostics
     assert d.converged, d.reason
     flat = res.flat()

@@ -37,7 +37,7 @@ def test_prior_is_recovered_in_natural_coordinates(model):
     prior = Prior(space.names)
     post = LogPosterior(flat_loglike, space, prior)
     start = space.to_unconstrained({k: float(v[0]) for k, v in prior.sample(1, seed=0).items()})
-    cfg = SamplerConfig(progress=False, max_steps=30000)
+    cfg = SamplerConfig(moves="de", progress=False, max_steps=30000)  # no mode to propose from
     init = laplace_walkers(start, 0.1 * np.eye(space.ndim), cfg.nwalkers, post, seed=1)
     res = run_ensemble(post, init, space.names, seed=2, config=cfg)
     d = res.diagnostics

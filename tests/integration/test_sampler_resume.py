@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from sgdstat.posterior.diagnostics import ConvergenceCriteria
+from sgdstat.posterior.moves import LaplaceProposal
 from sgdstat.posterior.sampler import SamplerConfig, run_ensemble
 
 
@@ -15,32 +17,40 @@ def target(z):
     return -0.5 * (z[:, 0] ** 2 + 4.0 * (z[:, 1] - 0.5 * z[:, 0]) ** 2)
 
 
-def interrupting_after(ncalls):
-    count = {"n": 0}
+PROPOSAL = LaplaceProposal(np.zeros(2), [[1.0, 0.5], [0.5, 0.5]])  # target's covariance
+
+
+def counting(limit=None):
+    """``target`` that counts its calls in ``.n`` and raises after ``limit`` of them."""
 
     def f(z):
-        count["n"] += 1
-        if count["n"] > ncalls:
+        f.n += 1
+        if limit is not None and f.n > limit:
             raise Interrupted
         return target(z)
 
+    f.n = 0
     return f
 
 
-@pytest.mark.parametrize("ncalls", [37, 500])  # inside the first chunk; after two chunks
-def test_resume_gives_identical_result(tmp_path, ncalls):
-    cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=800, progress=False)
+# Interrupted inside the first chunk, and inside the third (after two stored chunks); the
+# moves make a varying number of calls per step, so the point is a fraction of the calls.
+@pytest.mark.parametrize("fraction", [0.1, 0.6])
+def test_resume_gives_identical_result(tmp_path, fraction):
+    cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=400, progress=False,
+                        criteria=ConvergenceCriteria(ess_min=1e9))  # run all four chunks
     init = np.random.default_rng(5).standard_normal((16, 2))
-    ref = run_ensemble(
-        target, init, ("a", "b"), seed=9, config=cfg, backend_path=tmp_path / "ref.h5"
-    )
+    calls = counting()
+    ref = run_ensemble(calls, init, ("a", "b"), seed=9, config=cfg,
+                       backend_path=tmp_path / "ref.h5", laplace=PROPOSAL)
+    assert ref.chain.shape[0] == 400
 
     path = tmp_path / "run.h5"
     with pytest.raises(Interrupted):
-        run_ensemble(
-            interrupting_after(ncalls), init, ("a", "b"), seed=9, config=cfg, backend_path=path
-        )
-    resumed = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg, backend_path=path)
+        run_ensemble(counting(int(fraction * calls.n)), init, ("a", "b"), seed=9, config=cfg,
+                     backend_path=path, laplace=PROPOSAL)
+    resumed = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg, backend_path=path,
+                           laplace=PROPOSAL)
 
     assert resumed.chain.shape == ref.chain.shape
     np.testing.assert_array_equal(resumed.chain, ref.chain)
@@ -52,10 +62,9 @@ def test_resume_gives_identical_result(tmp_path, ncalls):
 def test_in_memory_and_hdf5_runs_agree(tmp_path):
     cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=400, progress=False)
     init = np.random.default_rng(5).standard_normal((16, 2))
-    mem = run_ensemble(target, init, ("a", "b"), seed=3, config=cfg)
-    disk = run_ensemble(
-        target, init, ("a", "b"), seed=3, config=cfg, backend_path=tmp_path / "c.h5"
-    )
+    mem = run_ensemble(target, init, ("a", "b"), seed=3, config=cfg, laplace=PROPOSAL)
+    disk = run_ensemble(target, init, ("a", "b"), seed=3, config=cfg,
+                        backend_path=tmp_path / "c.h5", laplace=PROPOSAL)
     np.testing.assert_array_equal(mem.chain, disk.chain)
 
 
@@ -79,7 +88,7 @@ def test_hdf5_file_is_opened_per_chunk_not_per_step(tmp_path, monkeypatch):
         cfg = SamplerConfig(nwalkers=16, chunk=100, max_steps=steps, progress=False,
                             give_up_after=1.0)  # run every chunk
         runs[steps] = run_ensemble(target, init, ("a", "b"), seed=9, config=cfg,
-                                   backend_path=tmp_path / f"c{steps}.h5")
+                                   backend_path=tmp_path / f"c{steps}.h5", laplace=PROPOSAL)
         runs[steps] = (runs[steps], opened["n"])
     per_chunk = (runs[400][1] - runs[200][1]) / 2
     assert per_chunk <= 10, f"{per_chunk} file openings per chunk of 100 steps"

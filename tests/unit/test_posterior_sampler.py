@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from sgdstat.fit.transforms import parameter_space
+from sgdstat.posterior.moves import LaplaceProposal
 from sgdstat.posterior.priors import Prior
 from sgdstat.posterior.sampler import (
     LogPosterior,
@@ -18,6 +19,9 @@ from sgdstat.posterior.sampler import (
 
 def std_normal(z):
     return -0.5 * np.sum(np.asarray(z) ** 2, axis=-1)
+
+
+STD = LaplaceProposal(np.zeros(2), np.eye(2))  # the default moves' proposal for std_normal
 
 
 def test_config_from_mapping():
@@ -89,17 +93,19 @@ def test_run_rejects_other_seed_on_resume(tmp_path):
     cfg = SamplerConfig(nwalkers=8, chunk=20, max_steps=20, progress=False)
     init = np.random.default_rng(0).standard_normal((8, 2))
     path = tmp_path / "chain.h5"
-    run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg, backend_path=path)
+    run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg, backend_path=path,
+                 laplace=STD)
     with pytest.raises(ValueError, match="seed"):
-        run_ensemble(std_normal, init, ("a", "b"), seed=2, config=cfg, backend_path=path)
+        run_ensemble(std_normal, init, ("a", "b"), seed=2, config=cfg, backend_path=path,
+                     laplace=STD)
     with pytest.raises(ValueError, match="nwalkers"):
-        run_ensemble(std_normal, init[:6], ("a", "b"), seed=1, config=cfg)
+        run_ensemble(std_normal, init[:6], ("a", "b"), seed=1, config=cfg, laplace=STD)
 
 
 def test_max_steps_stops_unconverged_run():
     cfg = SamplerConfig(nwalkers=8, chunk=25, max_steps=60, progress=False, give_up_after=1.0)
     init = np.random.default_rng(0).standard_normal((8, 2))
-    res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg)
+    res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg, laplace=STD)
     assert res.chain.shape == (60, 8, 2) and res.log_prob.shape == (60, 8)
     assert not res.diagnostics.converged
     assert res.flat().shape[1] == 2
@@ -116,18 +122,18 @@ def test_a_chain_that_cannot_meet_the_length_criterion_is_stopped_early(monkeypa
     monkeypatch.setattr(diagnostics, "autocorr_times", slow)
     init = np.random.default_rng(0).standard_normal((16, 2))
     cfg = SamplerConfig(nwalkers=16, chunk=250, max_steps=2000, progress=False)
-    res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg)
+    res = run_ensemble(std_normal, init, ("a", "b"), seed=1, config=cfg, laplace=STD)
     d = res.diagnostics
     assert res.chain.shape[0] == 500  # the first chunk boundary at or after 0.25 * max_steps
     assert not d.converged
     assert d.reason.endswith("stopped at step 500: 50 tau_max = 5000 steps > max_steps 2000")
     full = run_ensemble(std_normal, init, ("a", "b"), seed=1,
-                        config=replace(cfg, give_up_after=1.0))
+                        config=replace(cfg, give_up_after=1.0), laplace=STD)
     assert full.chain.shape[0] == 2000 and "stopped" not in full.diagnostics.reason
     np.testing.assert_array_equal(full.chain[:500], res.chain)
     monkeypatch.setattr(sampler, "autocorr_times", lambda chain: np.full(2, 39.0))
     assert run_ensemble(std_normal, init, ("a", "b"), seed=1,  # 50 tau = 1950: go on
-                        config=cfg).chain.shape[0] == 2000
+                        config=cfg, laplace=STD).chain.shape[0] == 2000
 
 
 def test_start_inside_projects_a_mode_outside_the_prior():
@@ -151,12 +157,14 @@ def test_settings_from_workflow_config():
         "correction": "none",
         "nwalkers": 40,
         "max_steps": 5000,
+        "moves": "de",
         "tau_factor": 60,
         "priors": {"rho_scale": 0.5, "F0_max": 3.0},
     }
     s = settings_from_config(cfg)
     assert s["scale"] == "none" and s["n_sub_max"] == 12000
     assert s["config"].nwalkers == 40 and s["config"].max_steps == 5000
+    assert s["config"].moves == "de" and settings_from_config({})["config"].moves == "laplace"
     assert s["config"].criteria.min_tau_multiple == 60
     prior = Prior(("rho_d", "rho_s", "F0", "F1"), s["prior_config"])
     assert prior.marginals["rho_s"].scale == 0.5 and prior.fresnel.f0_max == 3.0

@@ -70,6 +70,7 @@ properties:
       correction: {type: string, enum: [power, sandwich, none], default: power}
       nwalkers: {type: integer, minimum: 4, default: 32}
       max_steps: {type: integer, minimum: 100, default: 20000}
+      moves: {type: string, enum: [laplace, de, stretch], default: laplace}
       tau_factor: {type: number, minimum: 1, default: 50}
       ess_min: {type: number, minimum: 0, default: 800}
       rhat_max: {type: number, exclusiveMinimum: 1, default: 1.02}
