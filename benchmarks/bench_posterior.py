@@ -17,6 +17,8 @@ idle core and stay meaningful on a shared machine; the posterior also reports wa
    data from the published parameters of ``--material`` on ``--grid``. The start is the
    maximum-likelihood fit (``--start mle``, timed separately) or the Laplace
    approximation at the true parameters (``--start truth``, isolates the sampler).
+   Run once per ``--moves`` entry (default ``de`` as the baseline, then the default
+   ``laplace``), with the ratio of each wall time to the first.
    Goal: <= 60 s on one core (run with ``OMP_NUM_THREADS=1``).
 
 Usage::
@@ -98,13 +100,13 @@ def default_posterior_section() -> dict:
         return dict(yaml.safe_load(fh)["posterior"])
 
 
-def converged_posterior(data, truth, start: str, seed: int) -> dict:
+def converged_posterior(data, truth, start: str, seed: int, moves: str) -> dict:
     from sgdstat.fit.laplace import laplace_approximation
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.fit.mle import fit_channel
     from sgdstat.posterior.sampler import sample_posterior, settings_from_config
 
-    out = {"n_samples": len(data)}
+    out = {"moves": moves, "n_samples": len(data)}
     t0 = time.perf_counter()
     if start == "mle":
         fit = fit_channel(data, "sgd", "gaussian_cbrt", seed=seed)
@@ -115,7 +117,7 @@ def converged_posterior(data, truth, start: str, seed: int) -> dict:
         lap = laplace_approximation(like, nat)
         z, cov = lap.z, lap.covariance
     out[f"start_{start}_s"] = time.perf_counter() - t0
-    settings = settings_from_config(default_posterior_section())
+    settings = settings_from_config({**default_posterior_section(), "moves": moves})
     settings["n_sub_max"] = settings["n_sub_max"] or len(data)
     t0, c0 = time.perf_counter(), time.process_time()
     res = sample_posterior(data, "sgd", "gaussian_cbrt", z, cov, seed=seed,
@@ -144,6 +146,8 @@ def main(argv=None):
     ap.add_argument("--start", choices=["mle", "truth"], default="truth")
     ap.add_argument("--skip-posterior", action="store_true")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--moves", nargs="+", default=["de", "laplace"],
+                    help="sampler moves to time, the first being the baseline")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore", FutureWarning)
     data, truth = synthetic_channel(args.material, args.grid, args.seed)
@@ -153,8 +157,11 @@ def main(argv=None):
                             for nw in (args.nwalkers // 2, args.nwalkers)]
     print(json.dumps(result, indent=1), flush=True)
     if not args.skip_posterior:
-        result["posterior"] = converged_posterior(data, truth, args.start, args.seed)
-        print(json.dumps(result["posterior"], indent=1))
+        runs = []
+        for moves in args.moves:
+            runs.append(converged_posterior(data, truth, args.start, args.seed, moves))
+            runs[-1]["wall_ratio_to_first"] = runs[-1]["posterior_s"] / runs[0]["posterior_s"]
+            print(json.dumps(runs[-1], indent=1), flush=True)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,9 @@ are accepted and the autocorrelation time is a few steps; the t tails decay slow
 a Gaussian's, which keeps the importance ratio bounded for Gaussian-tailed posteriors
 (the condition for a uniformly ergodic independence sampler, Mengersen & Tweedie 1996).
 Where the posterior is far from Gaussian the proposals are mostly rejected and the
-differential-evolution steps carry the chain, as under ``"de"``.
+differential-evolution steps carry the chain; at every chunk boundary of a run that goes
+on, :func:`~sgdstat.posterior.sampler.run_ensemble` refits the proposal to the mean and
+covariance of the second half of the chain so far (:meth:`LaplaceProposal.refit`).
 """
 
 from __future__ import annotations
@@ -92,10 +94,19 @@ class LaplaceProposal:
     """
 
     def __init__(self, mean, cov, df: float = LAPLACE_DF):
+        self.df = float(df)
+        self.recentre(mean, cov)
+
+    def recentre(self, mean, cov) -> None:
+        """Replace the centre and scale matrix (regularised by :func:`laplace_root`)."""
         self.mean = np.asarray(mean, dtype=float)
         self.root = laplace_root(cov)
         self.inv_root = np.linalg.inv(self.root)
-        self.df = float(df)
+
+    def refit(self, draws) -> None:
+        """Recentre on the mean and covariance of ``draws`` (``array[n, ndim]``)."""
+        draws = np.asarray(draws, dtype=float)
+        self.recentre(draws.mean(axis=0), np.cov(draws, rowvar=False))
 
     def log_density(self, x) -> np.ndarray:
         """``log q(x)`` up to a constant, ``array[n]``."""

@@ -23,6 +23,7 @@ chain as an uninterrupted one (tested).
 
 from __future__ import annotations
 
+import copy
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -498,7 +499,11 @@ def run_ensemble(
     backend_path : str or Path, optional
         emcee HDF5 backend file (group ``mcmc``). Without it the chain stays in memory.
     laplace : LaplaceProposal, optional
-        Independence proposal of ``config.moves == "laplace"`` (required there).
+        Independence proposal of ``config.moves == "laplace"`` (required there). At
+        each chunk boundary where the run goes on a copy of it is refitted to the
+        second half of the chain so far (a function of the stored chain, so a resumed run
+        refits it the same way). The adaptation changes less as the chain grows and is
+        only made between chunks, each of which leaves the posterior invariant.
 
     Returns
     -------
@@ -512,6 +517,7 @@ def run_ensemble(
     if nwalkers != config.nwalkers:
         raise ValueError(f"{nwalkers} initial walkers but config.nwalkers = {config.nwalkers}")
     backend = _make_backend(backend_path, seed)
+    laplace = copy.copy(laplace)  # refitted between chunks; the caller's stays as given
     sampler = emcee.EnsembleSampler(
         nwalkers,
         ndim,
@@ -557,6 +563,8 @@ def run_ensemble(
                 diag = diagnose(chain, backend.accepted / it, names, config.criteria, tau=tau)
                 final = replace(diag, reason=f"{diag.reason}; {gave_up}")
                 break
+            if config.moves == "laplace":
+                laplace.refit(chain[it // 2:].reshape(-1, chain.shape[-1]))
         nsteps = min(config.chunk - it % config.chunk, config.max_steps - it)
         # emcee checks the linear independence of the initial walkers; later chunks
         # continue a chain and are not checked again (a run must not stop mid-way)

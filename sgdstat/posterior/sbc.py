@@ -291,7 +291,9 @@ class BRDFSimulation:
     scale : {"none", "power"}
         Likelihood scale correction used by the posterior.
     nsteps, burn : int
-        Fixed chain length and burn-in of each replication (steps).
+        Fixed chain length and burn-in of each replication (steps), run in chunks of
+        ``SamplerConfig.chunk`` (500) steps, between which the ``"laplace"`` proposal is
+        refitted as in the workflow.
     nwalkers : int
     moves : str
         Sampler moves (:data:`sgdstat.posterior.moves.MOVES`; default
@@ -407,13 +409,17 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
     from sgdstat.posterior.scale import residual_jacobian, scale_correction
 
     fit = fit or mle_fit(sim)
+    # fixed length (never stopped as converged or given up), in chunks of the
+    # sampler's default length, between which the laplace proposal is refitted as in
+    # the workflow
     cfg = SamplerConfig(
         nwalkers=sim.nwalkers,
-        chunk=sim.nsteps,
+        chunk=min(SamplerConfig.chunk, sim.nsteps),
         max_steps=sim.nsteps,
         moves=sim.moves,
         progress=False,
-        criteria=ConvergenceCriteria(ess_min=0.0),
+        give_up_after=1.0,
+        criteria=ConvergenceCriteria(min_tau_multiple=np.inf, ess_min=0.0),
     )
 
     def replicate(truth, seed):

@@ -50,6 +50,22 @@ def test_correlated_gaussian_moments_and_marginals(moves):
         assert ks_pvalue_ess(flat[:, i], stats.norm(MU[i], sd[i]).cdf, ess[i]) > 0.01
 
 
+def test_a_far_off_proposal_is_refitted_between_chunks():
+    """Proposal 3 sd off with 1/20 of the covariance: the refits at the chunk boundaries
+    move it onto the target, and the draws have the target's moments and marginals."""
+    cfg = SamplerConfig(progress=False, chunk=200, max_steps=20000)
+    far = LaplaceProposal(MU + 3.0 * np.sqrt(np.diag(COV)), 0.05 * COV)
+    init = laplace_walkers(MU, 0.5 * COV, cfg.nwalkers, mvn_logp, seed=13)
+    res = run_ensemble(mvn_logp, init, ("a", "b", "c"), seed=14, config=cfg, laplace=far)
+    d = res.diagnostics
+    assert d.converged, d.reason
+    flat, ess, sd = res.flat(), d.ess_bulk, np.sqrt(np.diag(COV))
+    assert np.all(np.abs(flat.mean(0) - MU) < 4 * sd / np.sqrt(ess))
+    assert np.all(np.abs(flat.var(0) - np.diag(COV)) < 4 * np.diag(COV) * np.sqrt(2 / ess))
+    for i in range(3):
+        assert ks_pvalue_ess(flat[:, i], stats.norm(MU[i], sd[i]).cdf, ess[i]) > 0.01
+
+
 B = 0.03  # twist of Haario et al.'s banana
 
 

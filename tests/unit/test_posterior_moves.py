@@ -60,3 +60,23 @@ def test_make_moves_weights_and_errors():
     with pytest.raises(ValueError, match="unknown moves 'gibbs'"):
         make_moves("gibbs")
     assert set(MOVES) == {"laplace", "de", "stretch"}
+
+
+def test_refit_recentres_on_the_sample_moments():
+    draws = np.random.default_rng(4).multivariate_normal(MEAN, COV, size=5000)
+    q = LaplaceProposal(np.zeros(3), np.eye(3))
+    q.refit(draws)
+    np.testing.assert_allclose(q.mean, draws.mean(0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(q.root @ q.root.T, np.cov(draws.T), rtol=1e-10, atol=1e-12)
+
+
+def test_run_ensemble_refits_a_copy_not_the_callers_proposal():
+    from sgdstat.posterior.sampler import SamplerConfig, run_ensemble
+
+    q = LaplaceProposal(np.full(2, 3.0), 0.1 * np.eye(2))
+    cfg = SamplerConfig(nwalkers=8, chunk=20, max_steps=60, progress=False, give_up_after=1.0)
+    init = np.random.default_rng(0).standard_normal((8, 2))
+    run_ensemble(lambda z: -0.5 * np.sum(z**2, axis=-1), init, ("a", "b"), seed=1,
+                 config=cfg, laplace=q)
+    np.testing.assert_array_equal(q.mean, [3.0, 3.0])
+    np.testing.assert_allclose(q.root @ q.root.T, 0.1 * np.eye(2))
