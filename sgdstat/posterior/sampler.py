@@ -615,6 +615,8 @@ class PosteriorResult:
         Log-likelihood engine used, ``"compiled"`` or ``"numpy"`` (:data:`ENGINES`).
     mode : sgdstat.posterior.mode.PosteriorMode, optional
         Mode search that centred the walkers and the control variate.
+    moves : str
+        Sampler moves used (:data:`~sgdstat.posterior.moves.MOVES`).
     """
 
     model: str
@@ -626,6 +628,7 @@ class PosteriorResult:
     n_sub: int
     engine: str = "numpy"
     mode: object = None
+    moves: str = DEFAULT_MOVES
 
     @property
     def diagnostics(self) -> Diagnostics:
@@ -643,6 +646,7 @@ class PosteriorResult:
             "scale": self.scale.as_dict(),
             "n_sub": int(self.n_sub),
             "engine": self.engine,
+            "moves": self.moves,
             "mode": self.mode.as_dict() if self.mode is not None else None,
         }
 
@@ -774,6 +778,7 @@ def sample_posterior(
         n_sub=len(sub),
         engine="numpy" if loglike == like.loglike else "compiled",
         mode=mode,
+        moves=config.moves,
     )
 
 

@@ -41,6 +41,7 @@ def test_subsample_posterior_matches_the_full_one(channel):
     for res in (sub, full):
         assert res.diagnostics.converged, res.diagnostics.reason
         assert res.report()["mode"]["converged"]
+        assert res.report()["moves"] == "laplace"
     for name in fit.params:
         ref = full.table.loc[name]
         got = sub.table.loc[name]
