@@ -50,8 +50,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from sgdstat.backend import NUMPY
 from sgdstat.geometry import half_diff_above
-from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.cook_torrance import Geometry, brdf_at
 from sgdstat.models.distributions import get_distribution
 from sgdstat.models.ggx import ggx_D
 from sgdstat.models.sampling import sample_cosine_hemisphere, sample_ggx_normals
@@ -63,6 +64,7 @@ __all__ = [
     "Material",
     "SeedProposal",
     "AnalyticBRDF",
+    "channel_geometry",
     "analytic_material",
     "render_sphere",
     "render_spheres",
@@ -330,10 +332,18 @@ class AnalyticBRDF:
 
     def at_angles(self, above, theta_h, theta_d, phi_d):
         """BRDF in 1/sr, shape (..., 3), from :func:`~sgdstat.geometry.half_diff_above`."""
-        f = brdf(
-            self.model, self._stacked, theta_h[..., None], theta_d[..., None], phi_d[..., None]
-        )
-        return np.where(above[..., None], f, 0.0)
+        return self.at_geometry(above, channel_geometry(theta_h, theta_d, phi_d))
+
+    def at_geometry(self, above, geometry):
+        """BRDF in 1/sr, shape (..., 3), from the ``above`` mask of
+        :func:`~sgdstat.geometry.half_diff_above` and :func:`channel_geometry` of its angles."""
+        return np.where(above[..., None], brdf_at(self.model, self._stacked, geometry), 0.0)
+
+
+def channel_geometry(theta_h, theta_d, phi_d):
+    """NumPy :class:`~sgdstat.models.cook_torrance.Geometry` of Rusinkiewicz angles (radians,
+    shape (...)) with a last axis of size 1 that broadcasts against per-channel parameters."""
+    return Geometry(theta_h[..., None], theta_d[..., None], phi_d[..., None], NUMPY)
 
 
 def analytic_material(
@@ -360,17 +370,22 @@ def analytic_material(
 
 def _evaluate_all(brdfs, wi, wo):
     """``{label: f(wi, wo)}``; BRDFs with ``at_angles`` share one
-    :func:`~sgdstat.geometry.half_diff_above` of the direction pairs."""
-    angles = None
+    :func:`~sgdstat.geometry.half_diff_above` of the direction pairs, and those with
+    ``at_geometry`` also one :func:`channel_geometry` of its angles."""
+    angles = geometry = None
     out = {}
     for label, f in brdfs.items():
-        at_angles = getattr(f, "at_angles", None)
-        if at_angles is None:
+        if not hasattr(f, "at_angles"):
             out[label] = f(wi, wo)
             continue
         if angles is None:
             angles = half_diff_above(wi, wo)
-        out[label] = at_angles(*angles)
+        if not hasattr(f, "at_geometry"):
+            out[label] = f.at_angles(*angles)
+            continue
+        if geometry is None:
+            geometry = channel_geometry(*angles[1:])
+        out[label] = f.at_geometry(angles[0], geometry)
     return out
 
 
@@ -450,7 +465,8 @@ def render_spheres(
         Label to ``evaluate(wi, wo)`` (see :class:`Material`). Objects that also have
         ``at_angles(above, theta_h, theta_d, phi_d)`` (:class:`AnalyticBRDF`,
         :class:`~sgdstat.render.merl_lookup.MerlTable`) share one computation of the
-        Rusinkiewicz angles.
+        Rusinkiewicz angles; those with ``at_geometry`` (:class:`AnalyticBRDF`) also one
+        :func:`channel_geometry` of them.
     proposal : object
         Importance-sampling proposal (``sample``, ``pdf``; e.g. :class:`SeedProposal`).
     lighting, resolution, spp, sun_spp, seed

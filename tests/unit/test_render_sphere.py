@@ -327,13 +327,16 @@ def test_render_argument_errors():
 
 def test_render_spheres_share_samples_and_angles():
     """One call renders each BRDF as its own render_sphere call with the same proposal
-    would; a plain callable and an at_angles object of the same BRDF agree."""
+    would (analytic BRDFs of different models share one geometry); a plain callable and
+    an at_angles object of the same BRDF agree."""
     env = SkyEnvironment()
     glossy, other = AnalyticBRDF("ggx", GLOSSY), AnalyticBRDF("ggx", LAMBERT)
-    brdfs = {"glossy": glossy, "plain": lambda wi, wo: glossy(wi, wo), "other": other}
+    sgd = AnalyticBRDF("sgd", SGD_LIKE)
+    brdfs = {"glossy": glossy, "plain": lambda wi, wo: glossy(wi, wo), "other": other,
+             "sgd": sgd}
     images, mask = render_spheres(brdfs, FOREIGN, env, resolution=16, spp=8, seed=2)
     np.testing.assert_array_equal(images["glossy"], images["plain"])
-    for label, f in (("glossy", glossy), ("other", other)):
+    for label, f in (("glossy", glossy), ("other", other), ("sgd", sgd)):
         alone, mask_alone = render_sphere(Material(f, FOREIGN), env, resolution=16, spp=8, seed=2)
         np.testing.assert_allclose(images[label], alone, rtol=1e-12, atol=0)
         np.testing.assert_array_equal(mask, mask_alone)
