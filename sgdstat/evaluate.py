@@ -38,6 +38,7 @@ __all__ = [
     "METRIC_NAMES",
     "G1_QUANTITIES",
     "as_float",
+    "channel_geometry",
     "model_metrics",
     "fit_metrics",
     "published_metrics",
@@ -64,7 +65,16 @@ def _where(material: str, channel: str) -> str:
     return f"material {material!r}, channel {channel}"
 
 
-def model_metrics(channel_data, model: str, params: Mapping) -> dict:
+def channel_geometry(channel_data):
+    """NumPy :class:`~sgdstat.models.cook_torrance.Geometry` of one channel's sample angles."""
+    from sgdstat.backend import NUMPY
+    from sgdstat.models.cook_torrance import Geometry
+
+    cd = channel_data
+    return Geometry(cd.theta_h, cd.theta_d, cd.phi_d, NUMPY)
+
+
+def model_metrics(channel_data, model: str, params: Mapping, *, geometry=None) -> dict:
     """Error metrics of one parameter set on one channel's samples.
 
     Parameters
@@ -74,6 +84,9 @@ def model_metrics(channel_data, model: str, params: Mapping) -> dict:
     model : {"sgd", "beckmann", "ggx"}
     params : mapping
         The model's natural parameters (extra keys such as ``sigma`` are ignored).
+    geometry : sgdstat.models.cook_torrance.Geometry, optional
+        NumPy geometry of ``channel_data``'s angles (:func:`channel_geometry`), to share
+        between the models of one channel; built when omitted.
 
     Returns
     -------
@@ -82,17 +95,18 @@ def model_metrics(channel_data, model: str, params: Mapping) -> dict:
     """
     from sgdstat.fit.likelihood import sample_weights
     from sgdstat.metrics import all_metrics
-    from sgdstat.models.cook_torrance import brdf
+    from sgdstat.models.cook_torrance import brdf_at
     from sgdstat.models.distributions import get_distribution
 
     names = get_distribution(model).param_names
     cd = channel_data
-    values = brdf(model, {k: float(params[k]) for k in names}, cd.theta_h, cd.theta_d, cd.phi_d)
+    geometry = geometry if geometry is not None else channel_geometry(cd)
+    values = brdf_at(model, {k: float(params[k]) for k in names}, geometry)
     return all_metrics(cd.value, np.broadcast_to(values, cd.value.shape), cd.cos_i,
                        sample_weights(cd))
 
 
-def fit_metrics(channel_data, fit_entry: Mapping, model: str) -> dict:
+def fit_metrics(channel_data, fit_entry: Mapping, model: str, *, geometry=None) -> dict:
     """Metrics, log-likelihood, parameter count and BIC of one channel's fit.
 
     Parameters
@@ -102,6 +116,8 @@ def fit_metrics(channel_data, fit_entry: Mapping, model: str) -> dict:
     fit_entry : mapping
         One channel of a fit JSON (:meth:`sgdstat.fit.FitResult.to_dict`).
     model : str
+    geometry : sgdstat.models.cook_torrance.Geometry, optional
+        As in :func:`model_metrics`.
 
     Returns
     -------
@@ -128,7 +144,7 @@ def fit_metrics(channel_data, fit_entry: Mapping, model: str) -> dict:
     loglike = as_float(fit_entry["loglike"])
     k = len(fit_entry["names"])
     return {
-        **model_metrics(cd, model, fit_entry["params"]),
+        **model_metrics(cd, model, fit_entry["params"], geometry=geometry),
         "loglike": loglike,
         "n_params": k,
         "n_samples": n,
@@ -138,7 +154,7 @@ def fit_metrics(channel_data, fit_entry: Mapping, model: str) -> dict:
     }
 
 
-def published_metrics(channel_data, kind: str) -> dict:
+def published_metrics(channel_data, kind: str, *, geometry=None) -> dict:
     """Metrics of the published SGD parameters on one channel's samples.
 
     The noise parameters are profiled out on these samples
@@ -151,6 +167,8 @@ def published_metrics(channel_data, kind: str) -> dict:
         Samples of a material of the published table.
     kind : str
         Likelihood kind of the fits.
+    geometry : sgdstat.models.cook_torrance.Geometry, optional
+        As in :func:`model_metrics`.
 
     Returns
     -------
@@ -174,7 +192,7 @@ def published_metrics(channel_data, kind: str) -> dict:
     k = len(SGD_PARAMS) + len(noise)
     return {
         "params": params,
-        **model_metrics(cd, "sgd", params),
+        **model_metrics(cd, "sgd", params, geometry=geometry),
         "noise": {name: float(v) for name, v in noise.items()},
         "loglike": loglike,
         "n_params": k,
@@ -231,12 +249,14 @@ def evaluate_material(material, fits: Mapping[str, Mapping], *, data: Mapping | 
     for channel in channels:
         cd = material.channel(channel, **kwargs)
         entry = {"n_samples": len(cd), "models": {}, "published": None}
+        geometry = channel_geometry(cd)
         for model, fit in fits.items():
             if channel not in fit["channels"]:
                 raise ValueError(f"{_where(material.name, channel)}: no {model} fit")
-            entry["models"][model] = fit_metrics(cd, fit["channels"][channel], model)
+            entry["models"][model] = fit_metrics(cd, fit["channels"][channel], model,
+                                                 geometry=geometry)
         if published:
-            entry["published"] = published_metrics(cd, kind)
+            entry["published"] = published_metrics(cd, kind, geometry=geometry)
         out["channels"][channel] = entry
     return out
 

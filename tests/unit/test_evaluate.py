@@ -61,15 +61,19 @@ def test_true_parameters_on_noise_free_data_give_zero_error():
         assert out["channels"][channel]["published"]["loglike"] == math.inf
 
 
-def test_metrics_of_a_real_fit_match_the_data_arrays(noisy):
-    fit = fit_material(noisy, "ggx", data=DATA, subsample=0)
-    out = evaluate_material(noisy, {"ggx": fit}, data=DATA)
+@pytest.mark.parametrize("model", ["ggx", "beckmann"])
+def test_metrics_of_a_real_fit_match_the_data_arrays(noisy, model):
+    """Each model's metrics (the models of a channel share one geometry) are recomputed
+    from the data arrays and a direct BRDF evaluation."""
+    fits = {m: fit_material(noisy, m, data=DATA, subsample=0) for m in ("ggx", "beckmann")}
+    fit = fits[model]
+    out = evaluate_material(noisy, fits, data=DATA)
     assert out["kind"] == "gaussian_cbrt" and out["published"]
     for channel in CHANNELS:
         cd = noisy.channel(channel, grazing_cut_deg=80.0)
         entry = fit["channels"][channel]
-        m = out["channels"][channel]["models"]["ggx"]
-        f = brdf("ggx", entry["params"], cd.theta_h, cd.theta_d, cd.phi_d)
+        m = out["channels"][channel]["models"][model]
+        f = brdf(model, entry["params"], cd.theta_h, cd.theta_d, cd.phi_d)
         r = np.cbrt(cd.value) - np.cbrt(f)
         assert m["cbrt_rms"] == pytest.approx(np.sqrt(np.mean(r**2)), rel=1e-12)
         # Gaussian cube-root objective = sum r^2 / (2 n): error = sqrt(2 objective)
