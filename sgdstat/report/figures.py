@@ -42,7 +42,7 @@ def lobes(panels, *, cut_deg=None):
     angles = list(next(iter(panels.values())))
     fig, axes = plt.subplots(
         len(channels), len(angles), figsize=(3.0 * len(angles), 2.4 * len(channels)),
-        squeeze=False, sharex=True,
+        squeeze=False, sharex=True, layout="constrained",
     )
     for r, ch in enumerate(channels):
         col = CHANNEL_COLOURS.get(ch, "grey")
@@ -76,7 +76,6 @@ def lobes(panels, *, cut_deg=None):
             if r == len(channels) - 1:
                 ax.set_xlabel("signed θo (deg)")
     axes[0, 0].legend(fontsize=6, loc="upper left")
-    fig.tight_layout()
     return fig
 
 
@@ -89,7 +88,7 @@ def fresnel_bands(theta_d_deg, bands):
     -------
     matplotlib.figure.Figure
     """
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    fig, ax = plt.subplots(figsize=(4.5, 3.2), layout="constrained")
     for ch, (lo, med, hi) in bands.items():
         col = CHANNEL_COLOURS.get(ch, "grey")
         ax.fill_between(theta_d_deg, lo, hi, color=col, alpha=0.25, lw=0)
@@ -97,7 +96,6 @@ def fresnel_bands(theta_d_deg, bands):
     ax.set_xlabel("θd (deg)")
     ax.set_ylabel("F(θd)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
@@ -119,7 +117,8 @@ def g1_bands(curves):
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = plt.subplots(1, len(curves), figsize=(3.8 * len(curves), 3.1), squeeze=False)
+    fig, axes = plt.subplots(1, len(curves), figsize=(3.8 * len(curves), 3.1), squeeze=False,
+                             layout="constrained")
     for ax, (ch, cur) in zip(axes[0], curves.items(), strict=True):
         col = CHANNEL_COLOURS.get(ch, "grey")
         x = 90.0 - np.asarray(cur["theta_deg"], float)
@@ -142,7 +141,6 @@ def g1_bands(curves):
         ax.set_ylim(-0.02, 1.02)
     axes[0, 0].set_ylabel("G1")
     axes[0, 0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
     return fig
 
 
@@ -156,7 +154,8 @@ def residual_maps(maps):
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = plt.subplots(1, len(maps), figsize=(3.8 * len(maps), 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(maps), figsize=(3.8 * len(maps), 3.2), squeeze=False,
+                             layout="constrained")
     finite = [np.nanmax(np.abs(m)) for m in maps.values() if np.isfinite(m).any()]
     vmax = max(finite) if finite else 1.0
     for ax, (ch, m) in zip(axes[0], maps.items(), strict=True):
@@ -167,6 +166,11 @@ def residual_maps(maps):
         ax.set_ylabel("θd (deg)")
     fig.colorbar(im, ax=axes[0].tolist(), label="cbrt(data) − cbrt(model)")
     return fig
+
+
+CORNER_MARGINS_IN = (1.2, 1.2, 0.35, 0.3)
+"""Left, bottom, right, top margins of :func:`corner_plot`, inches: room for the rotated
+tick labels and axis labels (left, bottom) and the titles (top)."""
 
 
 def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
@@ -198,7 +202,11 @@ def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
     lo, hi = np.nanmin(samples, axis=0), np.nanmax(samples, axis=0)
     pad = np.where(hi > lo, 0.0, np.maximum(1e-6 * np.abs(lo), 1e-12))
     fig = plt.figure(figsize=(size_in, size_in))
-    return corner.corner(samples, labels=labels, truths=truths, quantiles=(0.025, 0.5, 0.975),
-                         range=list(zip(lo - pad, hi + pad, strict=True)),
-                         show_titles=True, title_fmt=".3g", title_kwargs={"fontsize": 7},
-                         label_kwargs={"fontsize": 8}, max_n_ticks=3, fig=fig)
+    corner.corner(samples, labels=labels, truths=truths, quantiles=(0.025, 0.5, 0.975),
+                  range=list(zip(lo - pad, hi + pad, strict=True)),
+                  show_titles=True, title_fmt=".3g", title_kwargs={"fontsize": 7},
+                  label_kwargs={"fontsize": 8}, labelpad=0.5, max_n_ticks=3, fig=fig)
+    # corner's margins are scaled for its own (larger) figure size: set them in inches
+    left, bottom, right, top = (m / size_in for m in CORNER_MARGINS_IN)
+    fig.subplots_adjust(left=left, bottom=bottom, right=1.0 - right, top=1.0 - top)
+    return fig

@@ -35,11 +35,15 @@ def escape(text) -> str:
 
 
 def figure(fig, caption: str = "", *, dpi: int = 90) -> str:
-    """Embed a matplotlib figure as a base64 PNG (``<figure>`` with a caption) and close it."""
+    """Embed a matplotlib figure as a base64 PNG (``<figure>`` with a caption) and close it.
+
+    The canvas is saved as it is (no ``bbox_inches="tight"``, which draws the figure twice):
+    figures lay themselves out inside it (the functions of :mod:`sgdstat.report.figures`).
+    """
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return _img(buf.getvalue(), caption)
 

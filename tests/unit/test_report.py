@@ -259,6 +259,26 @@ def test_report_is_self_contained_with_decodable_images(results):
 
 
 @pytest.mark.slow
+def test_report_figures_fit_inside_their_canvas(results):
+    """Figures are saved without a tight bounding box, so each lays itself out inside its
+    canvas: the outermost pixel frame of every plotted figure is background (clipped text
+    or axes would cross it). The 16-pixel render images of the fixture are skipped."""
+    import io
+
+    from PIL import Image
+
+    plotted = 0
+    for data in re.findall(r'src="data:image/png;base64,([^"]+)"', results["html"]):
+        im = np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGB"))
+        if min(im.shape[:2]) <= 16:
+            continue
+        frame = np.concatenate([im[0], im[-1], im[:, 0], im[:, -1]])
+        assert frame.min() >= 250, f"figure {plotted} ({im.shape[1]}x{im.shape[0]}) is clipped"
+        plotted += 1
+    assert plotted == 4 + 3 + 2  # lobes, Fresnel, G1, residual maps, corners, Delta E maps
+
+
+@pytest.mark.slow
 def test_non_converged_channel_is_flagged_with_its_reason(results):
     html = results["html"]
     diag = json.loads(next(p for p in results["paths"]["diagnostics"]
