@@ -38,7 +38,7 @@ __all__ = [
     "METRIC_NAMES",
     "G1_QUANTITIES",
     "as_float",
-    "channel_geometry",
+    "samples_geometry",
     "model_metrics",
     "fit_metrics",
     "published_metrics",
@@ -65,7 +65,7 @@ def _where(material: str, channel: str) -> str:
     return f"material {material!r}, channel {channel}"
 
 
-def channel_geometry(channel_data):
+def samples_geometry(channel_data):
     """NumPy :class:`~sgdstat.models.cook_torrance.Geometry` of one channel's sample angles."""
     from sgdstat.backend import NUMPY
     from sgdstat.models.cook_torrance import Geometry
@@ -85,7 +85,7 @@ def model_metrics(channel_data, model: str, params: Mapping, *, geometry=None) -
     params : mapping
         The model's natural parameters (extra keys such as ``sigma`` are ignored).
     geometry : sgdstat.models.cook_torrance.Geometry, optional
-        NumPy geometry of ``channel_data``'s angles (:func:`channel_geometry`), to share
+        NumPy geometry of ``channel_data``'s angles (:func:`samples_geometry`), to share
         between the models of one channel; built when omitted.
 
     Returns
@@ -100,7 +100,7 @@ def model_metrics(channel_data, model: str, params: Mapping, *, geometry=None) -
 
     names = get_distribution(model).param_names
     cd = channel_data
-    geometry = geometry if geometry is not None else channel_geometry(cd)
+    geometry = geometry if geometry is not None else samples_geometry(cd)
     values = brdf_at(model, {k: float(params[k]) for k in names}, geometry)
     return all_metrics(cd.value, np.broadcast_to(values, cd.value.shape), cd.cos_i,
                        sample_weights(cd))
@@ -249,7 +249,7 @@ def evaluate_material(material, fits: Mapping[str, Mapping], *, data: Mapping | 
     for channel in channels:
         cd = material.channel(channel, **kwargs)
         entry = {"n_samples": len(cd), "models": {}, "published": None}
-        geometry = channel_geometry(cd)
+        geometry = samples_geometry(cd)
         for model, fit in fits.items():
             if channel not in fit["channels"]:
                 raise ValueError(f"{_where(material.name, channel)}: no {model} fit")

@@ -64,7 +64,7 @@ __all__ = [
     "Material",
     "SeedProposal",
     "AnalyticBRDF",
-    "channel_geometry",
+    "rgb_geometry",
     "analytic_material",
     "render_sphere",
     "render_spheres",
@@ -332,17 +332,18 @@ class AnalyticBRDF:
 
     def at_angles(self, above, theta_h, theta_d, phi_d):
         """BRDF in 1/sr, shape (..., 3), from :func:`~sgdstat.geometry.half_diff_above`."""
-        return self.at_geometry(above, channel_geometry(theta_h, theta_d, phi_d))
+        return self.at_geometry(above, rgb_geometry(theta_h, theta_d, phi_d))
 
     def at_geometry(self, above, geometry):
         """BRDF in 1/sr, shape (..., 3), from the ``above`` mask of
-        :func:`~sgdstat.geometry.half_diff_above` and :func:`channel_geometry` of its angles."""
+        :func:`~sgdstat.geometry.half_diff_above` and :func:`rgb_geometry` of its angles."""
         return np.where(above[..., None], brdf_at(self.model, self._stacked, geometry), 0.0)
 
 
-def channel_geometry(theta_h, theta_d, phi_d):
+def rgb_geometry(theta_h, theta_d, phi_d):
     """NumPy :class:`~sgdstat.models.cook_torrance.Geometry` of Rusinkiewicz angles (radians,
-    shape (...)) with a last axis of size 1 that broadcasts against per-channel parameters."""
+    shape (...)) with a last axis of size 1 that broadcasts against the stacked R, G, B
+    parameters of :class:`AnalyticBRDF`."""
     return Geometry(theta_h[..., None], theta_d[..., None], phi_d[..., None], NUMPY)
 
 
@@ -371,7 +372,7 @@ def analytic_material(
 def _evaluate_all(brdfs, wi, wo):
     """``{label: f(wi, wo)}``; BRDFs with ``at_angles`` share one
     :func:`~sgdstat.geometry.half_diff_above` of the direction pairs, and those with
-    ``at_geometry`` also one :func:`channel_geometry` of its angles."""
+    ``at_geometry`` also one :func:`rgb_geometry` of its angles."""
     angles = geometry = None
     out = {}
     for label, f in brdfs.items():
@@ -384,7 +385,7 @@ def _evaluate_all(brdfs, wi, wo):
             out[label] = f.at_angles(*angles)
             continue
         if geometry is None:
-            geometry = channel_geometry(*angles[1:])
+            geometry = rgb_geometry(*angles[1:])
         out[label] = f.at_geometry(angles[0], geometry)
     return out
 
@@ -466,7 +467,7 @@ def render_spheres(
         ``at_angles(above, theta_h, theta_d, phi_d)`` (:class:`AnalyticBRDF`,
         :class:`~sgdstat.render.merl_lookup.MerlTable`) share one computation of the
         Rusinkiewicz angles; those with ``at_geometry`` (:class:`AnalyticBRDF`) also one
-        :func:`channel_geometry` of them.
+        :func:`rgb_geometry` of them.
     proposal : object
         Importance-sampling proposal (``sample``, ``pdf``; e.g. :class:`SeedProposal`).
     lighting, resolution, spp, sun_spp, seed
