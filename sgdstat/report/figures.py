@@ -206,6 +206,7 @@ def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
                   range=list(zip(lo - pad, hi + pad, strict=True)),
                   show_titles=True, title_fmt=".3g", title_kwargs={"fontsize": 7},
                   label_kwargs={"fontsize": 8}, labelpad=0.5, max_n_ticks=3, fig=fig)
+    # labelpad (axes fraction) keeps the axis labels clear of the rotated tick labels;
     # corner's margins are scaled for its own (larger) figure size: set them in inches
     left, bottom, right, top = (m / size_in for m in CORNER_MARGINS_IN)
     fig.subplots_adjust(left=left, bottom=bottom, right=1.0 - right, top=1.0 - top)
