@@ -2,7 +2,8 @@
 
 Each run has 40 replications on a reduced grid (GGX, whose maximum-likelihood fit is
 fast; sampler, priors, transforms and likelihood are the code paths SGD uses). These
-run in CI (a few minutes on one core).
+run in CI: the three variants run once per module, two at a time in their own processes
+(a few minutes on two cores; each run is a deterministic function of its seed).
 
 Tolerances. With an exact posterior the ranks are uniform and the number of
 replications whose 90% interval covers the truth is Binomial(R, 0.9). Each parameter
@@ -18,6 +19,9 @@ and the iid likelihood must under-cover clearly (mean coverage of the model para
 at least 0.1 below the corrected posterior's).
 """
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -32,23 +36,30 @@ CORRELATED = dict(
     replications=NREPS, grid=(10, 10, 20), seed=6, model="ggx", nsteps=700, burn=200,
     progress=False,
 )
+RUNS = {"iid": IID, "correlated_corrected": CORRELATED, "correlated_uncorrected": CORRELATED}
 
 
-def test_sbc_iid_noise_is_calibrated():
-    table = run_variant("iid", **IID).table(nbins=5)  # 5 groups of 20 ranks: 8 expected each
+@pytest.fixture(scope="module")
+def tables():
+    """Rank tables (5 groups of 20 ranks: 8 expected each) of the :data:`RUNS` variants."""
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=2, mp_context=context) as pool:
+        futures = {variant: pool.submit(run_variant, variant, **kwargs)
+                   for variant, kwargs in RUNS.items()}
+        return {variant: f.result().table(nbins=5) for variant, f in futures.items()}
+
+
+def test_sbc_iid_noise_is_calibrated(tables):
     lo, hi = binomial_band(NREPS, 0.9, 0.002)
-    for name, row in table.iterrows():
+    for name, row in tables["iid"].iterrows():
         assert row.pvalue > 0.001, (name, row.pvalue)
         assert lo <= row.coverage <= hi, (name, row.coverage)
 
 
 @pytest.fixture(scope="module")
-def correlated_coverage():
-    out = {}
-    for variant in ("correlated_corrected", "correlated_uncorrected"):
-        table = run_variant(variant, **CORRELATED).table(nbins=5)
-        out[variant] = table.loc[MODEL_PARAMS, "coverage"].to_numpy()
-    return out
+def correlated_coverage(tables):
+    return {variant: tables[variant].loc[MODEL_PARAMS, "coverage"].to_numpy()
+            for variant in ("correlated_corrected", "correlated_uncorrected")}
 
 
 def test_correlated_noise_uncorrected_under_covers(correlated_coverage):
