@@ -61,13 +61,19 @@ def test_true_parameters_on_noise_free_data_give_zero_error():
         assert out["channels"][channel]["published"]["loglike"] == math.inf
 
 
+@pytest.fixture(scope="module")
+def ggx_and_beckmann(noisy):
+    """GGX and Beckmann fits of ``noisy`` and their metrics, evaluated together."""
+    fits = {m: fit_material(noisy, m, data=DATA, subsample=0) for m in ("ggx", "beckmann")}
+    return fits, evaluate_material(noisy, fits, data=DATA)
+
+
 @pytest.mark.parametrize("model", ["ggx", "beckmann"])
-def test_metrics_of_a_real_fit_match_the_data_arrays(noisy, model):
+def test_metrics_of_a_real_fit_match_the_data_arrays(noisy, ggx_and_beckmann, model):
     """Each model's metrics (the models of a channel share one geometry) are recomputed
     from the data arrays and a direct BRDF evaluation."""
-    fits = {m: fit_material(noisy, m, data=DATA, subsample=0) for m in ("ggx", "beckmann")}
+    fits, out = ggx_and_beckmann
     fit = fits[model]
-    out = evaluate_material(noisy, fits, data=DATA)
     assert out["kind"] == "gaussian_cbrt" and out["published"]
     for channel in CHANNELS:
         cd = noisy.channel(channel, grazing_cut_deg=80.0)
