@@ -8,16 +8,16 @@ rule synthesise:
         "logs/synthesise/{material}.log",
     benchmark:
         "results/benchmarks/synthesise/{material}.tsv"
-    params:
-        synthetic=config["synthetic"],
-        seed=lambda wc: material_seed(config["synthetic"]["seed"], wc.material),
+    priority: PRIORITY["synthesise"]
     conda:
         "../envs/sgdstat.yaml"
-    priority: PRIORITY["synthesise"]
     threads: 1
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        synthetic=config["synthetic"],
+        seed=lambda wc: material_seed(config["synthetic"]["seed"], wc.material),
     script:
         "../scripts/synthesise.py"
 
@@ -31,14 +31,14 @@ rule check_data:
         "logs/check_data/{material}.log",
     benchmark:
         "results/benchmarks/check_data/{material}.tsv"
-    params:
-        data=config["data"],
+    priority: PRIORITY["check_data"]
     conda:
         "../envs/sgdstat.yaml"
-    priority: PRIORITY["check_data"]
     threads: 1
     resources:
         mem_mb=1500,
         runtime=10,
+    params:
+        data=config["data"],
     script:
         "../scripts/check_data.py"

@@ -12,16 +12,16 @@ rule fit:
         "logs/fit/{material}.log",
     benchmark:
         "results/benchmarks/fit/{material}.tsv"
-    params:
-        data=config["data"],
-        fit=config["fit"],
-        models=FITTED_MODELS,
+    priority: PRIORITY["fit"]
     conda:
         "../envs/sgdstat.yaml"
-    priority: PRIORITY["fit"]
     threads: 1
     resources:
         mem_mb=4000,
         runtime=60,
+    params:
+        data=config["data"],
+        fit=config["fit"],
+        models=FITTED_MODELS,
     script:
         "../scripts/fit.py"

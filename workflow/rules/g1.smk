@@ -13,17 +13,17 @@ rule g1_refit:
         "logs/g1_refit/{material}.log",
     benchmark:
         "results/benchmarks/g1_refit/{material}.tsv"
-    params:
-        g1=config["g1"],
-        channels=CHANNELS,
-        seeds=channel_seeds("g1"),
+    priority: PRIORITY["g1_refit"]
     conda:
         "../envs/sgdstat.yaml"
-    priority: PRIORITY["g1_refit"]
     threads: 1
     resources:
         mem_mb=2000,
         runtime=45,
+    params:
+        g1=config["g1"],
+        channels=CHANNELS,
+        seeds=channel_seeds("g1"),
     script:
         "../scripts/g1_refit.py"
 

@@ -16,6 +16,13 @@ rule posterior:
         "logs/posterior/{material}.log",
     benchmark:
         "results/benchmarks/posterior/{material}.tsv"
+    priority: PRIORITY["posterior"]
+    conda:
+        "../envs/sgdstat.yaml"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=120,
     params:
         data=config["data"],
         fit=config["fit"],
@@ -23,12 +30,5 @@ rule posterior:
         model=POSTERIOR_MODEL,
         channels=CHANNELS,
         seeds=channel_seeds("posterior"),
-    conda:
-        "../envs/sgdstat.yaml"
-    priority: PRIORITY["posterior"]
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=120,
     script:
         "../scripts/posterior.py"

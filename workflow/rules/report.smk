@@ -5,9 +5,7 @@ rule render:
     input:
         data=measurement,
         fits=expand("results/fits/{model}/{{material}}.json", model=FIT_MODELS),
-        summaries=expand(
-            "results/posterior/{{material}}/{channel}/summary.csv", channel=CHANNELS
-        ),
+        summaries=expand("results/posterior/{{material}}/{channel}/summary.csv", channel=CHANNELS),
     output:
         stats="results/renders/{material}/delta_e.csv",
         images=directory("results/renders/{material}/images"),
@@ -15,16 +13,16 @@ rule render:
         "logs/render/{material}.log",
     benchmark:
         "results/benchmarks/render/{material}.tsv"
-    params:
-        render=config["render"],
-        models=FIT_MODELS,
+    priority: PRIORITY["render"]
     conda:
         "../envs/sgdstat.yaml"
-    priority: PRIORITY["render"]
     threads: 1
     resources:
         mem_mb=3000,
         runtime=20,
+    params:
+        render=config["render"],
+        models=FIT_MODELS,
     script:
         "../scripts/render.py"
 
@@ -34,9 +32,7 @@ rule report:
         data=measurement,
         fits=expand("results/fits/{model}/{{material}}.json", model=FIT_MODELS),
         idata=expand("results/posterior/{{material}}/{channel}/idata.nc", channel=CHANNELS),
-        summaries=expand(
-            "results/posterior/{{material}}/{channel}/summary.csv", channel=CHANNELS
-        ),
+        summaries=expand("results/posterior/{{material}}/{channel}/summary.csv", channel=CHANNELS),
         diagnostics=expand(
             "results/posterior/{{material}}/{channel}/diagnostics.json", channel=CHANNELS
         ),
@@ -57,19 +53,19 @@ rule report:
         "logs/report/{material}.log",
     benchmark:
         "results/benchmarks/report/{material}.tsv"
+    priority: PRIORITY["report"]
+    conda:
+        "../envs/sgdstat.yaml"
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=20,
     params:
         data=config["data"],
         models=FIT_MODELS,
         posterior_model=POSTERIOR_MODEL,
         source=config["source"],
         seed=lambda wc: material_seed(config["posterior"]["seed"], f"report/{wc.material}"),
-    conda:
-        "../envs/sgdstat.yaml"
-    priority: PRIORITY["report"]
-    threads: 1
-    resources:
-        mem_mb=3000,
-        runtime=20,
     script:
         "../scripts/report.py"
 
@@ -83,14 +79,14 @@ rule index:
         "results/index.html",
     log:
         "logs/index.log",
-    params:
-        materials=MATERIALS,
-        models=FIT_MODELS,
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=1000,
         runtime=5,
+    params:
+        materials=MATERIALS,
+        models=FIT_MODELS,
     script:
         "../scripts/index.py"

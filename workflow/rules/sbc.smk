@@ -14,16 +14,16 @@ rule sbc_variant:
         "results/benchmarks/sbc/{variant}.tsv"
     wildcard_constraints:
         variant="|".join(SBC_ALL_VARIANTS),
-    params:
-        sbc=config["sbc"],
-        posterior=config["posterior"],
-        fit=config["fit"],
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=3000,
         runtime=240,
+    params:
+        sbc=config["sbc"],
+        posterior=config["posterior"],
+        fit=config["fit"],
     script:
         "../scripts/sbc.py"
 

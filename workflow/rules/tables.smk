@@ -11,17 +11,17 @@ rule metrics:
         "logs/metrics/{material}.log",
     benchmark:
         "results/benchmarks/metrics/{material}.tsv"
-    params:
-        data=config["data"],
-        fit=config["fit"],
-        models=FIT_MODELS,
+    priority: PRIORITY["metrics"]
     conda:
         "../envs/sgdstat.yaml"
-    priority: PRIORITY["metrics"]
     threads: 1
     resources:
         mem_mb=4000,
         runtime=20,
+    params:
+        data=config["data"],
+        fit=config["fit"],
+        models=FIT_MODELS,
     script:
         "../scripts/metrics.py"
 
@@ -30,8 +30,12 @@ rule tables:
     input:
         unpack(table_inputs),
     output:
-        sgd=report("results/tables/sgd_params.csv", caption="../report/sgd_params.rst", category="Tables"),
-        g1=report("results/tables/g1_params.csv", caption="../report/g1_params.rst", category="Tables"),
+        sgd=report(
+            "results/tables/sgd_params.csv", caption="../report/sgd_params.rst", category="Tables"
+        ),
+        g1=report(
+            "results/tables/g1_params.csv", caption="../report/g1_params.rst", category="Tables"
+        ),
         others=[f"results/tables/{m}_params.csv" for m in FIT_MODELS if m != "sgd"],
         comparison=report(
             "results/tables/model_comparison.csv",
@@ -48,15 +52,15 @@ rule tables:
         "logs/tables.log",
     benchmark:
         "results/benchmarks/tables.tsv"
-    params:
-        materials=MATERIALS,
-        models=FIT_MODELS,
-        posterior_model=POSTERIOR_MODEL,
     conda:
         "../envs/sgdstat.yaml"
     threads: 1
     resources:
         mem_mb=2000,
         runtime=10,
+    params:
+        materials=MATERIALS,
+        models=FIT_MODELS,
+        posterior_model=POSTERIOR_MODEL,
     script:
         "../scripts/tables.py"
