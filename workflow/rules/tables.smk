@@ -31,18 +31,34 @@ rule tables:
         unpack(table_inputs),
     output:
         sgd=report(
-            "results/tables/sgd_params.csv", caption="../report/sgd_params.rst", category="Tables"
+            "results/tables/sgd_params.csv",
+            caption="../report/sgd_params.rst",
+            category="Tables",
         ),
         g1=report(
-            "results/tables/g1_params.csv", caption="../report/g1_params.rst", category="Tables"
+            "results/tables/g1_params.csv",
+            caption="../report/g1_params.rst",
+            category="Tables",
         ),
-        others=[f"results/tables/{m}_params.csv" for m in FIT_MODELS if m != "sgd"],
+        others=[
+            report(
+                f"results/tables/{m}_params.csv",
+                caption="../report/model_params.rst",
+                category="Tables",
+            )
+            for m in FIT_MODELS
+            if m != "sgd"
+        ],
         comparison=report(
             "results/tables/model_comparison.csv",
             caption="../report/model_comparison.rst",
             category="Tables",
         ),
-        vs_published="results/tables/vs_published.csv",
+        vs_published=report(
+            "results/tables/vs_published.csv",
+            caption="../report/vs_published.rst",
+            category="Tables",
+        ),
         latex=[
             f"results/tables/{name}.tex"
             for name in ["sgd_params", "g1_params", "model_comparison", "vs_published"]
