@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from sgdstat.merl_io import write_merl
@@ -162,3 +164,38 @@ def test_two_runs_give_identical_tables(tmp_path):
         outputs.append([(workdir / "results" / "tables" / t).read_bytes() for t in tables])
     for table, first, second in zip(tables, *outputs, strict=True):
         assert first == second, f"{table} differs between two runs of the same config"
+
+
+def _slurm_partition_up(partition: str) -> bool:
+    """Whether a SLURM cluster answers with ``partition`` up."""
+    if shutil.which("sinfo") is None:
+        return False
+    proc = subprocess.run(["sinfo", "-h", "-p", partition, "-o", "%a"], capture_output=True,
+                          text=True, timeout=30)
+    return proc.returncode == 0 and "up" in proc.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.cluster
+def test_slurm_run_gives_the_local_tables(tmp_path):
+    """The tiny config (``.test/config.yaml``) submitted through the SLURM profile to a real
+    cluster (``tests/cluster/slurm_up.sh``: partition ``debug``, no accounting) writes the
+    same tables, byte for byte, as a local run. About 4 minutes on 2 cores."""
+    if not _slurm_partition_up("debug"):
+        pytest.skip("no SLURM partition 'debug' (bash tests/cluster/slurm_up.sh brings one up)")
+    config = str(REPO / ".test" / "config.yaml")
+    local, slurm = tmp_path / "local", tmp_path / "slurm"
+    local.mkdir()
+    slurm.mkdir()
+    run(local, "--configfile", config)
+    proc = run(slurm, "--configfile", config, "--profile", str(REPO / "workflow/profiles/slurm"),
+               "--default-resources", "slurm_partition=debug", "--slurm-no-account",
+               "--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "5")
+    log = proc.stdout + proc.stderr
+    submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", log)
+    jobs = re.search(r"^total\s+(\d+)$", log, flags=re.MULTILINE)
+    assert jobs and len(submitted) == int(jobs.group(1)) - 1, log  # every job but `all`
+    ours, theirs = (sorted((d / "results" / "tables").iterdir()) for d in (local, slurm))
+    assert ours and [p.name for p in ours] == [p.name for p in theirs]
+    for mine, other in zip(ours, theirs, strict=True):
+        assert other.read_bytes() == mine.read_bytes(), f"{mine.name} differs"
