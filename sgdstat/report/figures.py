@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["lobes", "fresnel_bands", "g1_bands", "residual_maps", "corner_plot"]
+__all__ = ["lobes", "fresnel_bands", "g1_bands", "residual_maps", "corner_plot", "model_errors"]
 
 CHANNEL_COLOURS = {"red": "#c0392b", "green": "#27ae60", "blue": "#2e59c9"}
 MODEL_STYLES = {
@@ -210,4 +210,50 @@ def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
     # corner's margins are scaled for its own (larger) figure size: set them in inches
     left, bottom, right, top = (m / size_in for m in CORNER_MARGINS_IN)
     fig.subplots_adjust(left=left, bottom=bottom, right=1.0 - right, top=1.0 - top)
+    return fig
+
+
+SGD_STYLE = dict(color="#222", ls="-", lw=1.4)
+"""Line style of SGD in :func:`model_errors` (the other models: :data:`MODEL_STYLES`)."""
+
+
+def model_errors(materials, errors, converged):
+    """Error of every model per material, in the given order, with the SGD posterior's
+    convergence per channel (like the comparison plots of Bagher et al. 2012).
+
+    Parameters
+    ----------
+    materials : sequence of str, length n
+        Material names, in the order they are plotted.
+    errors : mapping of str to array_like, shape (n, n_channels)
+        Model name to its per-channel error (cube-root RMS); lines join the channel means.
+    converged : array_like of bool, shape (n, n_channels)
+        Whether each channel's SGD posterior converged: SGD's channel errors are drawn as
+        grey dots where it did and red crosses where it did not.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    n = len(materials)
+    x = np.arange(n)
+    converged = np.asarray(converged, dtype=bool)
+    fig, ax = plt.subplots(figsize=(min(max(4.0 + 0.11 * n, 6.0), 16.0), 3.6),
+                           layout="constrained")
+    for model, err in errors.items():
+        err = np.asarray(err, dtype=float)
+        style = SGD_STYLE if model == "sgd" else MODEL_STYLES.get(model, {})
+        ax.plot(x, err.mean(axis=1), marker=".", ms=4, label=model, **style)
+        if model == "sgd":
+            xs = np.broadcast_to(x[:, None], err.shape)
+            ax.scatter(xs[converged], err[converged], s=6, color="0.6", zorder=3,
+                       label="sgd channel, converged")
+            ax.scatter(xs[~converged], err[~converged], s=28, marker="x", color="#d00",
+                       zorder=4, label="sgd channel, not converged")
+    ax.set_yscale("log")
+    ax.set_xticks(x, materials, rotation=90, fontsize=6 if n > 30 else 8)
+    ax.set_xlim(-0.5, n - 0.5)
+    ax.set_ylabel("cube-root RMS error (sr$^{-1/3}$)")
+    ax.grid(axis="y", which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncols=2, loc="upper left")  # the low errors of the sorted start
     return fig

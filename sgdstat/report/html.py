@@ -24,7 +24,7 @@ th{background:#eef}td a{white-space:nowrap}td:first-child,th:first-child{text-al
 .flag{background:#fdd;color:#900;font-weight:bold}.ok{color:#070}
 figure{display:inline-block;margin:.5em;vertical-align:top}
 figcaption{font-size:.85em;color:#555;max-width:900px}
-img{max-width:100%}.toc{font-size:.9em;margin:.5em 0 1em}
+img{max-width:100%}img.thumb{max-width:none}.toc{font-size:.9em;margin:.5em 0 1em}
 .note{background:#ffd;border-left:4px solid #cc0;padding:.4em .8em}
 """
 

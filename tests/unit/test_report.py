@@ -119,14 +119,20 @@ def _index_tables(converged_green=False):
 def test_index_page_links_and_flags(tmp_path):
     sgd, comp = _index_tables()
     rows = index_rows(sgd, comp, ["sgd", "ggx"])
-    assert list(rows["note"]) == ["", "too short", "", "", "", ""]
-    assert list(rows["channel"]) == list(CHANNELS) * 2  # the order of sgd_params
+    assert list(rows["material"]) == ["a", "b"]  # one row per material, order of sgd_params
+    assert list(rows["converged"]) == [False, True]
+    assert list(rows["note"]) == ["green: too short", ""]
+    assert list(rows["sgd cbrt_rms"]) == [0.01, 0.01]
+    assert list(rows["best BIC"]) == ["ggx", "ggx"]
     reports = {"a": tmp_path / "reports" / "a.html", "b": tmp_path / "reports" / "b.html"}
     html = index_page(sgd, comp, reports, ["sgd", "ggx"], base=tmp_path)
     assert '<a href="reports/a.html">a</a>' in html and '<a href="reports/b.html">b</a>' in html
+    assert len(re.findall(r'<tr class="flag"><td><a href="reports/a.html">', html)) == 1
     assert len(re.findall(r'<tr class="flag">', html)) == 1
     assert "1 posterior channel not converged" in html
     assert "ΔE" not in html.split("<table>")[1]  # no render columns
+    assert "<img src=\"data:image/png;base64," in html  # the error figure
+    assert 'loading="lazy"' not in html  # no thumbnails given
     with pytest.raises(ValueError, match="disagree on rows: b/blue"):
         index_rows(sgd, comp.iloc[:5], ["sgd", "ggx"])
 

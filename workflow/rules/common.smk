@@ -130,6 +130,13 @@ def render_stats(materials):
     return expand("results/renders/{material}/delta_e.csv", material=materials)
 
 
+def render_images(materials):
+    """Render image folders (empty when rendering is disabled)."""
+    if not config["render"]["enabled"]:
+        return []
+    return expand("results/renders/{material}/images", material=materials)
+
+
 def table_inputs(wildcards):
     return {
         "fits": expand(

@@ -39,9 +39,7 @@ rule report:
         g1=expand("results/g1/{{material}}/{channel}.json", channel=CHANNELS),
         metrics="results/metrics/{material}.json",
         renders=lambda wc: render_stats([wc.material]),
-        render_images=lambda wc: (
-            [f"results/renders/{wc.material}/images"] if config["render"]["enabled"] else []
-        ),
+        render_images=lambda wc: render_images([wc.material]),
     output:
         report(
             "results/reports/{material}.html",
@@ -75,8 +73,10 @@ rule index:
         reports=expand("results/reports/{material}.html", material=MATERIALS),
         sgd="results/tables/sgd_params.csv",
         comparison="results/tables/model_comparison.csv",
+        images=render_images(MATERIALS),
     output:
-        "results/index.html",
+        index="results/index.html",
+        thumbnails=directory("results/thumbnails"),
     log:
         "logs/index.log",
     conda:
@@ -88,5 +88,14 @@ rule index:
     params:
         materials=MATERIALS,
         models=FIT_MODELS,
+        # the data and the ML fit of the posterior's model (its posterior mean if not fitted)
+        thumbnails=[
+            "data",
+            (
+                POSTERIOR_MODEL
+                if POSTERIOR_MODEL in FIT_MODELS
+                else f"{POSTERIOR_MODEL}_posterior_mean"
+            ),
+        ],
     script:
         "../scripts/index.py"

@@ -1,22 +1,28 @@
-"""Snakemake script: results/index.html, every material with summary numbers and links.
+"""Snakemake script: results/index.html, the error figure and every material with its
+sphere thumbnails, summary numbers and report link.
 
 Inputs: ``reports`` (one HTML per material), ``sgd`` (sgd_params.csv), ``comparison``
-(model_comparison.csv). Params: ``materials``, ``models``. Output: ``results/index.html``.
+(model_comparison.csv), ``images`` (render image folders, one per material, or none when
+rendering is disabled). Params: ``materials``, ``models``, ``thumbnails`` (render labels
+to show). Outputs: ``index`` (results/index.html) and ``thumbnails`` (their folder).
 """
 
 from pathlib import Path
 
 import pandas as pd
 
-from sgdstat.report.index import index_page
+from sgdstat.report.index import index_page, write_thumbnails
 from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
 inp = snakemake.input  # noqa: F821
 params = snakemake.params  # noqa: F821
-out = Path(snakemake.output[0])  # noqa: F821
+out = snakemake.output  # noqa: F821
+index = Path(out.index)
 reports = dict(zip(params.materials, inp.reports, strict=True))
+images = dict(zip(params.materials, inp.images, strict=True)) if inp.images else {}
+thumbnails = write_thumbnails(images, params.thumbnails, out.thumbnails)
 html = index_page(pd.read_csv(inp.sgd), pd.read_csv(inp.comparison), reports, params.models,
-                  base=out.parent)
-out.write_text(html, encoding="utf-8")
-print(f"wrote {out} with {len(reports)} materials", file=log)
+                  base=index.parent, thumbnails=thumbnails)
+index.write_text(html, encoding="utf-8")
+print(f"wrote {index} with {len(reports)} materials and {len(images)} thumbnail rows", file=log)
