@@ -159,10 +159,14 @@ document.getElementById("page").onload = function () {
 
 def chromium_measure(root):
     """Load ``root/index.html`` in headless Chromium from a loopback HTTP server; return
-    the page's load time (ms) and the bytes and images it fetched before its load event."""
+    the time to its load event (ms), its HTML bytes and the images (number, bytes) fetched
+    by then."""
     (root / "measure.html").write_text(MEASURE)
-    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
-    handler.log_message = lambda *args: None
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    handler = functools.partial(Quiet, directory=str(root))
     with http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler) as server:
         thread = threading.Thread(target=server.serve_forever, daemon=True)
         thread.start()
@@ -185,10 +189,12 @@ def chromium_measure(root):
 @pytest.mark.skipif(shutil.which("chromium") is None,
                     reason="no chromium (apt-get install chromium)")
 def test_chromium_loads_the_100_material_index_quickly_and_lazily(site):
-    """Headless Chromium: the page loads in under 5 s (0.7 s measured on this 2-core
-    machine) and fetches only the thumbnails near the first screen before its load event."""
+    """Headless Chromium: the page reaches its load event in under 5 s (0.3-0.9 s measured
+    on this 2-core machine) without waiting for every thumbnail: eager images delay the
+    load event (started without lazy loading, Chromium fetches all of them first), lazy
+    ones do not."""
     m = chromium_measure(site["root"])
     print(f"index at {N_MATERIALS} materials in headless Chromium: {m}")
     assert m["html_bytes"] == len(site["html"].encode("utf-8"))
-    assert 0 < m["n_images"] < N_MATERIALS * len(LABELS)  # lazy: not every thumbnail
+    assert m["n_images"] < N_MATERIALS * len(LABELS)
     assert m["load_ms"] < 5000
