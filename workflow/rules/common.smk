@@ -5,7 +5,6 @@ from pathlib import Path
 
 from snakemake.utils import validate
 
-
 validate(config, schema="../schemas/config.schema.yaml")
 
 CHANNELS = ["red", "green", "blue"]
@@ -129,6 +128,13 @@ def render_stats(materials):
     if not config["render"]["enabled"]:
         return []
     return expand("results/renders/{material}/delta_e.csv", material=materials)
+
+
+def render_images(materials):
+    """Render image folders (empty when rendering is disabled)."""
+    if not config["render"]["enabled"]:
+        return []
+    return expand("results/renders/{material}/images", material=materials)
 
 
 def table_inputs(wildcards):
