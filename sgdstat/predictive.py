@@ -26,6 +26,7 @@ from sgdstat.models.fresnel import fresnel
 __all__ = [
     "incidence_plane",
     "brdf_quantiles",
+    "predictive_draws",
     "predictive_quantiles",
     "fresnel_quantiles",
     "residual_map",
@@ -86,14 +87,13 @@ def brdf_quantiles(model, draws, theta_h, theta_d, phi_d, q=(0.025, 0.5, 0.975))
     return np.quantile(np.atleast_2d(values), q, axis=0)
 
 
-def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
-                         q=(0.025, 0.5, 0.975)):
-    """Quantiles of the posterior predictive of a measurement at the given angles.
+def predictive_draws(model, kind, draws, theta_h, theta_d, phi_d, *, seed):
+    """Draws of new measurements at the given angles, in the likelihood's transformed scale.
 
-    For each draw ``s`` the model BRDF ``f_s`` is transformed with the likelihood's
-    ``T`` (``cbrt`` for ``gaussian_cbrt`` and ``student_t_cbrt``, ``ln(1 + f cos theta_i)``
-    for ``gaussian_log``), one noise value per angle is added (``sigma_s N(0, 1)``, or
-    ``sigma_s t_{nu_s}`` for Student-t) and the result is mapped back with ``T^-1``.
+    For each draw ``s`` the model BRDF ``f_s`` is transformed with the likelihood's ``T``
+    (:func:`sgdstat.fit.likelihood.transform`: ``cbrt`` for ``gaussian_cbrt`` and
+    ``student_t_cbrt``, ``ln(1 + f cos theta_i)`` for ``gaussian_log``) and one noise
+    value per angle is added (``sigma_s N(0, 1)``, or ``sigma_s t_{nu_s}`` for Student-t).
 
     Parameters
     ----------
@@ -105,16 +105,16 @@ def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
         Student-t).
     theta_h, theta_d, phi_d : ndarray, shape ``(n,)``
         Evaluation angles, radians.
-    seed : int
+    seed : int or numpy.random.Generator
         Seed of the noise.
-    q : sequence of float
 
     Returns
     -------
-    ndarray, shape ``(len(q), n)``
-        Predictive quantiles, 1/sr (may be negative for the cube-root kinds, whose
-        Gaussian noise is unbounded).
+    ndarray, shape ``(S, n)``
+        ``T(f_s) + noise`` (sr^-1/3 for the cube-root kinds); NaN below the horizon for
+        ``gaussian_log``.
     """
+    from sgdstat.fit.likelihood import transform
     from sgdstat.geometry import cos_theta_io
     from sgdstat.models.distributions import get_distribution
 
@@ -130,13 +130,38 @@ def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
         eps = sigma * rng.standard_t(np.broadcast_to(nu, f.shape))
     else:
         eps = sigma * rng.standard_normal(f.shape)
+    cos_i = cos_theta_io(np.asarray(theta_h, float), np.asarray(theta_d, float),
+                         np.asarray(phi_d, float))[0]
+    return transform(kind, f, np.where(cos_i > 0, cos_i, np.nan)) + eps
+
+
+def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
+                         q=(0.025, 0.5, 0.975)):
+    """Quantiles of the posterior predictive of a measurement at the given angles.
+
+    :func:`predictive_draws` mapped back to 1/sr with ``T^-1``.
+
+    Parameters
+    ----------
+    model, kind, draws, theta_h, theta_d, phi_d, seed
+        As for :func:`predictive_draws`.
+    q : sequence of float
+
+    Returns
+    -------
+    ndarray, shape ``(len(q), n)``
+        Predictive quantiles, 1/sr (may be negative for the cube-root kinds, whose
+        Gaussian noise is unbounded).
+    """
+    from sgdstat.geometry import cos_theta_io
+
+    t = predictive_draws(model, kind, draws, theta_h, theta_d, phi_d, seed=seed)
     if kind == "gaussian_log":
         cos_i = cos_theta_io(np.asarray(theta_h, float), np.asarray(theta_d, float),
                              np.asarray(phi_d, float))[0]
-        cos_i = np.where(cos_i > 0, cos_i, np.nan)
-        values = np.expm1(np.log1p(f * cos_i) + eps) / cos_i
+        values = np.expm1(t) / np.where(cos_i > 0, cos_i, np.nan)
     else:
-        values = (np.cbrt(f) + eps) ** 3
+        values = t**3
     return np.quantile(values, q, axis=0)
 
 

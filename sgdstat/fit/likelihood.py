@@ -327,6 +327,16 @@ class Likelihood:
         return loglike_from_objective(self.kind, self.objective(natural, xp=xp, data=data),
                                       flat(natural["sigma"]), total, xp)
 
+    def pointwise_loglike(self, natural: dict) -> np.ndarray:
+        """Log density ``log p(r_i | noise)`` of each sample (NumPy), unweighted.
+
+        :meth:`loglike` is ``sum_i w_i`` of it. ``natural`` as for :meth:`loglike`
+        (floats, or arrays of shape (nw,) or (nw, 1)); returns shape (n,) or (nw, n).
+        """
+        noise = {k: _as_column(natural[k]) for k in NOISE_PARAMS[self.kind]}
+        s = sample_objective(self.kind, self._residuals(natural, NUMPY), noise)
+        return loglike_from_objective(self.kind, s, noise["sigma"], 1.0)
+
     def objective(self, natural: dict, *, xp=NUMPY, data=None):
         """Fit objective per unit weight (see the module docstring).
 

@@ -47,10 +47,23 @@ def test_loglike_matches_scipy_density(channel, kind):
         r = np.cbrt(channel.value) - np.cbrt(model)
     np.testing.assert_allclose(lik.residuals(nat), r, rtol=1e-12, atol=1e-15)
     if kind == "student_t_cbrt":
-        ref = stats.t.logpdf(r, df=nat["nu"], scale=nat["sigma"]).sum()
+        ref = stats.t.logpdf(r, df=nat["nu"], scale=nat["sigma"])
     else:
-        ref = stats.norm.logpdf(r, scale=nat["sigma"]).sum()
-    assert lik.loglike(nat) == pytest.approx(ref, rel=1e-11)
+        ref = stats.norm.logpdf(r, scale=nat["sigma"])
+    assert lik.loglike(nat) == pytest.approx(ref.sum(), rel=1e-11)
+    np.testing.assert_allclose(lik.pointwise_loglike(nat), ref, rtol=1e-11, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt"])
+def test_pointwise_loglike_batched_and_weighted_sum(channel, kind):
+    sub = subsample(channel, 300, seed=1)
+    lik = Likelihood(sub, "beckmann", kind)
+    batch = {k: np.array([v, 1.1 * v]) for k, v in _natural(kind).items()}
+    point = lik.pointwise_loglike(batch)
+    assert point.shape == (2, lik.n)
+    np.testing.assert_allclose(point @ sample_weights(sub), lik.loglike(batch), rtol=1e-12)
+    single = {k: float(v[1]) for k, v in batch.items()}
+    np.testing.assert_allclose(point[1], lik.pointwise_loglike(single), rtol=1e-14)
 
 
 @pytest.mark.parametrize("kind", ["gaussian_cbrt", "student_t_cbrt", "gaussian_log"])
