@@ -24,6 +24,7 @@ include: "workflow/rules/posterior.smk"
 include: "workflow/rules/g1.smk"
 include: "workflow/rules/tables.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/export.smk"
 include: "workflow/rules/sbc.smk"
 
 

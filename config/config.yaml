@@ -73,6 +73,11 @@ g1:
   draws: 400              # posterior draws of (alpha, p) refitted per channel
   seed: 13
 
+# Exports for renderers and analysis tools (results/export/, see docs/outputs.md).
+export:
+  draws: 10               # posterior draws per walker kept in <material>.idata.nc (with log-likelihood and predictive draws of every subsample point)
+  seed: 23                # seed of its prior and posterior-predictive draws
+
 # Sphere renders and CIEDE2000 maps (see docs/render.md).
 render:
   enabled: true

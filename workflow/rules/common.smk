@@ -79,6 +79,7 @@ PRIORITY = {
     "posterior": 30,
     "g1_refit": 40,
     "render": 50,
+    "export": 55,
     "report": 60,
 }
 
@@ -108,6 +109,22 @@ def channel_seeds(section):
     ]
 
 
+MITSUBA_MODELS = [m for m in FITTED_MODELS if m in ("beckmann", "ggx")]
+
+
+def export_outputs(materials):
+    """The export files of the default run (bbm needs the SGD posterior's G1 refits)."""
+    targets = expand("results/export/{material}/{material}.idata.nc", material=materials)
+    targets += expand(
+        "results/export/{material}/{material}_{model}.xml",
+        material=materials,
+        model=MITSUBA_MODELS,
+    )
+    if POSTERIOR_MODEL == "sgd":
+        targets += expand("results/export/{material}/{material}.fit", material=materials)
+    return targets
+
+
 def all_outputs():
     """Every final target of the default run."""
     targets = [
@@ -121,6 +138,7 @@ def all_outputs():
     if any(m in published_materials() for m in MATERIALS):
         targets.append("results/tables/vs_published.csv")
     targets += expand("results/reports/{material}.html", material=MATERIALS)
+    targets += export_outputs(MATERIALS)
     return targets
 
 

@@ -89,6 +89,13 @@ properties:
     properties:
       draws: {type: integer, minimum: 10, default: 400}
       seed: {type: integer, minimum: 0, default: 13}
+  export:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      draws: {type: integer, minimum: 1, default: 10}
+      seed: {type: integer, minimum: 0, default: 23}
   render:
     type: object
     additionalProperties: false
