@@ -1,4 +1,4 @@
-"""Check the outputs of a workflow run: every table and report exists and is complete.
+"""Check the outputs of a workflow run: every table, report and export exists and is complete.
 
 Usage: python .ci/check_outputs.py CONFIG.yaml [WORKDIR]
 """
@@ -35,11 +35,18 @@ def main(config_path: str, workdir: str = ".") -> int:
             problems.append(f"missing {report}")
         elif report.read_text().count("data:image/png;base64,") < 4:
             problems.append(f"{report}: fewer than 4 embedded figures")
+    exports = [".fit", ".idata.nc"] + [f"_{m}.xml" for m in models if m in ("beckmann", "ggx")]
+    for material in materials:
+        for end in exports:
+            path = root / "results" / "export" / material / f"{material}{end}"
+            if not path.exists() or path.stat().st_size == 0:
+                problems.append(f"missing or empty {path}")
     if not (root / "results" / "index.html").exists():
         problems.append("missing results/index.html")
     for p in problems:
         print(f"check_outputs: {p}", file=sys.stderr)
-    print(f"check_outputs: {len(tables) + len(materials) + 1 - len(problems)} passed, "
+    checked = len(tables) + len(materials) * (1 + len(exports)) + 1
+    print(f"check_outputs: {checked - len(problems)} passed, "
           f"{len(problems)} failed")
     return 1 if problems else 0
 

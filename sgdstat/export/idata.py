@@ -2,8 +2,9 @@
 
 Input: the per-channel folders ``results/posterior/<material>/<channel>/`` (``idata.nc``,
 ``diagnostics.json``, ``chain.h5``), the material's measurement and the cuts of its fit
-(``data`` of the fit file). Output groups (netCDF groups, written with xarray, so the file
-is read by ``arviz.from_netcdf`` of ArviZ 0.x and 1.x alike):
+(``data`` of the fit file). Output groups (netCDF groups written with xarray, without an
+ArviZ constructor, in the layout ``arviz.from_netcdf`` reads; tested with ArviZ 0.23, not
+yet with 1.x):
 
 ``posterior``, ``sample_stats``
     Every parameter (and ``K``), and ``lp``, with dimensions ``(chain, draw, channel)``;
