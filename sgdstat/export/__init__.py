@@ -3,6 +3,8 @@
 * :mod:`sgdstat.export.bbm` - SGD fits as ``Bagher`` lines of the BRDF benchmark bbm's
   ``.fit`` format;
 * :mod:`sgdstat.export.mitsuba` - Beckmann and GGX fits as Mitsuba 3 BSDFs (XML);
+* :mod:`sgdstat.export.mitsuba_sgd` - a Mitsuba 3 Python BSDF plugin of the SGD fit
+  (imported on its own: it needs Mitsuba 3);
 * :mod:`sgdstat.export.idata` - the posterior of a material's three channels as one ArviZ
   InferenceData with observed data, pointwise log-likelihood, predictive and prior draws;
 * :mod:`sgdstat.export.files` - the file-level functions of ``sgdstat export`` and the

@@ -8,7 +8,12 @@ instances are
   ``rho_d, rho_s, alpha, p, F0, F1``; ``D`` from :func:`sgdstat.models.sgd.sgd_D`,
   ``G1`` from the smooth table :func:`sgdstat.models.sgd_table.sgd_G1_smooth`;
 * :data:`BECKMANN` - params ``rho_d, rho_s, m, F0, F1``;
-* :data:`GGX` - params ``rho_d, rho_s, alpha, F0, F1``.
+* :data:`GGX` - params ``rho_d, rho_s, alpha, F0, F1``;
+* :data:`SGD_G1_APPROX` - the SGD lobe with the seed's closed-form G1 approximation
+  (:mod:`sgdstat.models.g1_approx`), params ``rho_d, rho_s, alpha, p, lambda, c, k, F0,
+  F1``: the model that bbm's ``Bagher`` and the Mitsuba plugin
+  :mod:`sgdstat.export.mitsuba_sgd` evaluate (not a fitted model, so not in
+  :data:`DISTRIBUTIONS`).
 
 Parameters may be floats, NumPy arrays (broadcast against the angles) or CasADi
 symbols; angles in radians. :func:`get_distribution` maps a name to its instance.
@@ -22,7 +27,15 @@ from sgdstat.backend import NUMPY
 from sgdstat.models.beckmann import beckmann_D, beckmann_G1
 from sgdstat.models.ggx import ggx_D, ggx_G1
 
-__all__ = ["Distribution", "SGD", "BECKMANN", "GGX", "DISTRIBUTIONS", "get_distribution"]
+__all__ = [
+    "Distribution",
+    "SGD",
+    "BECKMANN",
+    "GGX",
+    "SGD_G1_APPROX",
+    "DISTRIBUTIONS",
+    "get_distribution",
+]
 
 
 class Distribution:
@@ -163,9 +176,28 @@ class SGDDistribution(Distribution):
         return sgd_G1_smooth(theta, alpha, p, xp=xp)
 
 
+class SGDApproxG1Distribution(Distribution):
+    """Shifted Gamma lobe ``alpha, p`` whose G1 is the approximation ``lambda, c, k``."""
+
+    name = "sgd_g1_approx"
+    lobe_names = ("alpha", "p", "lambda", "c", "k")
+    roughness_name = "alpha"
+
+    def _D(self, theta_m, alpha, p, lam, c, k, *, xp):
+        from sgdstat.models.sgd import sgd_D
+
+        return sgd_D(theta_m, alpha, p, xp=xp)
+
+    def _G1(self, theta, alpha, p, lam, c, k, *, xp):
+        from sgdstat.models.g1_approx import g1_approx
+
+        return g1_approx(theta, lam, c, k, xp=xp)
+
+
 SGD = SGDDistribution()
 BECKMANN = BeckmannDistribution()
 GGX = GGXDistribution()
+SGD_G1_APPROX = SGDApproxG1Distribution()
 DISTRIBUTIONS = {d.name: d for d in (SGD, BECKMANN, GGX)}
 
 

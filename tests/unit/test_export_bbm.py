@@ -5,9 +5,9 @@ import pytest
 
 from sgdstat.export.bbm import bagher_inputs, bagher_line, parse_bagher_line, write_fit_file
 from sgdstat.models.cook_torrance import brdf_dirs
-from sgdstat.models.distributions import Distribution
-from sgdstat.models.g1_approx import g1_approx, g1_theta0
-from sgdstat.models.sgd import sgd_D, sgd_K
+from sgdstat.models.distributions import SGD_G1_APPROX
+from sgdstat.models.g1_approx import g1_theta0
+from sgdstat.models.sgd import sgd_K
 from sgdstat.reference import CHANNELS, published_g1, published_params
 
 # The alum-bronze line of bbm's published SGD fits: fits/bagher_sgd.fit of
@@ -47,19 +47,6 @@ def test_full_precision_line_round_trips():
     assert values["K"] == [float(sgd_K(p["alpha"], p["p"])) for p in params]
 
 
-class _ApproxG1SGD(Distribution):
-    """SGD lobe with the seed's G1 approximation: the model bbm's Bagher evaluates."""
-
-    name = "sgd_g1_approx"
-    lobe_names = ("alpha", "p", "lambda", "c", "k")
-
-    def _D(self, theta_m, alpha, p, lam, c, k, *, xp):
-        return sgd_D(theta_m, alpha, p, xp=xp)
-
-    def _G1(self, theta, alpha, p, lam, c, k, *, xp):
-        return g1_approx(theta, lam, c, k, xp=xp)
-
-
 def _bbm_bagher(v, ch, wi, wo):
     """bbm's Aggregate(Lambertian, Bagher) evaluated as its C++ sources write it
     (lambertian.h, microfacet.h with Cook's pi, sgd.h, bagher.h), from directions."""
@@ -93,7 +80,7 @@ def test_line_evaluates_to_our_model_in_bbm_form(material):
     rng = np.random.default_rng(3)
     wi, wo = _directions(400, rng, 1.3), _directions(400, rng, 1.3)
     for ch in range(3):
-        ours = brdf_dirs(_ApproxG1SGD(), {**params[ch], **g1[ch]}, wi, wo)
+        ours = brdf_dirs(SGD_G1_APPROX, {**params[ch], **g1[ch]}, wi, wo)
         np.testing.assert_allclose(_bbm_bagher(values, ch, wi, wo), ours, rtol=1e-10)
 
 
