@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import time
+import timeit
 
 import numpy as np
 
@@ -28,12 +28,7 @@ __all__ = ["run", "main"]
 
 def _median_time(fn, repeat):
     fn()  # warm-up: kernel compilation
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(timeit.repeat(fn, number=1, repeat=repeat))
 
 
 def run(material="alum-bronze", pairs=1 << 20, size=128, spp=32, repeat=5) -> dict:
