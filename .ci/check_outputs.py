@@ -1,5 +1,5 @@
-"""Check the outputs of a workflow run: every table and report exists and is complete,
-and, given the zip of ``snakemake --report``, that it holds every table and
+"""Check the outputs of a workflow run: every table, report and export exists and is
+complete, and, given the zip of ``snakemake --report``, that it holds every table and
 per-material report with a caption.
 
 Usage: python .ci/check_outputs.py CONFIG.yaml [WORKDIR] [--report REPORT.zip]
@@ -57,9 +57,15 @@ def main(config_path: str, workdir: str = ".", report_zip: str | None = None) ->
             problems.append(f"missing {report}")
         elif report.read_text().count("data:image/png;base64,") < 4:
             problems.append(f"{report}: fewer than 4 embedded figures")
+    exports = [".fit", ".idata.nc"] + [f"_{m}.xml" for m in models if m in ("beckmann", "ggx")]
+    for material in materials:
+        for end in exports:
+            path = root / "results" / "export" / material / f"{material}{end}"
+            if not path.exists() or path.stat().st_size == 0:
+                problems.append(f"missing or empty {path}")
     if not (root / "results" / "index.html").exists():
         problems.append("missing results/index.html")
-    n_checks = len(tables) + len(materials) + 1
+    n_checks = len(tables) + len(materials) * (1 + len(exports)) + 1
     if report_zip is not None:
         expected = [f"results/tables/{name}.csv"
                     for name in [*tables, "vs_published", "g1_vs_published"]]
