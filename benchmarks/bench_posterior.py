@@ -57,8 +57,8 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
     kept (the usual estimate of the cost on a machine shared with other jobs)."""
     from sgdstat.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood
+    from sgdstat.posterior.density import LogPosterior, batched_loglike
     from sgdstat.posterior.priors import Prior
-    from sgdstat.posterior.sampler import LogPosterior, batched_loglike
 
     like = Likelihood(subsample(data, n_sub, seed=seed), "sgd", "gaussian_cbrt")
     space = like.space
@@ -67,7 +67,7 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
     numpy = LogPosterior(like.loglike, space, prior)
     draws = prior.sample(nwalkers, seed=seed)
     draws["sigma"] = np.full(nwalkers, 0.05)
-    z = space.to_unconstrained(draws)
+    z = space.to_box(draws)
     calls = {
         "batched": lambda: compiled(z),
         "batched_numpy": lambda: numpy(z),
@@ -101,7 +101,6 @@ def default_posterior_section() -> dict:
 
 
 def converged_posterior(data, truth, start: str, seed: int, moves: str) -> dict:
-    from sgdstat.fit.laplace import laplace_approximation
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.fit.mle import fit_channel
     from sgdstat.posterior.sampler import sample_posterior, settings_from_config
@@ -109,19 +108,14 @@ def converged_posterior(data, truth, start: str, seed: int, moves: str) -> dict:
     out = {"moves": moves, "n_samples": len(data)}
     t0 = time.perf_counter()
     if start == "mle":
-        fit = fit_channel(data, "sgd", "gaussian_cbrt", seed=seed)
-        z, cov = np.asarray(fit.z), np.asarray(fit.covariance)
+        params = fit_channel(data, "sgd", "gaussian_cbrt", seed=seed).params
     else:
         like = Likelihood(data, "sgd", "gaussian_cbrt")
-        nat = {**truth, "sigma": like.gaussian_sigma(truth)}
-        lap = laplace_approximation(like, nat)
-        z, cov = lap.z, lap.covariance
+        params = {**truth, "sigma": like.gaussian_sigma(truth)}
     out[f"start_{start}_s"] = time.perf_counter() - t0
     settings = settings_from_config({**default_posterior_section(), "moves": moves})
-    settings["n_sub_max"] = settings["n_sub_max"] or len(data)
     t0, c0 = time.perf_counter(), time.process_time()
-    res = sample_posterior(data, "sgd", "gaussian_cbrt", z, cov, seed=seed,
-                           n_sub_min=min(5000, settings["n_sub_max"]), **settings)
+    res = sample_posterior(data, "sgd", "gaussian_cbrt", params, seed=seed, **settings)
     out["posterior_s"] = time.perf_counter() - t0
     out["posterior_cpu_s"] = time.process_time() - c0  # one core: CPU time ~ wall when idle
     rep = res.report()

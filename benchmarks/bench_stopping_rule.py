@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, autocorr_times, diagnose
-from sgdstat.posterior.sampler import SamplerConfig, give_up_reason
+from sgdstat.posterior.ensemble import SamplerConfig, give_up_reason
 
 
 def stopping_steps(chain, rules: dict, config: SamplerConfig) -> dict:

@@ -22,12 +22,12 @@ materials:
   - red-fabric
 
 # Synthetic data (source: synthetic): the published SGD parameters of each material, on a
-# MERL grid, with multiplicative noise.
+# MERL grid, with known noise.
 synthetic:
   model: sgd              # model that generates the data: sgd, beckmann or ggx
   grid: [45, 45, 90]      # n_theta_h, n_theta_d, n_phi_d; MERL's own is 90 90 180 (8x the samples, see config/benchmark_100.yaml)
-  noise: lognormal        # lognormal, student-t or none
-  sigma: 0.05             # log-scale noise sd (5% multiplicative noise)
+  noise: gaussian-cbrt    # gaussian-cbrt (the default likelihood's own noise: the intervals can be checked against the truth), lognormal (multiplicative: a deliberately misspecified noise model for that likelihood), student-t or none
+  sigma: 0.01             # noise sd: of the cube-root values for gaussian-cbrt (sr^-1/3), of log values for lognormal and student-t (0.05: a 5% scatter)
   dof: 5.0                # Student-t degrees of freedom (noise: student-t)
   corr_length: 0.0        # correlation length of a smooth noise field, in bins (0: none)
   corr_sigma: 0.0         # sd of that correlated field (log scale)
@@ -51,8 +51,9 @@ fit:
 # Posterior sampling with emcee (see docs/posterior.md).
 posterior:
   model: sgd              # model whose posterior is sampled (sgd, beckmann or ggx)
-  subsample: 4000         # samples per likelihood evaluation (stratified over theta_h; a control variate corrects it to all samples)
-  correction: power       # honest-scale correction: power (coarsened posterior, temper n_eff/n), sandwich (temper from the score covariance) or none
+  subsample: 4000         # samples per likelihood evaluation (stratified over theta_h; a control variate corrects it to all samples; grown 4x and rerun when the exactness check fails)
+  scale: sandwich         # honest scale: sandwich (likelihood curvature-adjusted to the sandwich covariance of a misfit model fitted to the residuals), temper (coarsened posterior, likelihood^(n_eff/n)) or none (iid)
+  exact_draws: 200        # draws at which the exact full-data density is checked against the sampler's after every run
   nwalkers: 32            # emcee walkers
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
   moves: laplace          # emcee moves: laplace (independence Student-t steps around the mode, plus differential evolution), de or stretch (docs/posterior.md)
@@ -85,6 +86,18 @@ render:
   spp: 64                 # samples per pixel
   lighting: sky           # sky (gradient with a sun disc) or point
   seed: 17
+
+# Held-out validation (`snakemake --cores 2 validate`, see docs/posterior.md): each material
+# is refitted and sampled with one block of its grid held out (an angle range in degrees;
+# theta_h and theta_d in [0, 90], phi_d in [0, 180]), and the posterior predictive is checked
+# on the held-out samples: results/tables/validation.csv and results/validate/report.html.
+validate:
+  blocks:
+    - {axis: phi_d, deg: [60, 90]}
+    - {axis: theta_d, deg: [30, 40]}
+  level: 0.95             # central probability of the predictive band
+  draws: 200              # posterior draws of the band
+  seed: 23
 
 # Simulation-based calibration (`snakemake --cores 2 sbc`, see docs/posterior.md).
 sbc:

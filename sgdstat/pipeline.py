@@ -122,8 +122,8 @@ def sample_channel(
     data : mapping, optional
         The ``data`` config section.
     posterior : mapping, optional
-        The ``posterior`` config section (``subsample``, ``correction``, ``priors``,
-        sampler settings).
+        The ``posterior`` config section (``subsample``, ``scale``, ``priors``, sampler
+        settings; :func:`~sgdstat.posterior.sampler.settings_from_config`).
     seed : int
     backend_path : path, optional
         emcee HDF5 chain file; an interrupted run resumes from it.
@@ -135,22 +135,18 @@ def sample_channel(
     from sgdstat.posterior.sampler import sample_posterior, settings_from_config
 
     entry = fit["channels"][channel]
-    if entry.get("z") is None or entry.get("covariance") is None:
+    if not entry.get("params"):
         raise ValueError(
-            f"material {material.name!r}, channel {channel}: the fit has no Laplace "
-            "covariance to start the sampler from"
+            f"material {material.name!r}, channel {channel}: the fit has no "
+            "maximum-likelihood point to start the sampler from"
         )
     cd = material.channel(channel, **channel_kwargs(data or {}))
-    settings = settings_from_config(posterior or {})
-    settings["n_sub_max"] = settings["n_sub_max"] or len(cd)
     return sample_posterior(
         cd,
         fit["model"],
         fit["kind"],
-        entry["z"],
-        entry["covariance"],
-        n_sub_min=min(5000, settings["n_sub_max"]),
+        entry["params"],
         seed=seed,
         backend_path=backend_path,
-        **settings,
+        **settings_from_config(posterior or {}),
     )

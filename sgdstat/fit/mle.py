@@ -732,21 +732,6 @@ def _natural_from(problem: IpoptProblem, y, fixed: dict) -> dict:
     return {n: float(v) for n, v in space.project(nat).items()}
 
 
-def _active(space, nat: dict, rtol: float = 1e-7) -> list[str]:
-    out = []
-    for n in space.names:
-        lo, hi = space.bounds[n]
-        x = nat[n]
-        if math.isfinite(lo) and x - lo <= rtol * max(1.0, abs(lo)):
-            out.append(f"{n}>=lo")
-        if math.isfinite(hi) and hi - x <= rtol * max(1.0, abs(hi)):
-            out.append(f"{n}<=hi")
-    c = space.fresnel_max
-    if c is not None and c - (nat["F0"] - nat["F1"]) <= rtol * max(1.0, abs(c)):
-        out.append("F0-F1<=c")
-    return out
-
-
 def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None,
                  engine: str = "auto") -> tuple[float, dict]:
     """Objective at given model parameters, noise parameters profiled out.
@@ -880,7 +865,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
         success=final["success"], iterations=final["iterations"], inf_du=final["inf_du"],
         kkt_residual=final["kkt_residual"], wall_time=0.0, n_samples=full.n,
         total_weight=full.total_weight, n_subsample=sub.n, starts=summary,
-        active=_active(space, nat),
+        active=space.active(nat),
     )
     if laplace:
         from sgdstat.fit.laplace import laplace_approximation, nll_box_derivatives

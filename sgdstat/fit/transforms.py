@@ -175,6 +175,42 @@ class ParameterSpace:
         row[self.names.index("F1")] = -1.0
         return row, float(self.fresnel_max)
 
+    def active(self, natural: dict, rtol: float = 1e-7) -> list[str]:
+        """The bounds and constraints a point (one value per name) lies on.
+
+        Returns
+        -------
+        list of str
+            ``"<name>>=lo"``, ``"<name><=hi"`` and ``"F0-F1<=c"``, for those within
+            ``rtol`` (relative, at least absolute ``rtol``) of equality.
+        """
+        out = []
+        for n in self.names:
+            lo, hi = self.bounds[n]
+            x = float(np.asarray(natural[n]).reshape(-1)[0])
+            if math.isfinite(lo) and x - lo <= rtol * max(1.0, abs(lo)):
+                out.append(f"{n}>=lo")
+            if math.isfinite(hi) and hi - x <= rtol * max(1.0, abs(hi)):
+                out.append(f"{n}<=hi")
+        c = self.fresnel_max
+        if c is not None:
+            gap = c - float(np.asarray(natural["F0"]).reshape(-1)[0]) \
+                + float(np.asarray(natural["F1"]).reshape(-1)[0])
+            if gap <= rtol * max(1.0, abs(c)):
+                out.append("F0-F1<=c")
+        return out
+
+    def constraint_rows(self, active) -> np.ndarray:
+        """Normals in box coordinates of the constraints named by :meth:`active`,
+        shape (len(active), d)."""
+        rows = np.zeros((len(active), self.ndim))
+        for r, name in enumerate(active):
+            if name == "F0-F1<=c":
+                rows[r] = self.linear_constraint()[0]
+            else:
+                rows[r, self.names.index(name.split(">=")[0].split("<=")[0])] = 1.0
+        return rows
+
     def to_box(self, natural: dict) -> np.ndarray:
         """Natural values -> box coordinates ``y``, shape (..., d) (no clipping)."""
         cols = []

@@ -11,21 +11,13 @@ coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diag
 :mod:`~sgdstat.posterior.sbc` (simulation-based calibration). See ``docs/posterior.md``.
 """
 
+from sgdstat.posterior.density import LogPosterior
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
+from sgdstat.posterior.ensemble import EnsembleResult, SamplerConfig, laplace_walkers, run_ensemble
 from sgdstat.posterior.mode import PosteriorMode, posterior_mode
 from sgdstat.posterior.priors import DEFAULT_PRIORS, Prior
-from sgdstat.posterior.sampler import (
-    EnsembleResult,
-    LogPosterior,
-    PosteriorResult,
-    SamplerConfig,
-    laplace_walkers,
-    run_ensemble,
-    sample_posterior,
-    sampler_start,
-    settings_from_config,
-)
-from sgdstat.posterior.scale import ScaleCorrection, correlation_lengths, scale_correction
+from sgdstat.posterior.sampler import PosteriorResult, sample_posterior, settings_from_config
+from sgdstat.posterior.scale import HonestScale, honest_scale
 from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table, to_inference_data
 
 __all__ = [
@@ -41,13 +33,11 @@ __all__ = [
     "run_ensemble",
     "PosteriorResult",
     "sample_posterior",
-    "sampler_start",
     "settings_from_config",
     "PosteriorMode",
     "posterior_mode",
-    "ScaleCorrection",
-    "correlation_lengths",
-    "scale_correction",
+    "HonestScale",
+    "honest_scale",
     "add_derived",
     "natural_draws",
     "posterior_table",

@@ -1,24 +1,21 @@
 """Mode and Laplace covariance of the sampled density, in the sampler's coordinates.
 
-The sampler's walkers and its control variate need a centre and a scale of the density it
-samples,
+The sampler's walkers, its ``laplace`` proposal and its control variate need a centre and
+a scale of the density it samples (:mod:`sgdstat.posterior.density`),
 
-    f(z) = temper * loglike_full(natural(z)) + log prior(natural(z)) + log |det J(z)|,
+    f(y) = temper * loglike_full(u(y)) + log prior(theta(y)) + log |det d theta / d y|,
 
-in the unconstrained coordinates ``z``. The maximum-likelihood point is a poor centre
-when the fit ends on a bound (half of the published materials have ``F0 = 0``,
-``p = 0``, ``rho_s = 0`` or ``F0 - F1 = 1`` on some channel): it has to be moved
-``margin`` into the interior, which puts it about 20 units of ``z`` out in a tail of
-``f`` (the Jacobian term makes ``f`` fall off linearly there), and its Laplace
-covariance is nearly singular along that coordinate. Walkers drawn from it start
-hundreds of units of ``z`` away and take thousands of steps to come in, and a few stay
-stuck on plateaus of the logistic transform. :func:`posterior_mode` instead finds the
-maximum of ``f`` itself, which is finite whenever the prior is proper, by a damped
-Newton iteration with the exact full-data log-likelihood derivatives
-(:func:`~sgdstat.posterior.control_variate.loglike_derivative_fn`); the prior and
-Jacobian part is differentiated by central differences (it is a sum of a few smooth
-scalar terms, step ``1e-4`` in ``z``), and treated as flat where the difference stencil
-leaves the prior support.
+in the box coordinates ``y``, with ``u(y)`` the likelihood point (``y`` adjusted by the
+sandwich map where there is one). :func:`posterior_mode` finds the maximum of ``f`` by a
+damped Newton iteration with the exact full-data log-likelihood derivatives
+(:func:`~sgdstat.posterior.control_variate.loglike_derivative_fn`, chained through the
+linear adjustment: :func:`likelihood_derivatives`); the prior and Jacobian part is
+differentiated by central differences (a sum of a few smooth scalar terms, step
+``1e-4``), and treated as flat where the difference stencil leaves the prior support.
+Where the maximum is on the boundary of the support (a fit on a bound whose likelihood
+still rises outside it), the iteration stops at the best point it reaches inside, reported
+as not converged; its Laplace covariance (eigenvalues of ``-H`` in absolute value) is still
+the scale the walkers start from.
 """
 
 from __future__ import annotations
@@ -27,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PosteriorMode", "posterior_mode"]
+__all__ = ["PosteriorMode", "likelihood_derivatives", "posterior_mode"]
 
 _FD_STEP = 1e-4
 _EIG_FLOOR = 1e-10
@@ -40,7 +37,7 @@ class PosteriorMode:
     Attributes
     ----------
     z : ndarray, shape (d,)
-        Best point found (the mode when ``converged``), unconstrained coordinates.
+        Best point found (the mode when ``converged``), the sampler's coordinates ``y``.
     covariance : ndarray, shape (d, d)
         ``(-H)^-1`` at ``z``, ``H`` the Hessian of ``f``; eigenvalues of ``-H`` are
         taken in absolute value and raised to ``1e-10`` of the largest.
@@ -102,9 +99,37 @@ def _newton_step(grad, hess):
     return inverse @ grad, inverse, definite
 
 
+def likelihood_derivatives(full, post, *, engine: str = "auto"):
+    """``x -> (value, gradient, Hessian)`` of ``post.temper * loglike_full(u(x))`` in the
+    sampler's coordinates.
+
+    Parameters
+    ----------
+    full : sgdstat.fit.likelihood.Likelihood
+        Likelihood of all samples.
+    post : sgdstat.posterior.density.LogPosterior
+        Supplies ``temper`` and the adjustment of the likelihood point.
+    engine : str
+        Derivative engine (:func:`~sgdstat.posterior.control_variate.loglike_derivative_fn`).
+    """
+    from sgdstat.posterior.control_variate import loglike_derivative_fn
+
+    derivatives = loglike_derivative_fn(full, engine, coords="box")
+    temper = post.temper
+    jacobian = post.coords.basis  # d u / d x before the projection
+    if post.adjustment is not None:
+        jacobian = jacobian @ post.adjustment.matrix
+
+    def evaluate(x):
+        value, g, h = derivatives(post.likelihood_point(np.asarray(x, float)[None, :])[0])
+        return temper * value, temper * (jacobian.T @ g), temper * (jacobian.T @ h @ jacobian)
+
+    return evaluate
+
+
 def posterior_mode(full, post, z0, *, engine: str = "auto", max_iter: int = 50,
                    max_step: float = 4.0, tol: float = 1e-6) -> PosteriorMode:
-    """Maximise ``f(z) = post.temper * loglike_full + prior + log-Jacobian`` from ``z0``.
+    """Maximise ``f(y) = post.temper * loglike_full(u(y)) + prior + log-Jacobian`` from ``z0``.
 
     Damped Newton: the step ``(-H)^-1 g`` (eigenvalues in absolute value, so a saddle is
     left uphill) is shortened to at most ``max_step`` units of ``z`` and halved until
@@ -114,15 +139,17 @@ def posterior_mode(full, post, z0, *, engine: str = "auto", max_iter: int = 50,
     ----------
     full : sgdstat.fit.likelihood.Likelihood
         Likelihood of all samples.
-    post : sgdstat.posterior.sampler.LogPosterior
-        Supplies ``temper`` and ``prior_and_jacobian`` (its own likelihood is not used).
+    post : sgdstat.posterior.density.LogPosterior
+        Supplies ``temper``, the adjustment and ``prior_and_jacobian`` (its own
+        likelihood is not used).
     z0 : array_like, shape (d,)
-        Start inside the prior support (the maximum-likelihood point, moved inside).
+        Start inside the prior support (the maximum-likelihood point moved inside), in
+        the sampler's coordinates.
     engine : str
-        Derivative engine (:func:`~sgdstat.posterior.control_variate.loglike_derivative_fn`).
+        Derivative engine (:func:`likelihood_derivatives`).
     max_iter : int
     max_step : float
-        Longest step, in units of ``z``.
+        Longest step, in units of the coordinates.
     tol : float
         Convergence threshold on the Newton decrement, in nats.
 
@@ -135,15 +162,12 @@ def posterior_mode(full, post, z0, *, engine: str = "auto", max_iter: int = 50,
     ValueError
         If ``f(z0)`` is not finite.
     """
-    from sgdstat.posterior.control_variate import loglike_derivative_fn
-
-    derivatives = loglike_derivative_fn(full, engine)
-    temper = post.temper
+    likelihood_part = likelihood_derivatives(full, post, engine=engine)
 
     def evaluate(z):
-        ll, g, h = derivatives(z)
+        ll, g, h = likelihood_part(z)
         pv, pg, ph = _prior_derivatives(post, z)
-        return temper * ll + pv, temper * g + pg, temper * h + ph
+        return ll + pv, g + pg, h + ph
 
     z = np.asarray(z0, dtype=float).copy()
     f, g, h = evaluate(z)

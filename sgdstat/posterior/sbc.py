@@ -15,14 +15,11 @@ The BRDF replication (:func:`brdf_replication`) draws SGD/Beckmann/GGX and noise
 parameters from a :class:`~sgdstat.posterior.priors.Prior`, evaluates the noise-free
 model on a reduced MERL grid with the synthetic generator
 (:func:`sgdstat.synth.synthesize`, ``NoiseModel(kind="none")``), adds the likelihood's own
-noise in its transformed space (``T(y) = T(f) + sigma * eps``, ``eps ~ N(0, 1)``, so the
-assumed and the simulating noise are the same model) and optionally a spatially
-correlated component from :func:`sgdstat.synth.gaussian_random_field` over the three
-grid axes (``corr_axes = 2``: over ``(theta_h, theta_d)`` only, shared by the ``phi_d``
-of a bin), fits the maximum likelihood, and samples the
-posterior started as the workflow's sampler is (:func:`sgdstat.posterior.sampler.sampler_start`:
-the mode of the sampled density and its Laplace covariance), with or without the
-power-posterior correction (:mod:`sgdstat.posterior.scale`).
+noise in its transformed space (``T(y) = T(f) + sigma * eps``, ``eps ~ N(0, 1)``) and
+optionally a structured misfit (a field of the law of :mod:`sgdstat.posterior.misfit`,
+proportional to ``T(f)``), fits the maximum likelihood and samples the posterior with
+the workflow's own builder, :func:`sgdstat.posterior.sampler.sample_posterior`: SBC
+checks the code that ships, not a sibling of it.
 
 Statistics are plain functions; :func:`write_report` only renders (CSV, markdown,
 rank-histogram PNG with matplotlib's Agg backend).
@@ -40,7 +37,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from sgdstat.posterior.moves import DEFAULT_MOVES, LaplaceProposal
+from sgdstat.posterior.moves import DEFAULT_MOVES
 
 __all__ = [
     "SBCResult",
@@ -52,7 +49,6 @@ __all__ = [
     "BRDFSimulation",
     "SBC_PRIORS",
     "VARIANTS",
-    "mle_fit",
     "brdf_replication",
     "run_variant",
     "write_report",
@@ -279,136 +275,119 @@ class BRDFSimulation:
         Reduced MERL grid ``(n_theta_h, n_theta_d, n_phi_d)``.
     grazing_cut_deg : float
         Cut of :meth:`sgdstat.dataset.Material.channel`.
-    corr_sigma : float
-        Standard deviation of the correlated component, in transformed units
-        (0: none).
-    corr_length : float
-        Its correlation length in bins.
-    corr_axes : int
-        Grid axes the correlated field spans: 3 (``theta_h, theta_d, phi_d``) or 2
-        (``theta_h, theta_d``, constant along ``phi_d``: every ``phi_d`` bin of a
-        ``(theta_h, theta_d)`` cell shares one value).
-    scale : {"none", "power"}
-        Likelihood scale correction used by the posterior.
+    misfit : float
+        Structured misfit (0: none): a field of the misfit law of
+        :mod:`sgdstat.posterior.misfit` with a sd of ``misfit`` times the root mean square
+        of the transformed model values, with correlation lengths drawn per replication
+        as fractions of the axes from ``misfit_lengths``, added to the iid noise.
+    misfit_lengths : tuple of 3 (low, high) pairs
+        Log-uniform ranges of ``L_a / n_a`` along ``theta_h, theta_d, phi_d``.
+    scale : {"sandwich", "temper", "none"}
+        Honest-scale method of the posterior.
+    n_sub : int
+        Subsample of the posterior's likelihood (0: all samples, no control variate).
     nsteps, burn : int
         Fixed chain length and burn-in of each replication (steps), run in chunks of
         ``SamplerConfig.chunk`` (500) steps, between which the ``"laplace"`` proposal is
         refitted as in the workflow.
     nwalkers : int
     moves : str
-        Sampler moves (:data:`sgdstat.posterior.moves.MOVES`; default
-        :data:`~sgdstat.posterior.moves.DEFAULT_MOVES`, so SBC checks the sampler the
-        workflow runs).
+        Sampler moves (:data:`sgdstat.posterior.moves.MOVES`).
     """
 
     model: str = "sgd"
     kind: str = "gaussian_cbrt"
-    dims: tuple = (12, 12, 24)
+    dims: tuple = (16, 16, 32)
     grazing_cut_deg: float = 80.0
-    corr_sigma: float = 0.0
-    corr_length: float = 3.0
-    corr_axes: int = 3
-    scale: str = "none"
+    misfit: float = 0.0
+    misfit_lengths: tuple = ((0.08, 0.3), (0.08, 0.3), (1.0, 3.0))
+    scale: str = "sandwich"
+    n_sub: int = 0
     nsteps: int = 2000
     burn: int = 500
     nwalkers: int = 32
     moves: str = DEFAULT_MOVES
 
 
-def _forward(kind, value, cos_i):
-    """The likelihood's transform ``T`` (see :mod:`sgdstat.fit.likelihood`)."""
-    return np.log1p(value * cos_i) if kind == "gaussian_log" else np.cbrt(value)
-
-
-def _inverse(kind, t, cos_i):
-    """Inverse of :func:`_forward`."""
-    return np.expm1(t) / cos_i if kind == "gaussian_log" else t**3
-
-
 def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Generator):
-    """One simulated channel: ``T(y) = T(f) + sigma * eps (+ g)``, as ``ChannelData``."""
-    from sgdstat.synth import NoiseModel, gaussian_random_field, synthesize
+    """One simulated channel and the pseudo-true noise scale.
+
+    ``T(y) = T(f) + sigma * eps + a * u``, with ``eps`` iid normal
+    (:meth:`sgdstat.synth.NoiseModel.perturb` for the cube-root kind), ``u`` a standardised
+    misfit field (:func:`sgdstat.posterior.misfit.simulate_field`) and ``a`` the
+    ``misfit`` fraction of the root mean square of ``T(f)``.
+
+    Returns
+    -------
+    data : sgdstat.dataset.ChannelData
+    sigma_ref : float
+        The root mean square of ``misfit * T(f) * u + sigma * eps`` over the samples'
+        expectation: what the iid likelihood's ``sigma`` estimates.
+    """
+    from sgdstat.fit.likelihood import transform
+    from sgdstat.posterior.misfit import simulate_field
+    from sgdstat.synth import NoiseModel, synthesize
 
     if sim.kind not in ("gaussian_cbrt", "gaussian_log"):
         raise ValueError(f"SBC simulates Gaussian kinds only, got {sim.kind!r}")
     model_params = {k: v for k, v in truth.items() if k != "sigma"}
-    clean = synthesize(
-        sim.model,
-        model_params,
-        dims=tuple(sim.dims),
-        noise=NoiseModel(kind="none"),
-        seed=int(rng.integers(2**31)),
-    )
+    clean = synthesize(sim.model, model_params, dims=tuple(sim.dims),
+                       noise=NoiseModel(kind="none"), seed=int(rng.integers(2**31)))
     data = clean.channel(0, grazing_cut_deg=sim.grazing_cut_deg)
-    noise = truth["sigma"] * rng.standard_normal(len(data))
-    if sim.corr_sigma > 0:
-        if sim.corr_axes not in (2, 3):
-            raise ValueError(f"corr_axes must be 2 or 3, got {sim.corr_axes!r}")
-        dims = tuple(sim.dims[: sim.corr_axes])
-        g = gaussian_random_field(dims, sim.corr_length, sim.corr_sigma, rng)
-        noise = noise + g[(data.i, data.j, data.k)[: sim.corr_axes]]
-    value = _inverse(sim.kind, _forward(sim.kind, data.value, data.cos_i) + noise, data.cos_i)
-    return data.take(np.arange(len(data)), value=value)
+    t = transform(sim.kind, data.value, data.cos_i)
+    field = None
+    sigma_ref = float(truth["sigma"])
+    if sim.misfit > 0:
+        lengths = [n * float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+                   for n, (lo, hi) in zip(sim.dims, sim.misfit_lengths, strict=True)]
+        u = simulate_field(tuple(sim.dims), lengths, rng)[(data.i, data.j, data.k)]
+        amplitude = sim.misfit * float(np.sqrt(np.mean(t**2)))
+        field = amplitude * u
+        sigma_ref = float(np.hypot(truth["sigma"], amplitude))
+    if sim.kind == "gaussian_cbrt":  # the synthetic generator's noise of that likelihood
+        value = NoiseModel(kind="gaussian-cbrt", sigma=float(truth["sigma"])).perturb(
+            data.value, rng, field)
+    else:
+        noise = truth["sigma"] * rng.standard_normal(len(data))
+        value = _inverse(sim.kind, t + noise + (0.0 if field is None else field), data.cos_i)
+    return data.take(np.arange(len(data)), value=value), sigma_ref
 
 
-def mle_fit(sim: BRDFSimulation, *, ipopt: Mapping | None = None) -> Callable:
-    """Maximum-likelihood fit used by :func:`brdf_replication`.
-
-    Returns ``fit(data) -> (z, cov)`` calling :func:`sgdstat.fit.mle.fit_channel` on all
-    samples (no subsample) with its default multi-start design.
-
-    Parameters
-    ----------
-    sim : BRDFSimulation
-    ipopt : mapping, optional
-        IPOPT option overrides.
-    """
-    from sgdstat.fit.mle import fit_channel
-
-    def fit(data):
-        res = fit_channel(
-            data, sim.model, sim.kind, subsample=None, ipopt=None if ipopt is None else dict(ipopt)
-        )
-        return np.asarray(res.z, dtype=float), np.asarray(res.covariance, dtype=float)
-
-    return fit
+def _inverse(kind, t, cos_i):
+    """Inverse of :func:`sgdstat.fit.likelihood.transform`."""
+    return np.expm1(t) / cos_i if kind == "gaussian_log" else t**3
 
 
-def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None) -> Callable:
+def brdf_replication(sim: BRDFSimulation, prior_config: Mapping) -> Callable:
     """Build the ``replicate`` callable of :func:`run_sbc` for a BRDF model.
 
+    Each replication simulates a channel (:func:`_simulate_channel`), fits it by maximum
+    likelihood (:func:`sgdstat.fit.mle.fit_channel`, all samples, the default multi-start
+    design) and samples the posterior with the workflow's own builder
+    (:func:`sgdstat.posterior.sampler.sample_posterior`: honest scale, subsample and
+    control variate, start, moves, restarts and exactness check), for a fixed number of
+    steps.
+
     Parameters
     ----------
     sim : BRDFSimulation
-    prior : Prior
-        Over ``parameter_space(sim.model, sim.kind).names``; the same prior generates
-        and analyses the data.
-    fit : callable, optional
-        ``fit(data) -> (z_hat array[d], cov array[d, d])``: maximum likelihood and
-        Laplace covariance in the unconstrained coordinates (default
-        :func:`mle_fit`).
+    prior_config : mapping
+        Prior of :class:`~sgdstat.posterior.priors.Prior`; the same prior generates and
+        analyses the data.
 
     Returns
     -------
     callable
-        ``replicate(truth, seed) -> (draws array[m, d], info dict)``. With a correlated
-        component the noise parameter's reference value is the pseudo-true
-        ``sqrt(sigma**2 + corr_sigma**2)`` (the marginal sd the iid Gaussian likelihood
-        targets); ``info`` records it as ``sigma_ref`` and the run's ``temper``,
-        ``acceptance``, ``tau_max``, ``rhat_max``.
+        ``replicate(truth, seed) -> (draws array[m, d], info dict)``; ``info`` holds
+        ``sigma_ref`` (the pseudo-true ``sigma`` under a misfit), the run's ``n_eff``,
+        ``acceptance``, ``tau_max``, ``rhat_max``, the exactness ``exact_sd`` and the
+        number of parameters pinned on a bound.
     """
-    from sgdstat.fit.likelihood import Likelihood
+    from sgdstat.fit.mle import fit_channel
     from sgdstat.posterior.diagnostics import ConvergenceCriteria
-    from sgdstat.posterior.sampler import (
-        LogPosterior,
-        SamplerConfig,
-        laplace_walkers,
-        run_ensemble,
-        sampler_start,
-    )
-    from sgdstat.posterior.scale import residual_jacobian, scale_correction
+    from sgdstat.posterior.ensemble import SamplerConfig
+    from sgdstat.posterior.sampler import sample_posterior
 
-    fit = fit or mle_fit(sim)
     # fixed length (never stopped as converged or given up), in chunks of the
     # sampler's default length, between which the laplace proposal is refitted as in
     # the workflow
@@ -424,31 +403,22 @@ def brdf_replication(sim: BRDFSimulation, prior, *, fit: Callable | None = None)
 
     def replicate(truth, seed):
         rng = np.random.default_rng(seed)
-        data = _simulate_channel(sim, truth, rng)
-        like = Likelihood(data, sim.model, sim.kind)
-        z_hat, cov = fit(data)
-        space = like.space
-        indices = np.column_stack([data.i, data.j, data.k])
-        resid = like.residuals(space.to_natural(z_hat))
-        jac = residual_jacobian(like, z_hat) if sim.scale == "sandwich" else None
-        corr = scale_correction(
-            sim.scale, resid, indices, shape=tuple(sim.dims), jacobian=jac, weights=like.weight
-        )
-        post = LogPosterior(like.loglike, space, prior, temper=corr.temper)
-        mode, start_cov = sampler_start(like, post, z_hat, cov)
-        init = laplace_walkers(mode.z, start_cov, sim.nwalkers, post, seed)
-        res = run_ensemble(post, init, space.names, seed=seed, config=cfg,
-                           laplace=LaplaceProposal(mode.z, start_cov))
-        d = res.diagnostics
-        kept = res.chain[sim.burn :: d.thin]
-        nat = space.to_natural(kept.reshape(-1, kept.shape[-1]))
-        draws = np.column_stack([np.asarray(nat[n]) for n in prior.names])
+        data, sigma_ref = _simulate_channel(sim, truth, rng)
+        fit = fit_channel(data, sim.model, sim.kind, subsample=None)
+        res = sample_posterior(data, sim.model, sim.kind, fit.params, prior_config=prior_config,
+                               scale=sim.scale, n_sub=sim.n_sub, config=cfg, seed=seed)
+        d = res.ensemble.diagnostics
+        kept = res.ensemble.chain[sim.burn :: d.thin]
+        nat = res.coords.to_natural(kept.reshape(-1, kept.shape[-1]))
+        draws = np.column_stack([np.asarray(nat[n]).reshape(-1) for n in res.coords.space.names])
         info = {
-            "sigma_ref": float(np.hypot(truth["sigma"], sim.corr_sigma)),
-            "temper": corr.temper,
+            "sigma_ref": sigma_ref,
+            "n_eff": float(res.scale.n_eff),
             "acceptance": float(np.mean(d.acceptance)),
             "tau_max": float(np.max(d.tau)),
             "rhat_max": float(np.max(d.rhat)),
+            "exact_sd": float(res.exactness.sd),
+            "pinned": len(res.scale.pinned),
         }
         return draws, info
 
@@ -469,15 +439,18 @@ so that every simulated material has a visible, resolvable lobe on a reduced gri
 valid for any proper prior as long as the same one simulates and analyses)."""
 
 VARIANTS = {
-    "iid": {"corr_sigma": 0.0, "scale": "none"},
-    "correlated_corrected": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "power"},
-    "correlated_uncorrected": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "none"},
-    "correlated_sandwich": {"corr_sigma": 0.01, "corr_length": 1.0, "scale": "sandwich"},
+    "iid": {"misfit": 0.0, "scale": "sandwich"},
+    "misfit": {"misfit": 0.03, "scale": "sandwich"},
+    "misfit_subsample": {"misfit": 0.03, "scale": "sandwich", "n_sub": 4000},
+    "misfit_temper": {"misfit": 0.03, "scale": "temper"},
+    "misfit_uncorrected": {"misfit": 0.03, "scale": "none"},
 }
-"""The SBC runs of the workflow: iid noise; spatially correlated noise (a 3-D
-Gaussian-correlated field over ``(theta_h, theta_d, phi_d)`` bins, sd 0.01 in cube-root
-units, correlation length 1 bin, added to the iid noise) with the power-posterior
-correction, without it, and with the sandwich (HAC) temper."""
+"""The SBC runs of the workflow, all with the default honest scale unless named: iid noise;
+structured misfit (a relative model error of 3% of the cube-root value, correlated over
+8-30% of the ``theta`` axes and along all of ``phi_d``, as in the stand-ins' residuals)
+on top of it, with all samples, with the default run's subsample of 4,000 and its
+control variate, with the scalar temper instead of the sandwich, and with no
+correction."""
 
 
 def run_variant(
@@ -486,13 +459,12 @@ def run_variant(
     replications: int,
     grid,
     seed: int,
-    model: str = "ggx",
+    model: str = "sgd",
     kind: str = "gaussian_cbrt",
     nsteps: int = 2000,
     burn: int = 500,
     L: int = 99,
     progress: bool = True,
-    fit: Callable | None = None,
     overrides: Mapping | None = None,
 ) -> SBCResult:
     """One SBC variant of :data:`VARIANTS` with :data:`SBC_PRIORS`.
@@ -506,23 +478,19 @@ def run_variant(
         Reduced MERL grid.
     seed : int
     model, kind : str
-        Model and Gaussian likelihood kind (default GGX: its maximum-likelihood fit
-        takes about 0.5 s, the SGD fit about 10 s on a reduced grid).
+        Model and Gaussian likelihood kind.
     nsteps, burn : int
         Fixed chain length and burn-in per replication.
     L : int
         Draws per rank.
     progress : bool
-    fit : callable, optional
-        Replaces :func:`mle_fit`.
     overrides : mapping, optional
-        :class:`BRDFSimulation` fields replacing those of the variant (e.g.
-        ``{"corr_sigma": 0.01, "corr_length": 1.0}``).
+        :class:`BRDFSimulation` fields replacing those of the variant.
 
     Returns
     -------
     SBCResult
-        For correlated variants the rank and coverage of ``sigma`` use ``sigma_ref``.
+        With a misfit the rank and coverage of ``sigma`` use ``sigma_ref``.
     """
     from sgdstat.fit.transforms import parameter_space
     from sgdstat.posterior.priors import Prior
@@ -538,15 +506,14 @@ def run_variant(
         **{**VARIANTS[variant], **dict(overrides or {})},
     )
     prior = Prior(parameter_space(model, kind).names, SBC_PRIORS)
-    replicate = brdf_replication(sim, prior, fit=fit)
     result = run_sbc(
-        replicate,
+        brdf_replication(sim, SBC_PRIORS),
         prior,
         replications,
         L=L,
         seed=seed,
         progress=progress,
-        reference={"sigma": "sigma_ref"} if sim.corr_sigma > 0 else None,
+        reference={"sigma": "sigma_ref"} if sim.misfit > 0 else None,
     )
     result.meta = {"variant": variant, **{k: getattr(sim, k) for k in sim.__dataclass_fields__}}
     return result

@@ -1,365 +1,308 @@
-"""Honest likelihood scale for ~1e6 spatially correlated samples: the power posterior.
+"""Honest scale for a misspecified model on ~1e6 correlated samples: the sandwich adjustment.
 
-With an iid likelihood over ~1e6 MERL samples the posterior width is ``O(n**-1/2)`` and
-intervals are decided by model misfit, whose residuals are smooth over the measurement
-grid. Following the coarsened / power posterior of Miller & Dunson (2019, JASA 114,
-"Robust Bayesian inference via coarsening", section 3: the power posterior
-``prior * L**zeta``), the log-likelihood is multiplied by
+With an iid likelihood over a million MERL samples the posterior of a BRDF model is
+``O(n**-1/2)`` wide, while the fit's residuals are dominated by smooth model misfit
+(:mod:`sgdstat.posterior.misfit`). If that misfit were a random field of the fitted law,
+the maximum-likelihood estimate would vary by the sandwich covariance
 
-    temper = n_eff / n,
+    V = H^-1 J H^-1,
 
-the fraction of effectively independent samples. ``n_eff`` comes from the
-autocorrelation of the maximum-likelihood residuals on the (theta_h, theta_d, phi_d)
-grid. Per axis ``a`` the empirical lag-``l`` autocorrelation ``rho_a(l)`` (pairs of
-occupied cells ``l`` apart along ``a``, no wrap-around) gives the window ``W_a``: the
-number of lags before ``rho_a`` first drops to zero or below (Geyer's initial positive
-sequence, truncated at ``max_lag``) and the reported correlation length
-``tau_a = 1 + 2 sum_{l=1}^{W_a} rho_a(l)``. Then
+with ``H`` the negative Hessian of the log-likelihood at the fit (box coordinates ``y``
+of :class:`~sgdstat.fit.transforms.ParameterSpace`, model parameters only) and ``J`` the
+long-run covariance of its score under the misfit model
+(:func:`~sgdstat.posterior.misfit.score_variability`). ``J v = lambda H v`` gives the
+variance inflation ``lambda_i`` (floored at 1: never narrower than the iid posterior)
+along each direction; on the NBRDF stand-ins the ``lambda_i`` of one channel span one to
+two decades (e.g. 800 for ``rho_d`` against 60,000 for ``F1``), so no single factor
+makes every parameter honest.
 
-    n_eff = n / max(1, kappa),   kappa = sum_{|l_a| <= W_a} rho(l),
+Methods (:data:`METHODS`):
 
-the sum of the empirical 3-D autocorrelation over the box of lags (every direction,
-by FFT; :func:`integrated_autocorrelation`). For a stationary field the variance of a
-sample mean is ``sigma**2 / n * kappa``, so ``n_eff`` is the number of iid samples with
-the same information about a location parameter. For a separable field ``kappa`` is
-``prod_a tau_a``; for iid noise plus a correlated field (the usual case: measurement
-noise and a smooth misfit) the product underestimates it, because the iid part dilutes
-each axis's correlation separately. The estimate should use residuals at the
-native grid resolution (every sample of the channel, not a subsample). Methods:
-``"none"`` (temper 1), ``"power"`` (above) and ``"sandwich"``: the same power posterior
-with ``temper = 1 / lambda_max``, ``lambda_max`` the largest generalised eigenvalue of
-``(J, H)``, where ``H = sum_x s(x) s(x)^T`` and ``J = sum_{|l_a| <= b_a} sum_x s(x)
-s(x + l)^T`` are the short- and long-run (HAC, truncated kernel) covariances of the
-per-sample scores ``s_i = w_i r_i d r_i / d z`` of the model parameters on the grid, with
-window ``b_a = min(n_a - 1, ceil(2 (tau_a - 1)))`` (four one-sided correlation lengths
-``sum_l rho_a(l)``). ``H^-1 J`` is the variance inflation of the maximum-likelihood
-estimate in each direction (sandwich covariance ``H^-1 J H^-1`` against ``H^-1``), so the
-tempered posterior is at least as wide as the sandwich in every direction.
+``"sandwich"`` (default)
+    The curvature-adjusted likelihood of Ribatet, Cooley & Davison (2012, Statistica
+    Sinica 22; also Chandler & Bate 2007, Biometrika 94):
+
+        l_adj(y) = l(y_hat + C (y - y_hat)),   C = W diag(lambda^-1/2) W^T H,
+
+    with ``W`` the generalised eigenvectors (``W^T H W = I``), so that
+    ``C^T H C = H J^-1 H = V^-1``: the posterior ``prior(y) exp(l_adj(y))`` has the
+    sandwich covariance around the fit, in every direction, while its density is still
+    the full-data likelihood evaluated at one point (exactly checkable). ``C`` contracts,
+    so the likelihood is only evaluated within the iid posterior's reach of ``y_hat``,
+    where the control variate of :mod:`sgdstat.posterior.control_variate` is accurate to
+    its third-order remainder. The noise parameters are not adjusted.
+``"temper"``
+    The coarsened (power) posterior of Miller & Dunson (2019): ``l`` times
+    ``temper = n_eff / n``; matches the sandwich in volume, not per direction.
+``"none"``
+    The iid posterior.
+
+``n_eff = n / gmean(lambda)`` summarises the inflation (the iid posterior of ``n_eff``
+samples has the volume of the sandwich region); per parameter
+``n_eff_j = n (H^-1)_jj / V_jj``. Its uncertainty (``n_eff_range``) is the range of
+``n_eff`` over misfit models refitted on the two halves of the grid along ``theta_d``
+(the same gradients and scale), the axis along which the stand-ins' residual structure
+changes most.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from sgdstat.posterior.misfit import (
+    MisfitModel,
+    calibrate_misfit,
+    fit_misfit,
+    local_scale,
+    score_variability,
+)
+
 __all__ = [
     "METHODS",
-    "residual_jacobian",
-    "long_run_inflation",
-    "ScaleCorrection",
-    "axis_autocorrelation",
-    "correlation_lengths",
-    "integrated_autocorrelation",
-    "scale_correction",
+    "LinearAdjustment",
+    "HonestScale",
+    "score_residuals",
+    "box_gradients",
+    "honest_scale",
 ]
 
-METHODS = ("none", "power", "sandwich")
+METHODS = ("sandwich", "temper", "none")
+"""Honest-scale methods (``posterior.scale`` in the config)."""
+
+CALIBRATION_ITERATIONS = 1
+"""Fixed-point iterations of :func:`~sgdstat.posterior.misfit.calibrate_misfit`."""
+
+_EIG_FLOOR = 1e-12
 
 
-def _field(residuals, indices, shape):
-    residuals = np.asarray(residuals, dtype=float).reshape(-1)
-    indices = np.asarray(indices, dtype=np.int64)
-    if indices.shape != (residuals.size, 3):
-        raise ValueError(f"indices must be array[n, 3], got {indices.shape} for n={residuals.size}")
-    if np.any(indices < 0):
-        raise ValueError("grid indices must be non-negative")
-    shape = tuple(int(s) for s in (shape if shape is not None else indices.max(axis=0) + 1))
-    ok = np.isfinite(residuals)
-    cell = np.ravel_multi_index(tuple(indices[ok].T), shape)
-    count = np.bincount(cell, minlength=int(np.prod(shape)))
-    if count.max(initial=0) > 1:
-        raise ValueError("several residuals share a grid cell")
-    field = np.zeros(shape)
-    centred = residuals[ok]
-    field.flat[cell] = centred - centred.mean()
-    return field, count.reshape(shape).astype(float)
+def score_residuals(likelihood, natural) -> np.ndarray:
+    """Per-sample ``e_i`` with ``d loglike / d y = sum_i w_i e_i g_i`` (``g = d T(f) / d y``).
 
-
-def axis_autocorrelation(field, mask, axis: int, max_lag: int, *,
-                         until_nonpositive: bool = False) -> np.ndarray:
-    """Empirical autocorrelation of a masked field along one axis.
-
-    Parameters
-    ----------
-    field : array[n0, n1, n2]
-        Centred residuals, 0 in empty cells.
-    mask : array[n0, n1, n2]
-        1 in occupied cells, 0 elsewhere.
-    axis : int
-    max_lag : int
-    until_nonpositive : bool, optional
-        Stop after the first lag whose ``rho`` is not positive (the later entries stay
-        ``nan``); what the integrated correlation length uses.
-
-    Returns
-    -------
-    array[max_lag + 1]
-        ``rho(0) = 1``; ``rho(l)`` is the mean product over occupied pairs ``l`` apart
-        divided by the mean square over occupied cells (``nan`` where no pair exists).
+    ``r / sigma^2`` for the Gaussian kinds, ``(nu + 1) r / (nu sigma^2 + r^2)`` for
+    Student-t; ``natural`` holds one value per parameter.
     """
-    var = np.sum(field**2) / np.sum(mask)
-    rho = np.full(max_lag + 1, np.nan)
-    rho[0] = 1.0
-    field, mask = np.moveaxis(field, axis, 0), np.moveaxis(mask, axis, 0)
-    n = field.shape[0]
-    for lag in range(1, min(max_lag, n - 1) + 1):
-        pairs = np.sum(mask[: n - lag] * mask[lag:])
-        if pairs > 0:
-            rho[lag] = np.sum(field[: n - lag] * field[lag:]) / pairs / var
-        if until_nonpositive and not rho[lag] > 0:
-            break
-    return rho
+    r = np.asarray(likelihood.residuals(natural), dtype=float).reshape(-1)
+    sigma = float(np.asarray(natural["sigma"]).reshape(-1)[0])
+    if likelihood.kind == "student_t_cbrt":
+        nu = float(np.asarray(natural["nu"]).reshape(-1)[0])
+        return (nu + 1.0) * r / (nu * sigma**2 + r**2)
+    return r / sigma**2
 
 
-def correlation_lengths(
-    residuals, indices, *, shape=None, max_lag: int | None = None
-) -> np.ndarray:
-    """Integrated correlation length of residuals along each grid axis.
+def box_gradients(likelihood, y, *, step: float = 1e-6) -> np.ndarray:
+    """``d T(f_i) / d y`` of the model parameters at box coordinates ``y``, shape (n, k).
 
-    Parameters
-    ----------
-    residuals : array[n]
-        Residuals (e.g. standardised maximum-likelihood residuals) of the samples.
-    indices : array[n, 3] of int
-        Grid cell ``(i, j, k)`` of each sample (theta_h, theta_d, phi_d bins).
-    shape : tuple of 3 int, optional
-        Grid shape (default: ``indices.max(axis=0) + 1``).
-    max_lag : int, optional
-        Largest lag summed (default: half the axis length).
-
-    Returns
-    -------
-    array[3]
-        ``tau_a = 1 + 2 * sum of rho_a(l)`` over the initial positive lags, in grid cells.
+    Central differences of the residuals (one batched evaluation of ``2 k`` points).
     """
-    positive = _initial_positive(*_field(residuals, indices, shape), max_lag)
-    return np.array([1.0 + 2.0 * float(np.sum(rho)) for rho in positive])
-
-
-def _initial_positive(field, mask, max_lag) -> list:
-    """Per axis, ``rho_a(1), rho_a(2), ...`` up to the last lag before the first ``<= 0``."""
-    out = []
-    for axis in range(3):
-        lag_max = max_lag if max_lag is not None else max(1, field.shape[axis] // 2)
-        rho = axis_autocorrelation(field, mask, axis, lag_max, until_nonpositive=True)[1:]
-        stop = np.flatnonzero(~(rho > 0))
-        out.append(rho[: stop[0]] if stop.size else rho)
-    return out
+    space = likelihood.space
+    k = len(space.model_names)
+    y = np.asarray(y, dtype=float)
+    pts = np.repeat(y[None, :], 2 * k, axis=0)
+    for a in range(k):
+        pts[2 * a, a] += step
+        pts[2 * a + 1, a] -= step
+    r = np.asarray(likelihood.residuals(space.box_to_natural(pts)), dtype=float)
+    return -((r[0::2] - r[1::2]) / (2 * step)).T
 
 
 @dataclass(frozen=True)
-class ScaleCorrection:
-    """Effect of the likelihood-scale correction.
+class LinearAdjustment:
+    """``centre + matrix (x - centre)``: the adjusted point of the sampler's coordinates ``x``.
+
+    Attributes
+    ----------
+    centre : ndarray, shape (ndim,)
+    matrix : ndarray, shape (ndim, ndim)
+    """
+
+    centre: np.ndarray
+    matrix: np.ndarray
+
+    def __call__(self, y) -> np.ndarray:
+        """The adjusted points of ``y`` (``array[m, ndim]``)."""
+        return self.centre + (np.asarray(y, dtype=float) - self.centre) @ self.matrix.T
+
+
+@dataclass(frozen=True)
+class HonestScale:
+    """The honest-scale correction of one channel (module docstring).
 
     Attributes
     ----------
     method : str
-        ``"none"`` or ``"power"``.
+        One of :data:`METHODS`.
     n : int
-        Number of residuals used (samples of the channel at native resolution).
+        Samples of the likelihood.
+    names : tuple of str
+        Adjusted (free model) parameters, in coordinate order.
+    y_hat : ndarray, shape (d,)
+        Box coordinates of the fit (all parameters).
+    inflation : ndarray, shape (k,)
+        Variance inflation ``lambda_i`` of the sandwich over the iid posterior, ascending
+        (ones for ``"none"``).
     n_eff : float
-        Effective number of independent samples (``n`` for ``"none"``).
+        ``n / gmean(inflation)``.
+    n_eff_params : dict of str to float
+        ``n (H^-1)_jj / V_jj`` per model parameter.
+    n_eff_range : tuple of float
+        Range of ``n_eff`` over the split-half misfit models (``(n_eff, n_eff)`` when
+        not computed).
     temper : float
-        Factor multiplying the log-likelihood, ``n_eff / n``.
-    corr_length : array[3] or None
-        Per-axis integrated correlation lengths (``None`` for ``"none"``).
+        Power on the likelihood (``n_eff / n`` for ``"temper"``, else 1).
+    adjustment : LinearAdjustment, optional
+        ``x_hat + C (x - x_hat)`` in the sampler's coordinates, ``C`` extended by the
+        identity on the noise parameters (``"sandwich"`` only).
+    misfit : MisfitModel, optional
+        The fitted misfit law (None for ``"none"``).
+    pinned : tuple of str
+        Parameters pinned on a bound by the fit (:class:`~sgdstat.posterior.density.Coordinates`);
+        the adjustment acts on the others.
     """
 
     method: str
     n: int
+    names: tuple
+    y_hat: np.ndarray
+    inflation: np.ndarray
     n_eff: float
-    temper: float
-    corr_length: np.ndarray | None
+    n_eff_params: dict = field(default_factory=dict)
+    n_eff_range: tuple = (np.nan, np.nan)
+    temper: float = 1.0
+    adjustment: LinearAdjustment | None = None
+    misfit: MisfitModel | None = None
+    pinned: tuple = ()
 
     def as_dict(self) -> dict:
-        """JSON-friendly dictionary."""
+        """JSON-friendly summary (``misfit`` with its autocorrelation curves)."""
         return {
             "method": self.method,
             "n": int(self.n),
             "n_eff": float(self.n_eff),
+            "n_eff_range": [float(v) for v in self.n_eff_range],
+            "n_eff_params": {k: float(v) for k, v in self.n_eff_params.items()},
+            "inflation": [float(v) for v in self.inflation],
             "temper": float(self.temper),
-            "corr_length": None
-            if self.corr_length is None
-            else [float(t) for t in self.corr_length],
+            "pinned": list(self.pinned),
+            "misfit": None if self.misfit is None else self.misfit.as_dict(),
         }
 
 
-def residual_jacobian(likelihood, z, names=None, *, step: float = 1e-6) -> np.ndarray:
-    """Derivatives of the residuals with respect to unconstrained coordinates.
-
-    Central differences of ``likelihood.residuals`` (one batched evaluation of
-    ``2 k`` parameter points).
-
-    Parameters
-    ----------
-    likelihood : Likelihood
-        Has ``space`` and ``residuals(natural)`` (batched over ``(m, 1)`` columns).
-    z : array[d]
-        Point in unconstrained coordinates.
-    names : sequence of str, optional
-        Coordinates to differentiate (default the model parameters,
-        ``likelihood.space.model_names``).
-    step : float, optional
-
-    Returns
-    -------
-    array[n, k]
-    """
-    space = likelihood.space
-    names = tuple(names or space.model_names)
-    cols = [space.names.index(n) for n in names]
-    z = np.asarray(z, dtype=float)
-    pts = np.repeat(z[None, :], 2 * len(cols), axis=0)
-    for a, c in enumerate(cols):
-        pts[2 * a, c] += step
-        pts[2 * a + 1, c] -= step
-    r = np.asarray(likelihood.residuals(space.to_natural(pts)), dtype=float)
-    return ((r[0::2] - r[1::2]) / (2 * step)).T
+def _positive_definite(h) -> np.ndarray:
+    w, v = np.linalg.eigh(0.5 * (h + h.T))
+    w = np.maximum(np.abs(w), _EIG_FLOOR * max(float(np.max(np.abs(w))), 1e-300))
+    return (v * w) @ v.T
 
 
-def _lag_window(pad, bandwidth) -> np.ndarray:
-    """0/1 array over circular lags of a padded grid: 1 where ``|lag_a| <= b_a`` per axis."""
-    window = np.ones(pad)
-    for axis, (m, b) in enumerate(zip(pad, bandwidth, strict=True)):
-        lag = np.minimum(np.arange(m), m - np.arange(m))
-        window = window * (lag <= b).reshape([-1 if i == axis else 1 for i in range(len(pad))])
-    return window
-
-
-def integrated_autocorrelation(residuals, indices, *, shape, bandwidth) -> float:
-    """Sum of the empirical 3-D autocorrelation of residuals over a box of lags.
-
-    ``kappa = sum_{|l_a| <= b_a} rho(l)`` with ``rho(l)`` the mean product of centred
-    residuals over the occupied pairs ``l`` apart (any direction, by FFT, no wrap-around)
-    divided by their mean square. For a stationary field the variance of a sample mean is
-    ``sigma**2 / n * kappa`` (for all lags inside the box), separable or not: e.g. iid
-    noise plus a correlated field, whose per-axis correlation lengths multiply to less.
-
-    Parameters
-    ----------
-    residuals : array[n]
-    indices : array[n, 3] of int
-    shape : tuple of 3 int
-    bandwidth : sequence of 3 int
-        Largest lag per axis (0: that axis contributes lag 0 only).
-
-    Returns
-    -------
-    float
-        ``kappa`` (1 for iid residuals up to noise).
-    """
-    return _integrated_autocorrelation(*_field(residuals, indices, shape), bandwidth)
-
-
-def _integrated_autocorrelation(field, mask, bandwidth) -> float:
-    bandwidth = tuple(int(b) for b in bandwidth)
-    pad = tuple(n + b for n, b in zip(field.shape, bandwidth, strict=True))
-    f = np.fft.rfftn(field, s=pad, axes=(0, 1, 2))
-    m = np.fft.rfftn(mask, s=pad, axes=(0, 1, 2))
-    prod = np.fft.irfftn(f * np.conj(f), s=pad, axes=(0, 1, 2))
-    pairs = np.rint(np.fft.irfftn(m * np.conj(m), s=pad, axes=(0, 1, 2)))
-    var = np.sum(field**2) / np.sum(mask)
-    use = (_lag_window(pad, bandwidth) > 0) & (pairs > 0)
-    return float(np.sum(prod[use] / pairs[use]) / var)
-
-
-def long_run_inflation(scores, indices, *, shape, bandwidth) -> np.ndarray:
-    """Generalised eigenvalues of the long-run against the short-run score covariance.
-
-    Parameters
-    ----------
-    scores : array[n, k]
-        Per-sample scores.
-    indices : array[n, 3] of int
-        Grid cells of the samples.
-    shape : tuple of 3 int
-    bandwidth : sequence of 3 int
-        Largest lag summed per axis (truncated kernel; 0 = that axis uncorrelated).
-
-    Returns
-    -------
-    array[k]
-        Ascending eigenvalues ``lambda`` of ``J v = lambda H v`` (1 for iid scores).
-    """
+def _inflation(hess, var):
+    """Generalised eigenvalues ``lambda`` (ascending, floored at 1) and vectors ``W`` of
+    ``var w = lambda hess w`` with ``W^T hess W = I``."""
     from scipy.linalg import eigh
 
-    scores = np.asarray(scores, dtype=float)
-    indices = np.asarray(indices, dtype=np.int64)
-    shape = tuple(int(v) for v in shape)
-    bandwidth = tuple(int(b) for b in bandwidth)
-    k = scores.shape[1]
-    fields = np.zeros((k, *shape))
-    idx = tuple(indices.T)
-    for a in range(k):
-        np.add.at(fields[a], idx, scores[:, a])
-    pad = tuple(n + b for n, b in zip(shape, bandwidth, strict=True))
-    spec = np.fft.rfftn(fields, s=pad, axes=(1, 2, 3))
-    window = _lag_window(pad, bandwidth)
-    h = scores.T @ scores
-    j = np.empty((k, k))
-    for a in range(k):
-        for b in range(a, k):
-            cross = np.fft.irfftn(spec[a] * np.conj(spec[b]), s=pad, axes=(0, 1, 2))
-            j[a, b] = j[b, a] = float(np.sum(window * cross))
-    h = h + 1e-12 * np.trace(h) * np.eye(k)
-    return eigh(0.5 * (j + j.T), h, eigvals_only=True)
+    lam, w = eigh(0.5 * (var + var.T), hess)
+    return np.maximum(lam, 1.0), w
 
 
-def scale_correction(
-    method: str,
-    residuals,
-    indices=None,
-    *,
-    shape=None,
-    max_lag=None,
-    jacobian=None,
-    weights=None,
-) -> ScaleCorrection:
-    """Likelihood temper factor for the chosen method.
+def _n_eff(n, lam) -> float:
+    return float(n / np.exp(np.mean(np.log(lam))))
+
+
+def honest_scale(method: str, likelihood, coords, indices, shape, *, engine: str = "auto",
+                 window=None, split: bool = True, nsim: int = 2, seed: int = 0) -> HonestScale:
+    """Honest-scale correction of one channel from its maximum-likelihood fit.
 
     Parameters
     ----------
-    method : {"none", "power", "sandwich"}
-    residuals : array[n]
-        Maximum-likelihood residuals of every sample of the channel.
-    indices : array[n, 3] of int, optional
-        Grid cells of the residuals (required for ``"power"`` and ``"sandwich"``).
-    shape, max_lag : optional
-        Passed to :func:`correlation_lengths`.
-    jacobian : array[n, k], optional
-        ``d r_i / d z`` of the model parameters (:func:`residual_jacobian`); required
-        for ``"sandwich"``.
-    weights : array[n], optional
-        Likelihood weights ``w_i`` (default ones).
+    method : {"sandwich", "temper", "none"}
+    likelihood : sgdstat.fit.likelihood.Likelihood
+        All samples of the channel at native resolution.
+    coords : sgdstat.posterior.density.Coordinates
+        The sampler's coordinates, built at the fit (``coords.y_hat``) with its active
+        constraints: the adjustment acts on the free model parameters.
+    indices : array[n, 3] of int
+        Grid cells of the likelihood's samples.
+    shape : tuple of 3 int
+        The grid.
+    engine : str
+        Derivative engine of the Hessian
+        (:func:`~sgdstat.posterior.control_variate.loglike_derivatives`).
+    window : tuple of 3 odd int, optional
+        Local-scale box of :func:`~sgdstat.posterior.misfit.local_scale`.
+    split : bool
+        Compute ``n_eff_range`` from the two halves along ``theta_d``.
+    nsim : int
+        Simulated fields of :func:`~sgdstat.posterior.misfit.calibrate_misfit`.
+    seed : int
+        Seeds those simulations.
 
     Returns
     -------
-    ScaleCorrection
+    HonestScale
     """
-    n = int(np.count_nonzero(np.isfinite(np.asarray(residuals, dtype=float))))
-    if method == "none":
-        return ScaleCorrection("none", n, float(n), 1.0, None)
+    from sgdstat.posterior.control_variate import loglike_derivatives
+
     if method not in METHODS:
-        raise ValueError(f"unknown scale method {method!r}; expected one of {METHODS}")
-    if indices is None:
-        raise ValueError("the power posterior needs the grid indices of the residuals")
-    field, mask = _field(residuals, indices, shape)
-    grid = field.shape
-    positive = _initial_positive(field, mask, max_lag)
-    taus = np.array([1.0 + 2.0 * float(np.sum(rho)) for rho in positive])
-    if method == "power":
-        band = [min(g - 1, rho.size) for g, rho in zip(grid, positive, strict=True)]
-        factor = max(1.0, _integrated_autocorrelation(field, mask, band))
+        raise ValueError(f"unknown honest-scale method {method!r}; expected one of {METHODS}")
+    space = likelihood.space
+    k = len(space.model_names)
+    y_hat = coords.y_hat
+    cols = [c for c, name in enumerate(coords.names) if name in space.model_names]
+    names = tuple(coords.names[c] for c in cols)
+    n = int(likelihood.n)
+    if method == "none":
+        return HonestScale(method, n, names, y_hat, np.ones(len(cols)), float(n),
+                           {p: float(n) for p in names}, (float(n), float(n)),
+                           pinned=tuple(coords.pinned))
+    natural = space.box_to_natural(y_hat[None, :])
+    e = score_residuals(likelihood, natural)
+    g = box_gradients(likelihood, y_hat)
+    w = likelihood.weight
+    indices = np.asarray(indices, dtype=np.int64)
+    _, _, h_full = loglike_derivatives(likelihood, y_hat, engine, coords="box")
+    face = coords.basis[:k][:, cols]  # d y_model / d x_free_model
+    hess = _positive_definite(face.T @ (-h_full[:k, :k]) @ face)
+    s = local_scale(e, indices, shape, window=window)
+    fitted_misfit = fit_misfit(e, indices, shape, window=window, scale=s)
+    grad = g @ face
+    sigma2 = float(np.asarray(natural["sigma"]).reshape(-1)[0]) ** 2
+
+    def absorb(field):  # the fit's linear response to a residual field (score units)
+        return grad @ np.linalg.solve(hess, grad.T @ (w * field)) / sigma2
+
+    misfit, amplitude = calibrate_misfit(fitted_misfit, s, absorb, w, indices, shape,
+                                         np.random.default_rng(seed), nsim=nsim,
+                                         iterations=CALIBRATION_ITERATIONS)
+    s = amplitude * s
+    shift = np.r_[misfit.nugget - fitted_misfit.nugget,
+                  np.log(misfit.lengths / fitted_misfit.lengths)]
+    lam, vecs = _inflation(hess, score_variability(misfit, grad, s, w, indices, shape))
+    n_eff = _n_eff(n, lam) if lam.size else float(n)
+    n_eff_range = (n_eff, n_eff)
+    if split and lam.size:
+        values = [n_eff]
+        mid = int(shape[1]) // 2
+        for half in (indices[:, 1] < mid, indices[:, 1] >= mid):
+            if half.sum() < 100:
+                continue
+            sub = fit_misfit(e[half], indices[half], shape, window=misfit.window,
+                             scale=s[half] / amplitude[half])
+            sub = MisfitModel(sub.window, float(np.clip(sub.nugget + shift[0], 0.0, 1.0)),
+                              sub.lengths * np.exp(shift[1:]), sub.empirical)
+            values.append(_n_eff(n, _inflation(
+                hess, score_variability(sub, grad, s, w, indices, shape))[0]))
+        n_eff_range = (float(min(values)), float(max(values)))
+    c = (vecs / np.sqrt(lam)) @ vecs.T @ hess
+    iid = np.linalg.inv(hess)
+    adjusted = np.linalg.inv(c.T @ hess @ c) if method == "sandwich" else iid * n / n_eff
+    n_eff_params = {p: float(n * iid[j, j] / adjusted[j, j]) for j, p in enumerate(names)}
+    adjustment = None
+    temper = 1.0
+    if method == "sandwich":
+        matrix = np.eye(coords.ndim)
+        matrix[np.ix_(cols, cols)] = c
+        adjustment = LinearAdjustment(coords.x_hat, matrix)
     else:
-        if jacobian is None:
-            raise ValueError("the sandwich correction needs the residual Jacobian")
-        r = np.asarray(residuals, dtype=float).reshape(-1)
-        w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
-        scores = (w * r)[:, None] * np.asarray(jacobian, dtype=float)
-        band = [min(g - 1, int(np.ceil(2 * (t - 1)))) for g, t in zip(grid, taus, strict=True)]
-        factor = max(
-            1.0, float(np.max(long_run_inflation(scores, indices, shape=grid, bandwidth=band)))
-        )
-    n_eff = n / factor
-    return ScaleCorrection(method, n, n_eff, n_eff / n, taus)
+        temper = n_eff / n
+    return HonestScale(method, n, names, y_hat, lam, n_eff, n_eff_params, n_eff_range,
+                       temper, adjustment, misfit, tuple(coords.pinned))

@@ -28,15 +28,16 @@ TABLE_COLUMNS = (
 """Columns of :func:`posterior_table`: ETI = equal-tailed interval, HDI = highest density."""
 
 
-def natural_draws(space, kept) -> dict[str, np.ndarray]:
-    """Map kept unconstrained draws to natural parameters.
+def natural_draws(coords, kept) -> dict[str, np.ndarray]:
+    """Map kept draws in the sampler's coordinates to natural parameters.
 
     Parameters
     ----------
-    space : object
-        Has ``to_natural(z) -> dict of array[m]`` for ``z`` of shape ``array[m, ndim]``.
+    coords : object
+        Has ``to_natural(x) -> dict of array[m]`` for ``x`` of shape ``array[m, ndim]``
+        (:class:`sgdstat.posterior.density.BoxCoordinates`).
     kept : array[ndraws, nwalkers, ndim]
-        Burnt-in, thinned chain in unconstrained coordinates.
+        Burnt-in, thinned chain.
 
     Returns
     -------
@@ -45,7 +46,7 @@ def natural_draws(space, kept) -> dict[str, np.ndarray]:
     kept = np.asarray(kept, dtype=float)
     ndraws, nwalkers, ndim = kept.shape
     flat = np.swapaxes(kept, 0, 1).reshape(-1, ndim)
-    nat = space.to_natural(flat)
+    nat = coords.to_natural(flat)
     return {k: np.asarray(v, dtype=float).reshape(nwalkers, ndraws) for k, v in nat.items()}
 
 

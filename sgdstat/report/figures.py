@@ -11,7 +11,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["lobes", "fresnel_bands", "g1_bands", "residual_maps", "corner_plot", "model_errors"]
+__all__ = [
+    "lobes",
+    "fresnel_bands",
+    "g1_bands",
+    "residual_maps",
+    "residual_autocorrelation",
+    "holdout_coverage",
+    "corner_plot",
+    "model_errors",
+]
 
 CHANNEL_COLOURS = {"red": "#c0392b", "green": "#27ae60", "blue": "#2e59c9"}
 MODEL_STYLES = {
@@ -165,6 +174,71 @@ def residual_maps(maps):
         ax.set_xlabel("θh bin index (θh = (i/n)² · 90°)")
         ax.set_ylabel("θd (deg)")
     fig.colorbar(im, ax=axes[0].tolist(), label="cbrt(data) − cbrt(model)")
+    return fig
+
+
+AXES = ("θh", "θd", "φd")
+
+
+def holdout_coverage(table, *, level: float, target=(0.90, 0.98)):
+    """Held-out coverage per channel of each material, one panel per block.
+
+    ``table`` is :func:`sgdstat.validate.validation_table`; dots: the posterior
+    predictive band, crosses: the fit with its noise; the shaded band is ``target``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    blocks = list(dict.fromkeys(table["block"]))
+    materials = list(dict.fromkeys(table["material"]))
+    fig, axes = plt.subplots(1, len(blocks), figsize=(max(4.0, 0.5 * len(materials) + 2.0)
+                                                      * len(blocks), 3.4), squeeze=False,
+                             layout="constrained")
+    x = {m: i for i, m in enumerate(materials)}
+    for ax, block in zip(axes[0], blocks, strict=True):
+        rows = table[table["block"] == block]
+        ax.axhspan(*target, color="0.9", lw=0)
+        ax.axhline(level, color="0.5", lw=0.8)
+        for channel, part in rows.groupby("channel", sort=False):
+            colour = CHANNEL_COLOURS.get(channel, "0.3")
+            xs = np.array([x[m] for m in part["material"]])
+            ax.plot(xs, part["coverage"], "o", color=colour, ms=4, label=f"{channel} posterior")
+            ax.plot(xs, part["plugin_coverage"], "x", color=colour, ms=4, label=f"{channel} fit")
+        ax.set_xticks(range(len(materials)), materials, rotation=60, ha="right", fontsize=7)
+        ax.set_title(block, fontsize=9)
+        ax.set_ylim(min(0.8, float(table[["coverage", "plugin_coverage"]].min().min()) - 0.02),
+                    1.005)
+    axes[0, 0].set_ylabel(f"held-out coverage of the {level:.0%} band")
+    axes[0, 0].legend(fontsize=6, ncol=3, loc="lower left")
+    return fig
+
+
+def residual_autocorrelation(curves):
+    """The misfit model's residual autocorrelation along each grid axis, per channel.
+
+    ``curves`` maps channel -> list of three ``{"empirical": [...], "fitted": [...]}``
+    (lags 1, 2, ...; ``None`` where no pair exists), as ``diagnostics.json`` stores them
+    (``scale.misfit.autocorrelation``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, axes = plt.subplots(1, 3, figsize=(11.0, 3.0), squeeze=False, layout="constrained")
+    for a, ax in enumerate(axes[0]):
+        for ch, axes_curves in curves.items():
+            c = axes_curves[a]
+            emp = np.array([np.nan if v is None else v for v in c["empirical"]], dtype=float)
+            lags = np.arange(1, emp.size + 1)
+            colour = CHANNEL_COLOURS.get(ch, "0.3")
+            ax.plot(lags, emp, "o", ms=2.5, color=colour, label=f"{ch} residuals")
+            ax.plot(lags, c["fitted"], "-", lw=1.0, color=colour, label=f"{ch} model")
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_xlabel(f"lag along {AXES[a]} (bins)")
+        ax.set_ylim(-0.5, 1.02)
+    axes[0, 0].set_ylabel("autocorrelation")
+    axes[0, 0].legend(fontsize=6, ncol=2, loc="upper right")
     return fig
 
 

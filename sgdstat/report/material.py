@@ -8,7 +8,8 @@ self-contained page (:mod:`sgdstat.report.html`). Sections, in order:
 1. warnings (a non-converged posterior channel, a failed fit), then the parameter table
    of each channel (ML, posterior median, 95% interval, published value, R-hat, ESS,
    tau) and the sampler diagnostics;
-2. the honest-scale correction (``n``, ``n_eff``, temper);
+2. the honest-scale correction (``n_eff``, the misfit model and its residual
+   autocorrelation) and the exactness check of the sampler against the full-data density;
 3. the model comparison (metrics of every model and of the published parameters);
 4. incidence-plane lobes in cube root with the data, the SGD posterior-predictive band,
    the Beckmann and GGX fits and the published SGD;
@@ -41,6 +42,7 @@ __all__ = [
     "parameter_table",
     "diagnostics_table",
     "scale_table",
+    "exactness_table",
     "metrics_table",
     "material_report",
 ]
@@ -199,12 +201,17 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
     pandas.DataFrame
         One row per quantity of ``summary`` (parameters, noise, derived ``K``): ``ML``
         (``K`` from the ML ``alpha, p``), ``median``, ``2.5%``, ``97.5%``, ``sd``,
-        ``ML in 95%``; with ``published``: ``published`` and ``in 95%``; then ``R-hat``,
-        ``ESS bulk``, ``ESS tail``, ``tau`` (steps; empty for derived quantities), and ``ok``
-        (R-hat and ESS within the thresholds met by a converged chain).
+        ``ML in 95%``; with ``published``: ``published`` and ``in 95%``; then ``n_eff``
+        (the honest-scale effective samples of the parameter, ``pinned`` for a parameter
+        held on its bound), ``R-hat``, ``ESS bulk``, ``ESS tail``, ``tau`` (steps; empty
+        for derived and pinned quantities), and ``ok`` (R-hat and ESS within the
+        thresholds met by a converged chain).
     """
     d = diagnostics["diagnostics"]
     rhat_max, ess_min = _thresholds(d)
+    scale = diagnostics.get("scale", {})
+    n_eff = scale.get("n_eff_params", {})
+    pinned = set(scale.get("pinned", []))
     params = dict(fit_entry["params"])
     if "K" in summary.index and "alpha" in params and "p" in params:
         from sgdstat.models.sgd import sgd_K
@@ -221,6 +228,7 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
             value = as_float(published.get(name))
             row["published"] = value
             row["in 95%"] = _inside(value, s["eti95_low"], s["eti95_high"])
+        row["n_eff"] = "pinned" if name in pinned else as_float(n_eff.get(name))
         rhat = as_float(d["rhat"].get(name))
         bulk, tail = as_float(d["ess_bulk"].get(name)), as_float(d["ess_tail"].get(name))
         row.update({"R-hat": rhat, "ESS bulk": bulk, "ESS tail": tail,
@@ -260,16 +268,45 @@ def scale_table(diagnostics: Mapping[str, Mapping]) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        ``channel, method, n, n_eff, temper, n_sub`` and the correlation lengths
-        ``corr theta_h, corr theta_d, corr phi_d`` (bins).
+        ``channel, method, n, n_eff, n_eff low, n_eff high, pinned, nugget`` and the
+        misfit correlation lengths ``L theta_h, L theta_d, L phi_d`` (bins), ``n_sub``
+        (samples of the accepted run's subsample) and ``runs``.
     """
     rows = []
     for channel, rep in diagnostics.items():
         sc = rep["scale"]
-        corr = sc.get("corr_length") or [np.nan] * 3
+        misfit = sc.get("misfit") or {}
+        lengths = misfit.get("lengths") or [np.nan] * 3
+        low, high = sc.get("n_eff_range", [np.nan, np.nan])
         rows.append({"channel": channel, "method": sc["method"], "n": sc["n"],
-                     "n_eff": sc["n_eff"], "temper": sc["temper"], "n_sub": rep["n_sub"],
-                     "corr theta_h": corr[0], "corr theta_d": corr[1], "corr phi_d": corr[2]})
+                     "n_eff": sc["n_eff"], "n_eff low": low, "n_eff high": high,
+                     "pinned": ", ".join(sc.get("pinned", [])) or "-",
+                     "nugget": as_float(misfit.get("nugget")), "L theta_h": lengths[0],
+                     "L theta_d": lengths[1], "L phi_d": lengths[2], "n_sub": rep["n_sub"],
+                     "runs": rep.get("attempts", 1)})
+    return pd.DataFrame(rows)
+
+
+def exactness_table(diagnostics: Mapping[str, Mapping]) -> pd.DataFrame:
+    """The exactness check of each channel (:mod:`sgdstat.posterior.exactness`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``channel, draws, sd (nats), max deviation (nats), ESS fraction, ML gap,
+        median gap, Gaussian median gap, exact`` (``exact`` False flags the row).
+    """
+    rows = []
+    for channel, rep in diagnostics.items():
+        ex = rep.get("exactness") or {}
+        rows.append({"channel": channel, "draws": ex.get("ndraws"),
+                     "sd (nats)": as_float(ex.get("sd")),
+                     "max deviation (nats)": as_float(ex.get("max_dev")),
+                     "ESS fraction": as_float(ex.get("ess_fraction")),
+                     "ML gap": as_float(ex.get("ml_gap")),
+                     "median gap": as_float(ex.get("gap_median")),
+                     "Gaussian median gap": as_float(ex.get("gap_expected")),
+                     "exact": bool(ex.get("passed", False))})
     return pd.DataFrame(rows)
 
 
@@ -506,14 +543,34 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     params_parts.append(table(diagnostics_table(inputs.diagnostics), flag_column="converged"))
     sections.append(("Parameters and diagnostics", params_parts))
 
-    sections.append(("Honest-scale correction", [
-        paragraph("Neighbouring MERL samples have correlated residuals, so the i.i.d. "
-                  "likelihood overstates the information in n samples. The posterior "
-                  "tempers the log-likelihood by n_eff / n (coarsened posterior), n_eff "
-                  "estimated from the residual correlation lengths (bins) of the ML fit; "
-                  "the sampler used a stratified subsample of n_sub samples reweighted to "
-                  "n. A temper of 1 means no correction."),
+    curves = {c: rep["scale"]["misfit"]["autocorrelation"]
+              for c, rep in inputs.diagnostics.items() if rep["scale"].get("misfit")}
+    sections.append(("Honest-scale correction and exactness", [
+        paragraph("The model cannot represent these measurements exactly, and the fit's "
+                  "residuals are smooth over the MERL grid, so the i.i.d. likelihood "
+                  "overstates the information in n samples. The residuals are modelled as "
+                  "a field with a local scale and a separable exponential correlation "
+                  "(lengths in bins, and an uncorrelated nugget share), fitted to their "
+                  "autocorrelation (figure) and corrected for what the fit absorbs. The "
+                  "posterior's likelihood is adjusted so that its covariance is the "
+                  "sandwich covariance of the fit under that misfit; n_eff summarises the "
+                  "widening (the i.i.d. posterior of n_eff samples has the same volume; "
+                  "its range comes from the misfit model fitted to each half of the grid "
+                  "along theta_d). Parameters the fit left on a bound are pinned there. "
+                  "n_sub: the stratified subsample the sampler evaluated, corrected by a "
+                  "control variate to all samples."),
         table(scale_table(inputs.diagnostics)),
+        *([figure(figures.residual_autocorrelation(curves),
+                  "Residual autocorrelation along each grid axis (points) and the misfit "
+                  "model fitted to it (lines).")] if curves else []),
+        paragraph("Exactness: the full-data density the posterior names, evaluated at draws "
+                  "spread over the chain, against the sampler's subsample density. sd and "
+                  "max deviation of their difference (nats), and the likelihood gap of the "
+                  "draws to the maximum-likelihood fit (the fit should beat every draw; "
+                  "for a Gaussian posterior the median gap is the 'Gaussian median gap'). "
+                  "A red row failed the check: the channel was sampled again with a larger "
+                  "subsample, and is flagged if it still fails."),
+        table(exactness_table(inputs.diagnostics), flag_column="exact"),
     ]))
 
     sections.append(("Model comparison", [

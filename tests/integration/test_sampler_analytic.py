@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from sgdstat.posterior.ensemble import SamplerConfig, laplace_walkers, run_ensemble
 from sgdstat.posterior.moves import LaplaceProposal
-from sgdstat.posterior.sampler import SamplerConfig, laplace_walkers, run_ensemble
 
 MU = np.array([1.0, -2.0, 0.5])
 COV = np.array([[1.0, 0.8, 0.2], [0.8, 2.0, -0.3], [0.2, -0.3, 0.5]])

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from sgdstat.posterior.diagnostics import ConvergenceCriteria
+from sgdstat.posterior.ensemble import SamplerConfig, run_ensemble
 from sgdstat.posterior.moves import LaplaceProposal
-from sgdstat.posterior.sampler import SamplerConfig, run_ensemble
 
 
 class Interrupted(RuntimeError):

@@ -1,9 +1,11 @@
 """Simulation-based calibration of the BRDF posterior, CI-sized (full runs: workflow `sbc`).
 
-Each run has 40 replications on a reduced grid (GGX, whose maximum-likelihood fit is
-fast; sampler, priors, transforms and likelihood are the code paths SGD uses). These
-run in CI: the three variants run once per module, two at a time in their own processes
-(a few minutes on two cores; each run is a deterministic function of its seed).
+Each run has 40 replications on a reduced grid, through the workflow's own posterior
+builder (GGX, whose maximum-likelihood fit is fast; honest scale, sampler, priors and
+likelihood are the code paths SGD uses; the SGD calibration at 200 replications is the
+workflow's ``sbc`` target, ``docs/results.md``). These run in CI: the three variants run
+once per module, two at a time in their own processes (a few minutes on two cores; each
+run is a deterministic function of its seed).
 
 Tolerances. With an exact posterior the ranks are uniform and the number of
 replications whose 90% interval covers the truth is Binomial(R, 0.9). Each parameter
@@ -12,11 +14,11 @@ central 99.8% range of Binomial(R, 0.9) (R = 40: 30..40 of 40); with 6 parameter
 family-wise false-alarm probability of a correct sampler is below 2 * 6 * 0.001 ~ 1%.
 Seeds are fixed, so each outcome is deterministic.
 
-Correlated noise (3-D Gaussian-correlated field of sd 0.01 and correlation length
-1 bin on top of the iid noise, :data:`sgdstat.posterior.sbc.VARIANTS`): the power
-posterior's coverage of every model parameter must be inside the same binomial band,
-and the iid likelihood must under-cover clearly (mean coverage of the model parameters
-at least 0.1 below the corrected posterior's).
+Structured misfit (:data:`sgdstat.posterior.sbc.VARIANTS`: a correlated field of 3% of
+the cube-root signal on top of the iid noise): the iid likelihood must under-cover
+clearly (mean coverage of the model parameters at least 0.15 below the sandwich
+posterior's), and the sandwich posterior's coverage of every model parameter must be
+inside the same binomial band.
 """
 
 import multiprocessing
@@ -32,11 +34,11 @@ MODEL_PARAMS = ["rho_d", "rho_s", "alpha", "F0", "F1"]
 IID = dict(
     replications=NREPS, grid=(6, 6, 12), seed=5, model="ggx", nsteps=1400, burn=400, progress=False
 )
-CORRELATED = dict(
-    replications=NREPS, grid=(10, 10, 20), seed=6, model="ggx", nsteps=700, burn=200,
+MISFIT = dict(
+    replications=NREPS, grid=(12, 12, 24), seed=6, model="ggx", nsteps=700, burn=200,
     progress=False,
 )
-RUNS = {"iid": IID, "correlated_corrected": CORRELATED, "correlated_uncorrected": CORRELATED}
+RUNS = {"iid": IID, "misfit": MISFIT, "misfit_uncorrected": MISFIT}
 
 
 @pytest.fixture(scope="module")
@@ -57,18 +59,18 @@ def test_sbc_iid_noise_is_calibrated(tables):
 
 
 @pytest.fixture(scope="module")
-def correlated_coverage(tables):
+def misfit_coverage(tables):
     return {variant: tables[variant].loc[MODEL_PARAMS, "coverage"].to_numpy()
-            for variant in ("correlated_corrected", "correlated_uncorrected")}
+            for variant in ("misfit", "misfit_uncorrected")}
 
 
-def test_correlated_noise_uncorrected_under_covers(correlated_coverage):
-    cov_c = correlated_coverage["correlated_corrected"]
-    cov_u = correlated_coverage["correlated_uncorrected"]
-    assert cov_u.mean() < cov_c.mean() - 0.1, (cov_u, cov_c)
+def test_misfit_uncorrected_under_covers(misfit_coverage):
+    cov_c = misfit_coverage["misfit"]
+    cov_u = misfit_coverage["misfit_uncorrected"]
+    assert cov_u.mean() < cov_c.mean() - 0.15, (cov_u, cov_c)
 
 
-def test_correlated_noise_corrected_keeps_coverage(correlated_coverage):
+def test_misfit_sandwich_keeps_coverage(misfit_coverage):
     lo, hi = binomial_band(NREPS, 0.9, 0.002)
-    cov_c = correlated_coverage["correlated_corrected"]
+    cov_c = misfit_coverage["misfit"]
     assert np.all((lo <= cov_c) & (cov_c <= hi)), dict(zip(MODEL_PARAMS, cov_c, strict=True))

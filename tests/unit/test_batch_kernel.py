@@ -18,8 +18,8 @@ import pytest
 
 from sgdstat.fit import batch_kernel, kernel, simd
 from sgdstat.fit.likelihood import Likelihood
+from sgdstat.posterior.density import batched_loglike
 from sgdstat.posterior.priors import Prior
-from sgdstat.posterior.sampler import batched_loglike
 from sgdstat.reference import published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
 

@@ -1,4 +1,8 @@
-"""The control-variate subsample likelihood tracks the full likelihood near the optimum."""
+"""The control-variate subsample likelihood tracks the full likelihood near the optimum.
+
+Points are box coordinates of the likelihood (``u``), drawn from the iid posterior's
+Gaussian approximation around the fit, the region the sandwich-adjusted sampler visits.
+"""
 
 import numpy as np
 import pytest
@@ -24,12 +28,14 @@ def setting():
     fit = fit_channel(data, "ggx", subsample=None)
     full = Likelihood(data, "ggx")
     sub = Likelihood(subsample(data, 3000, seed=1), "ggx", space=full.space)
-    return full, sub, np.asarray(fit.z), np.asarray(fit.covariance)
+    u_hat = full.space.to_box(fit.params)
+    cov_u = np.linalg.inv(-quadratic_correction(full, full, u_hat).l2)
+    return full, sub, np.asarray(fit.z), np.asarray(fit.covariance), u_hat, cov_u
 
 
 def test_derivatives_match_finite_differences(setting):
     """Exact gradient and Hessian against central differences one sd away from the optimum."""
-    full, _, z_hat, cov = setting
+    full, _, z_hat, cov, _, _ = setting
     sd = np.sqrt(np.diag(cov))
     z1 = z_hat + sd * np.linspace(-1.0, 1.0, z_hat.size)
     value, grad, hess = loglike_derivatives(full, z1)
@@ -53,56 +59,53 @@ def test_derivatives_match_finite_differences(setting):
     assert hess[j, k] == pytest.approx(mixed, rel=1e-3)
 
 
+def _loglike(lik, u):
+    nat = {k: np.asarray(v)[:, None] for k, v in lik.space.box_to_natural(np.atleast_2d(u))
+           .items()}
+    return lik.loglike(nat)
+
+
 def test_corrected_subsample_tracks_full_likelihood(setting):
     """Over the Laplace posterior bulk the corrected error is far below 1 nat, the raw is not."""
-    full, sub, z_hat, cov = setting
-    corr = quadratic_correction(full, sub, z_hat)
+    full, sub, _, _, u_hat, cov = setting
+    corr = quadratic_correction(full, sub, u_hat)
     rng = np.random.default_rng(0)
-    z = z_hat + rng.multivariate_normal(np.zeros(z_hat.size), cov, size=64)
-    nat = {k: np.asarray(v)[:, None] for k, v in full.space.to_natural(z).items()}
-    l_full = full.loglike(nat)
-    l_sub = sub.loglike(nat)
+    u = u_hat + rng.multivariate_normal(np.zeros(u_hat.size), cov, size=64)
+    l_full, l_sub = _loglike(full, u), _loglike(sub, u)
     raw = l_sub + corr.d0 - l_full
-    raw_spread = np.ptp(raw)
-    cv_err = np.abs(corr(z, l_sub) - l_full)
-    assert raw_spread > 5.0, "the subsample alone must visibly distort the likelihood"
-    assert np.max(cv_err) < 0.05
-
-
-def _loglike(lik, z):
-    nat = {k: np.asarray(v)[:, None] for k, v in lik.space.to_natural(np.atleast_2d(z)).items()}
-    return lik.loglike(nat)
+    assert np.ptp(raw) > 5.0, "the subsample alone must visibly distort the likelihood"
+    assert np.max(np.abs(corr(u, l_sub) - l_full)) < 0.05
 
 
 def test_taper_keeps_the_bulk_and_falls_off_outside(setting):
     """Inside r_inner the tapered value is the corrected subsample; beyond r_outer it is the
     full data's own quadratic expansion (the subsample value is not used), below the mode."""
-    full, sub, z_hat, cov = setting
-    plain = quadratic_correction(full, sub, z_hat)
-    tapered = quadratic_correction(full, sub, z_hat, cov)
+    full, sub, _, _, u_hat, cov = setting
+    plain = quadratic_correction(full, sub, u_hat, taper=False)
+    tapered = quadratic_correction(full, sub, u_hat)
     rng = np.random.default_rng(1)
-    bulk = z_hat + rng.multivariate_normal(np.zeros(z_hat.size), cov, size=32)
+    bulk = u_hat + rng.multivariate_normal(np.zeros(u_hat.size), cov, size=32)
     l_sub = _loglike(sub, bulk)
     np.testing.assert_allclose(tapered(bulk, l_sub), plain(bulk, l_sub), rtol=0, atol=1e-9)
-    direction = np.linalg.cholesky(cov) @ np.ones(z_hat.size) / np.sqrt(z_hat.size)
-    far = z_hat + np.outer([20.0, 50.0, 1e3], direction)
+    direction = np.linalg.cholesky(cov) @ np.ones(u_hat.size) / np.sqrt(u_hat.size)
+    far = u_hat + np.outer([20.0, 50.0, 1e3], direction)
     np.testing.assert_array_equal(tapered(far, np.full(3, np.nan)), tapered.full_expansion(far))
-    assert np.all(tapered.full_expansion(far) < _loglike(full, z_hat)[0] - 100.0)
-    mid = z_hat + np.outer(np.linspace(8.0, 16.0, 50), direction)
+    assert np.all(tapered.full_expansion(far) < _loglike(full, u_hat)[0] - 100.0)
+    mid = u_hat + np.outer(np.linspace(8.0, 16.0, 50), direction)
     assert np.all(np.isfinite(tapered(mid, _loglike(sub, mid))))
 
 
 def test_no_spurious_mode_outside_the_bulk(setting):
     """Along random rays from the mode, the tapered likelihood at 4 to 40 standard radii stays
     below its value at the mode: the walkers have nowhere else to go."""
-    full, sub, z_hat, cov = setting
-    tapered = quadratic_correction(full, sub, z_hat, cov)
-    at_mode = tapered(z_hat, _loglike(sub, z_hat))[0]
+    full, sub, _, _, u_hat, cov = setting
+    tapered = quadratic_correction(full, sub, u_hat)
+    at_mode = tapered(u_hat, _loglike(sub, u_hat))[0]
     rng = np.random.default_rng(2)
     root = np.linalg.cholesky(cov)
     for _ in range(8):
-        u = rng.standard_normal(z_hat.size)
-        ray = z_hat + np.outer(np.linspace(4.0, 40.0, 60), root @ (u / np.linalg.norm(u)))
+        v = rng.standard_normal(u_hat.size)
+        ray = u_hat + np.outer(np.linspace(4.0, 40.0, 60), root @ (v / np.linalg.norm(v)))
         assert np.all(tapered(ray, _loglike(sub, ray)) < at_mode)
 
 

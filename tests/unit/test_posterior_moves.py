@@ -71,7 +71,7 @@ def test_refit_recentres_on_the_sample_moments():
 
 
 def test_run_ensemble_refits_a_copy_not_the_callers_proposal():
-    from sgdstat.posterior.sampler import SamplerConfig, run_ensemble
+    from sgdstat.posterior.ensemble import SamplerConfig, run_ensemble
 
     q = LaplaceProposal(np.full(2, 3.0), 0.1 * np.eye(2))
     cfg = SamplerConfig(nwalkers=8, chunk=20, max_steps=60, progress=False, give_up_after=1.0)

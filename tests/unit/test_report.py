@@ -28,8 +28,9 @@ from sgdstat.g1fit import theta_grid
 from sgdstat.merl_io import write_merl
 from sgdstat.models.sgd import sgd_K
 from sgdstat.pipeline import fit_material
+from sgdstat.posterior.density import Coordinates
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, diagnose
-from sgdstat.posterior.scale import scale_correction
+from sgdstat.posterior.scale import honest_scale
 from sgdstat.posterior.summary import add_derived, posterior_table, to_inference_data
 from sgdstat.reference import CHANNELS, published_params
 from sgdstat.render.compare import save_heatmap, save_image
@@ -60,8 +61,9 @@ def _diag(converged, rhat_alpha=1.001):
                             "rhat": {"rho_d": 1.001, "alpha": rhat_alpha, "sigma": 1.0},
                             "ess_bulk": {"rho_d": 900.0, "alpha": 800.0, "sigma": 1000.0},
                             "ess_tail": {"rho_d": 950.0, "alpha": 850.0, "sigma": 990.0}},
-            "scale": {"method": "power", "n": 100, "n_eff": 40.0, "temper": 0.4,
-                      "corr_length": [1.0, 2.0, 1.0]},
+            "scale": {"method": "sandwich", "n": 100, "n_eff": 40.0, "n_eff_range": [30.0, 50.0],
+                      "n_eff_params": {"rho_d": 20.0, "alpha": 60.0}, "pinned": [],
+                      "temper": 1.0, "misfit": None},
             "n_sub": 100}
 
 
@@ -171,9 +173,12 @@ def _posterior(material, fit, channel, folder, rng):
     diag = diagnose(chain, np.full(nwalkers, 0.4), names, crit)
     draws = add_derived({n: chain[:, :, i].T for i, n in enumerate(names)}, "sgd")
     cd = material.channel(channel, grazing_cut_deg=80.0)
-    resid = Likelihood(cd, "sgd").residuals(entry["params"])
-    scale = scale_correction("power", resid, np.column_stack([cd.i, cd.j, cd.k]),
-                             shape=cd.dims)
+    like = Likelihood(cd, "sgd")
+    fitted = like.space.project({n: np.array([entry["params"][n]]) for n in like.space.names})
+    coords = Coordinates(like.space, like.space.to_box(fitted).reshape(-1),
+                         like.space.active(fitted))
+    scale = honest_scale("sandwich", like, coords, np.column_stack([cd.i, cd.j, cd.k]),
+                         tuple(cd.dims))
     report = {"model": "sgd", "kind": "gaussian_cbrt", "converged": bool(diag.converged),
               "reason": diag.reason, "diagnostics": diag.as_dict(), "scale": scale.as_dict(),
               "n_sub": len(cd)}
@@ -246,7 +251,8 @@ def results(tmp_path_factory):
 @pytest.mark.slow
 def test_report_has_every_section(results):
     html = results["html"]
-    for heading in ("Parameters and diagnostics", "Honest-scale correction", "Model comparison",
+    for heading in ("Parameters and diagnostics", "Honest-scale correction and exactness",
+                    "Model comparison",
                     "Incidence-plane lobes", "Fresnel", "Shadowing G1", "Residual maps",
                     "Corner plots", "Renders"):
         assert f">{heading}</h2>" in html
@@ -257,8 +263,9 @@ def test_report_has_every_section(results):
 def test_report_is_self_contained_with_decodable_images(results):
     html = results["html"]
     images = re.findall(r'src="data:image/png;base64,([^"]+)"', html)
-    # lobes, Fresnel, G1, residual maps, 3 corner plots, 3 renders, 2 Delta E maps
-    assert len(images) == 4 + 3 + 3 + 2
+    # autocorrelation, lobes, Fresnel, G1, residual maps, 3 corner plots, 3 renders,
+    # 2 Delta E maps
+    assert len(images) == 5 + 3 + 3 + 2
     for data in images:
         assert base64.b64decode(data)[:8] == b"\x89PNG\r\n\x1a\n"
     assert not re.search(r'(src|href)="(?!data:|#)', html)  # nothing loaded from outside
@@ -281,7 +288,7 @@ def test_report_figures_fit_inside_their_canvas(results):
         frame = np.concatenate([im[0], im[-1], im[:, 0], im[:, -1]])
         assert frame.min() >= 250, f"figure {plotted} ({im.shape[1]}x{im.shape[0]}) is clipped"
         plotted += 1
-    assert plotted == 4 + 3 + 2  # lobes, Fresnel, G1, residual maps, corners, Delta E maps
+    assert plotted == 5 + 3 + 2  # autocorrelation, lobes, Fresnel, G1, residuals, corners, dE
 
 
 @pytest.mark.slow
@@ -313,7 +320,7 @@ def test_report_numbers_come_from_the_files(results):
     diag = json.loads(next(p for p in results["paths"]["diagnostics"]
                            if p.parts[-2] == "blue").read_text())
     assert f"<td>{diag['scale']['n_eff']:.4g}</td>" in html
-    assert f"<td>{diag['scale']['temper']:.4g}</td>" in html
+    assert f"<td>{diag['scale']['misfit']['lengths'][1]:.4g}</td>" in html
     d = diag["diagnostics"]
     assert f"Thresholds: R-hat &lt; {d['rhat_max']:.4g}, bulk and tail ESS &gt; " \
            f"{d['ess_min']:g}." in html

@@ -30,8 +30,8 @@ properties:
         minItems: 3
         maxItems: 3
         default: [45, 45, 90]
-      noise: {type: string, enum: [lognormal, student-t, none], default: lognormal}
-      sigma: {type: number, minimum: 0, default: 0.05}
+      noise: {type: string, enum: [gaussian-cbrt, lognormal, student-t, none], default: gaussian-cbrt}
+      sigma: {type: number, minimum: 0, default: 0.01}
       dof: {type: number, exclusiveMinimum: 0, default: 5.0}
       corr_length: {type: number, minimum: 0, default: 0.0}
       corr_sigma: {type: number, minimum: 0, default: 0.0}
@@ -67,7 +67,8 @@ properties:
     properties:
       model: {type: string, enum: [sgd, beckmann, ggx], default: sgd}
       subsample: {type: integer, minimum: 0, default: 4000}
-      correction: {type: string, enum: [power, sandwich, none], default: power}
+      scale: {type: string, enum: [sandwich, temper, none], default: sandwich}
+      exact_draws: {type: integer, minimum: 20, default: 200}
       nwalkers: {type: integer, minimum: 4, default: 32}
       max_steps: {type: integer, minimum: 100, default: 20000}
       moves: {type: string, enum: [laplace, de, stretch], default: laplace}
@@ -106,6 +107,30 @@ properties:
       spp: {type: integer, minimum: 1, default: 64}
       lighting: {type: string, enum: [sky, point], default: sky}
       seed: {type: integer, minimum: 0, default: 17}
+  validate:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      blocks:
+        description: held-out blocks of the MERL grid, each refitted and predicted on its own
+        type: array
+        minItems: 1
+        items:
+          type: object
+          additionalProperties: false
+          required: [axis, deg]
+          properties:
+            axis: {type: string, enum: [theta_h, theta_d, phi_d]}
+            deg:
+              type: array
+              items: {type: number, minimum: 0, maximum: 180}
+              minItems: 2
+              maxItems: 2
+        default: [{axis: phi_d, deg: [60, 90]}, {axis: theta_d, deg: [30, 40]}]
+      level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+      draws: {type: integer, minimum: 20, default: 200}
+      seed: {type: integer, minimum: 0, default: 23}
   sbc:
     type: object
     additionalProperties: false

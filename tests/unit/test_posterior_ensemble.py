@@ -1,20 +1,18 @@
-"""Unit tests of sgdstat.posterior.sampler (API behaviour and error cases)."""
+"""Unit tests of sgdstat.posterior.ensemble (chunked runs, stopping, restarts, resume)."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from sgdstat.fit.transforms import parameter_space
-from sgdstat.posterior.moves import LaplaceProposal
-from sgdstat.posterior.priors import Prior
-from sgdstat.posterior.sampler import (
-    LogPosterior,
+from sgdstat.posterior.ensemble import (
+    STRAND_NATS,
     SamplerConfig,
     laplace_walkers,
     run_ensemble,
-    start_inside,
+    stranded_walkers,
 )
+from sgdstat.posterior.moves import LaplaceProposal
 
 
 def std_normal(z):
@@ -53,42 +51,6 @@ def test_laplace_walkers_stay_in_support_and_are_seeded():
         laplace_walkers(np.zeros(2), np.eye(2), 8, half_space, seed=0)
 
 
-def test_log_posterior_adds_prior_jacobian_and_tempered_likelihood():
-    space = parameter_space("sgd", "gaussian_cbrt")
-    prior = Prior(space.names)
-    calls = []
-
-    def loglike(natural):
-        calls.append(natural["alpha"].shape)
-        return -np.ones(natural["alpha"].shape[0]) * 10.0
-
-    z = space.to_unconstrained(prior.sample(6, seed=2))
-    post = LogPosterior(loglike, space, prior, temper=0.25)
-    out = post(z)
-    nat = space.to_natural(z)
-    np.testing.assert_allclose(out, prior.log_prob(nat) + space.log_jacobian(z) - 2.5, rtol=1e-13)
-    assert calls == [(6, 1)]  # one batched call with (nw, 1) columns
-    assert post.names == space.names
-
-
-def test_log_posterior_skips_likelihood_outside_prior():
-    space = parameter_space("ggx", "gaussian_cbrt")
-    prior = Prior(space.names, {"fresnel": {"f0_max": 1.0, "f_normal_min": 0.0}})
-    nat = prior.sample(4, seed=1)
-    nat["F0"] = np.array([0.5, 2.0, 0.5, 0.5])  # second walker outside F0 <= 1
-    seen = []
-
-    def loglike(natural):
-        seen.append(natural["F0"].ravel().copy())
-        return np.zeros(natural["F0"].shape[0])
-
-    out = LogPosterior(loglike, space, prior)(space.to_unconstrained(nat))
-    assert out[1] == -np.inf and np.all(np.isfinite(out[[0, 2, 3]]))
-    assert seen[0].size == 3
-    with pytest.raises(ValueError, match="temper"):
-        LogPosterior(loglike, space, prior, temper=0.0)
-
-
 def test_run_rejects_other_seed_on_resume(tmp_path):
     cfg = SamplerConfig(nwalkers=8, chunk=20, max_steps=20, progress=False)
     init = np.random.default_rng(0).standard_normal((8, 2))
@@ -113,7 +75,7 @@ def test_max_steps_stops_unconverged_run():
 
 def test_a_chain_that_cannot_meet_the_length_criterion_is_stopped_early(monkeypatch):
     import sgdstat.posterior.diagnostics as diagnostics
-    import sgdstat.posterior.sampler as sampler
+    import sgdstat.posterior.ensemble as sampler
 
     def slow(chain):  # every tau at 100 steps: 50 tau = 5000 > max_steps
         return np.full(np.shape(chain)[2], 100.0)
@@ -136,40 +98,6 @@ def test_a_chain_that_cannot_meet_the_length_criterion_is_stopped_early(monkeypa
                         config=cfg, laplace=STD).chain.shape[0] == 2000
 
 
-def test_start_inside_projects_a_mode_outside_the_prior():
-    space = parameter_space("ggx", "gaussian_cbrt")
-    prior = Prior(space.names, {"sigma": {"dist": "loguniform", "low": 1e-3, "high": 0.05}})
-    nat = {k: v[0] for k, v in prior.sample(1, seed=0).items()}
-    z_in = space.to_unconstrained(nat)
-    np.testing.assert_array_equal(start_inside(space, prior, z_in), z_in)
-    z_out = space.to_unconstrained({**nat, "sigma": 0.3})
-    z_new = start_inside(space, prior, z_out)
-    assert np.isfinite(prior.log_prob(space.to_natural(z_new[None]))[0])
-    assert space.to_natural(z_new)["sigma"] == pytest.approx(0.05, rel=1e-5)
-    np.testing.assert_allclose(np.delete(z_new, -1), np.delete(z_out, -1), rtol=1e-12)
-
-
-def test_settings_from_workflow_config():
-    from sgdstat.posterior.sampler import settings_from_config
-
-    cfg = {
-        "subsample": 12000,
-        "correction": "none",
-        "nwalkers": 40,
-        "max_steps": 5000,
-        "moves": "de",
-        "tau_factor": 60,
-        "priors": {"rho_scale": 0.5, "F0_max": 3.0},
-    }
-    s = settings_from_config(cfg)
-    assert s["scale"] == "none" and s["n_sub_max"] == 12000
-    assert s["config"].nwalkers == 40 and s["config"].max_steps == 5000
-    assert s["config"].moves == "de" and settings_from_config({})["config"].moves == "laplace"
-    assert s["config"].criteria.min_tau_multiple == 60
-    prior = Prior(("rho_d", "rho_s", "F0", "F1"), s["prior_config"])
-    assert prior.marginals["rho_s"].scale == 0.5 and prior.fresnel.f0_max == 3.0
-
-
 def test_laplace_walkers_span_all_directions_for_a_near_singular_covariance():
     from emcee.ensemble import walkers_independent
 
@@ -177,3 +105,50 @@ def test_laplace_walkers_span_all_directions_for_a_near_singular_covariance():
     cov = np.outer(a, a) + np.diag([0.0, 0.0, 1e-30])  # rank one plus nothing
     w = laplace_walkers(np.zeros(3), cov, 32, std_normal, seed=3)
     assert walkers_independent(w)
+
+
+def test_stranded_walkers_are_those_far_below_the_median():
+    lp = np.zeros((100, 8))
+    lp[:, 2] = -3 * STRAND_NATS
+    lp[:40, 5] = -3 * STRAND_NATS  # came in during the first half: not stranded
+    assert stranded_walkers(lp).tolist() == [i == 2 for i in range(8)]
+    lp[:, :5] = -3 * STRAND_NATS  # more than half low: nothing to restart from
+    assert not stranded_walkers(lp).any()
+
+
+def _two_modes(z):
+    """A standard normal at the origin, plus a narrow pit 60 nats below it at x0 = 30 that
+    a walker started there does not leave under stretch moves (every proposal lands
+    between the two, where the density is far lower)."""
+    z = np.atleast_2d(z)
+    main = -0.5 * np.sum(z**2, axis=1)
+    pit = -60.0 - 0.5 * np.sum((z - [30.0, 0.0]) ** 2, axis=1) / 0.01
+    return np.logaddexp(main, pit)
+
+
+def test_a_split_ensemble_is_restarted_from_the_other_walkers(tmp_path):
+    init = np.random.default_rng(0).standard_normal((16, 2))
+    init[3] = [30.0, 0.0]  # stranded in the pit
+    cfg = SamplerConfig(nwalkers=16, chunk=200, max_steps=4000, moves="stretch", progress=False)
+    res = run_ensemble(_two_modes, init, ("a", "b"), seed=2, config=cfg)
+    assert res.restarts == 1
+    assert res.diagnostics.converged, res.diagnostics.reason
+    assert np.all(np.abs(res.chain[:, :, 0]) < 10)  # the restarted chain never visits the pit
+    none = run_ensemble(_two_modes, init, ("a", "b"), seed=2,
+                        config=replace(cfg, max_restarts=0, max_steps=1000))
+    assert none.restarts == 0 and not none.diagnostics.converged
+
+
+def test_a_run_interrupted_after_a_restart_resumes_to_the_same_chain(tmp_path):
+    init = np.random.default_rng(0).standard_normal((16, 2))
+    init[3] = [30.0, 0.0]
+    cfg = SamplerConfig(nwalkers=16, chunk=200, max_steps=2000, moves="stretch", progress=False,
+                        criteria=replace(SamplerConfig().criteria, min_tau_multiple=1e9))
+    whole = run_ensemble(_two_modes, init, ("a", "b"), seed=2, config=cfg)
+    path = tmp_path / "chain.h5"
+    first = run_ensemble(_two_modes, init, ("a", "b"), seed=2, backend_path=path,
+                         config=replace(cfg, max_steps=400))  # restart at 200, then 200 more
+    assert first.restarts == 1 and first.chain.shape[0] == 200
+    resumed = run_ensemble(_two_modes, init, ("a", "b"), seed=2, config=cfg, backend_path=path)
+    assert resumed.restarts == whole.restarts == 1
+    np.testing.assert_array_equal(resumed.chain, whole.chain)
