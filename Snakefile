@@ -4,6 +4,7 @@
 #   snakemake --cores 2                      # embedded default (synthetic materials)
 #   snakemake --cores 2 --config source=merl merl_dir=/path/to/merl materials='[chrome]'
 #   snakemake --cores 2 sbc                  # simulation-based calibration
+#   snakemake --cores 2 validate             # held-out validation
 import os
 
 from snakemake.utils import min_version
@@ -26,6 +27,7 @@ include: "workflow/rules/tables.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/export.smk"
 include: "workflow/rules/sbc.smk"
+include: "workflow/rules/validate.smk"
 
 
 rule all:

@@ -1,0 +1,27 @@
+"""Snakemake script: held-out validation of one material (sgdstat.validate)."""
+
+import json
+
+from sgdstat.dataset import Material
+from sgdstat.validate import Block, validate_material
+from sgdstat.workflow_config import log_to_file
+
+log = log_to_file(snakemake.log[0])  # noqa: F821
+params = snakemake.params  # noqa: F821
+cfg = params.validate
+material = Material.from_file(snakemake.input.data, name=snakemake.wildcards.material)  # noqa: F821
+result = validate_material(
+    material,
+    [Block.from_config(b) for b in cfg["blocks"]],
+    model=params.model,
+    data=params.data,
+    fit=params.fit,
+    posterior=params.posterior,
+    seeds=params.seeds,
+    level=float(cfg["level"]),
+    ndraws=int(cfg["draws"]),
+    seed=int(cfg["seed"]),
+    report=lambda message: print(message, file=log, flush=True),
+)
+with open(snakemake.output[0], "w") as fh:  # noqa: F821
+    json.dump(result, fh, indent=1)
