@@ -3,7 +3,6 @@ source: synthetic
 materials: [green-plastic]
 synthetic:
   grid: [24, 24, 48]
-  sigma: 0.05
 fit:
   subsample: 5000
 posterior:

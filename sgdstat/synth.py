@@ -1,18 +1,25 @@
 """Synthetic MERL-format data: a Cook-Torrance model on a MERL grid, with known noise.
 
 The noise-free table is :func:`sgdstat.models.cook_torrance.brdf` at the bin angles of
-:func:`sgdstat.merl_io.bin_angles`. Observed values are
+:func:`sgdstat.merl_io.bin_angles`. Observed values (:meth:`NoiseModel.perturb`) are
 
-    obs = model * exp(eps + g)
+    cbrt(obs) = cbrt(model) + eps + g     ("gaussian-cbrt": the default likelihood's noise)
+    obs = model * exp(eps + g)            ("lognormal", "student-t": multiplicative noise)
 
-* ``eps`` - independent per sample: ``sigma * N(0, 1)`` (``"lognormal"``, so ``log obs``
-  is normal around ``log model`` and ``model`` is the median), ``sigma * t_dof``
-  (``"student-t"``; ``sigma`` is the scale, the standard deviation is
+* ``eps`` - independent per sample: ``sigma * N(0, 1)`` (``"gaussian-cbrt"``, in cube-root
+  units, sr^-1/3; ``"lognormal"``, so ``log obs`` is normal around ``log model``),
+  ``sigma * t_dof`` (``"student-t"``; ``sigma`` is the scale, the standard deviation is
   ``sigma * sqrt(dof / (dof - 2))``) or 0 (``"none"``);
-* ``g`` - optional smooth, spatially correlated component: a stationary Gaussian random
-  field over the ``(theta_h, theta_d)`` bin indices (shared by all ``phi_d`` of a bin),
-  with standard deviation ``corr_sigma`` and correlation ``exp(-r^2 / (2 L^2))`` at a
-  distance of ``r`` bins (:func:`gaussian_random_field`), independent per channel.
+* ``g`` - optional smooth, spatially correlated component in the same scale: a
+  stationary Gaussian random field over the ``(theta_h, theta_d)`` bin indices (shared by
+  all ``phi_d`` of a bin), with standard deviation ``corr_sigma`` and correlation
+  ``exp(-r^2 / (2 L^2))`` at a distance of ``r`` bins (:func:`gaussian_random_field`),
+  independent per channel.
+
+``"gaussian-cbrt"`` is what the default likelihood (Gaussian on cube-root values with one
+``sigma``) assumes, so a synthetic run's intervals can be checked against the truth;
+the multiplicative kinds are heteroscedastic in cube root, a misspecified noise model
+for that likelihood.
 
 Bins where ``cos theta_i`` or ``cos theta_o`` is at or below the horizon
 (``<= sgdstat.dataset.HORIZON_EPS``) are stored invalid (negative) as in MERL files, and a
@@ -47,7 +54,7 @@ __all__ = [
 ]
 
 MODELS = ("sgd", "beckmann", "ggx")
-NOISE_KINDS = ("lognormal", "student-t", "none")
+NOISE_KINDS = ("gaussian-cbrt", "lognormal", "student-t", "none")
 
 
 @dataclass(frozen=True)
@@ -56,11 +63,12 @@ class NoiseModel:
 
     Attributes
     ----------
-    kind : {"lognormal", "student-t", "none"}, default "lognormal"
-        Distribution of the independent log-residual ``eps``.
+    kind : {"gaussian-cbrt", "lognormal", "student-t", "none"}, default "lognormal"
+        Distribution of the independent residual ``eps`` (of the cube root for
+        ``"gaussian-cbrt"``, of the log for the others).
     sigma : float, default 0.05
-        Standard deviation (``"lognormal"``) or scale (``"student-t"``) of ``eps``; about
-        a 5 % multiplicative scatter by default.
+        Standard deviation (``"gaussian-cbrt"``, ``"lognormal"``) or scale
+        (``"student-t"``) of ``eps``; about a 5 % multiplicative scatter by default.
     dof : float or None, default None
         Degrees of freedom of ``"student-t"`` (required there, > 0).
     corr_length : float or None, default None
@@ -91,6 +99,37 @@ class NoiseModel:
             raise ValueError(f"corr_sigma must be >= 0, got {self.corr_sigma}")
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+
+    def perturb(self, values, rng: np.random.Generator, field=None) -> np.ndarray:
+        """Observations of noise-free ``values`` (1/sr, any shape).
+
+        Parameters
+        ----------
+        values : array_like
+        rng : numpy.random.Generator
+            Source of ``eps``.
+        field : array_like, optional
+            The correlated component ``g``, broadcastable to ``values``.
+
+        Returns
+        -------
+        ndarray
+            Same shape as ``values``.
+        """
+        f = np.asarray(values, dtype=float)
+        if self.kind == "gaussian-cbrt":
+            eps = self.sigma * rng.standard_normal(f.shape)
+        elif self.kind == "lognormal":
+            eps = self.sigma * rng.standard_normal(f.shape)
+        elif self.kind == "student-t":
+            eps = self.sigma * rng.standard_t(self.dof, size=f.shape)
+        else:
+            eps = np.zeros(f.shape)
+        if field is not None:
+            eps = eps + field
+        if self.kind == "gaussian-cbrt":
+            return (np.cbrt(f) + eps) ** 3
+        return f * np.exp(eps)
 
 
 def sgd_half_max_slope2(alpha: float, p: float) -> float:
@@ -285,14 +324,11 @@ def synthesize(
         f = np.broadcast_to(brdf(model, p, th, td, pd), dims)
         if not np.isfinite(f[above]).all():
             raise ValueError(f"{model} with {dict(p)} is not finite on the {dims} grid")
-        log_noise = np.zeros(dims)
-        if noise.kind == "lognormal":
-            log_noise += noise.sigma * rng.standard_normal(dims)
-        elif noise.kind == "student-t":
-            log_noise += noise.sigma * rng.standard_t(noise.dof, size=dims)
+        field = None
         if noise.corr_length is not None and noise.corr_sigma > 0:
-            field = gaussian_random_field(dims[:2], noise.corr_length, noise.corr_sigma, rng)
-            log_noise += field[:, :, None]
+            field = gaussian_random_field(dims[:2], noise.corr_length, noise.corr_sigma,
+                                          rng)[:, :, None]
+        observed = noise.perturb(f, rng, field)
         keep = above & (rng.random(dims) >= noise.dropout)
-        values[c] = np.where(keep, f * np.exp(log_noise), INVALID_STORED)
+        values[c] = np.where(keep, observed, INVALID_STORED)
     return Material(name, None, tuple(dims), values)

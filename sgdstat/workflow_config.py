@@ -12,29 +12,33 @@ __all__ = ["noise_model", "channel_kwargs", "log_to_file"]
 
 
 def noise_model(synthetic: Mapping) -> NoiseModel:
-    """The :class:`~sgdstat.synth.NoiseModel` of a ``synthetic`` config section."""
-    corr = float(synthetic.get("corr_length", 0.0))
-    kind = synthetic.get("noise", "lognormal")
+    """The :class:`~sgdstat.synth.NoiseModel` of a ``synthetic`` config section (validated
+    against the schema, which supplies every default)."""
+    corr = float(synthetic["corr_length"])
+    kind = synthetic["noise"]
     return NoiseModel(
         kind=kind,
-        sigma=float(synthetic.get("sigma", 0.05)),
+        sigma=float(synthetic["sigma"]),
         dof=float(synthetic["dof"]) if kind == "student-t" else None,
         corr_length=corr if corr > 0 else None,
-        corr_sigma=float(synthetic.get("corr_sigma", 0.0)),
-        dropout=float(synthetic.get("dropout", 0.0)),
+        corr_sigma=float(synthetic["corr_sigma"]),
+        dropout=float(synthetic["dropout"]),
     )
 
 
 def channel_kwargs(data: Mapping) -> dict:
     """Keyword arguments of :meth:`sgdstat.dataset.Material.channel` from a ``data`` section.
 
-    A cut of 90 degrees (or more) means no cut.
+    A cut of 90 degrees (or more), or None (as a fit file records it), means no cut, so
+    the ``data`` a fit file records maps to itself.
     """
-    grazing = float(data.get("grazing_cut_deg", 80.0))
-    theta_d = float(data.get("theta_d_cut_deg", 90.0))
+    def cut(key, default):
+        value = data.get(key, default)
+        return None if value is None or float(value) >= 90.0 else float(value)
+
     return {
-        "grazing_cut_deg": grazing if grazing < 90.0 else None,
-        "theta_d_cut_deg": theta_d if theta_d < 90.0 else None,
+        "grazing_cut_deg": cut("grazing_cut_deg", 80.0),
+        "theta_d_cut_deg": cut("theta_d_cut_deg", 90.0),
         "weights": data.get("weights", "uniform"),
     }
 

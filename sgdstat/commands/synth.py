@@ -20,20 +20,24 @@ HELP = "write a synthetic MERL .binary file with known parameters and noise"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat synth``."""
+    from sgdstat.synth import NOISE_KINDS
+
     parser.add_argument("--material", required=True, help="material of the published table")
     parser.add_argument("--out", required=True, metavar="FILE.binary", help="output file")
     parser.add_argument("--model", default="sgd", choices=("sgd", "beckmann", "ggx"))
     parser.add_argument(
         "--noise",
-        default="lognormal",
-        choices=("lognormal", "student-t", "none"),
-        help="independent log-residual eps (default lognormal)",
+        default="gaussian-cbrt",
+        choices=NOISE_KINDS,
+        help="independent residual eps: of the cube root (gaussian-cbrt, the default "
+             "likelihood's noise; default) or of the log (lognormal, student-t)",
     )
     parser.add_argument(
         "--sigma",
         type=float,
-        default=0.05,
-        help="sd (lognormal) or scale (student-t) of eps (default 0.05)",
+        default=0.01,
+        help="sd (gaussian-cbrt, in sr^-1/3; lognormal) or scale (student-t) of eps "
+             "(default 0.01)",
     )
     parser.add_argument("--dof", type=float, help="degrees of freedom of student-t noise")
     parser.add_argument(

@@ -86,6 +86,23 @@ def test_lognormal_sigma_matches_requested():
         assert stats.kstest(r[::7] / sigma, "norm").pvalue > 1e-3
 
 
+def test_gaussian_cbrt_noise_is_the_default_likelihoods():
+    """cbrt(obs) - cbrt(model) is N(0, sigma^2) in cube-root units, whatever the value."""
+    sigma = 0.01
+    params = material_params("sgd", "green-plastic")
+    m = synthesize("sgd", params, dims=MEDIUM, noise=NoiseModel(kind="gaussian-cbrt",
+                                                                sigma=sigma), seed=5)
+    clean = synthesize("sgd", params, dims=MEDIUM, noise=NoiseModel(kind="none"), seed=5)
+    for c in range(3):
+        ok = clean.values[c] >= 0
+        r = np.cbrt(m.values[c][ok]) - np.cbrt(clean.values[c][ok])
+        assert np.std(r) == pytest.approx(sigma, rel=0.02)
+        assert abs(np.mean(r)) < 5 * sigma / np.sqrt(r.size)
+        assert stats.kstest(r[::7] / sigma, "norm").pvalue > 1e-3
+        big = clean.values[c][ok] > np.quantile(clean.values[c][ok], 0.9)
+        assert np.std(r[big]) == pytest.approx(sigma, rel=0.05)  # homoscedastic
+
+
 def test_student_t_scale_matches_requested():
     sigma, dof = 0.05, 4.0
     params = material_params("ggx", "blue-acrylic")
