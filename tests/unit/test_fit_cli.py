@@ -86,3 +86,23 @@ def test_parse_channels():
     assert parse_channels("blue, red,red") == [2, 0]
     with pytest.raises(UserError, match="unknown channel"):
         parse_channels("r,x")
+
+
+def test_sample_writes_the_posterior_rule_files(tmp_path, capsys):
+    """``sgdstat sample`` runs the workflow's posterior builder on a fitted file."""
+    path = _unpublished_ggx_file(tmp_path)
+    fit = tmp_path / "fit.json"
+    assert main(["fit", str(path), "--model", "ggx", "--out", str(fit), "--channels", "r",
+                 "--subsample", "0"]) == 0
+    out = tmp_path / "post"
+    assert main(["sample", str(path), "--fit", str(fit), "--out", str(out)]) == 0
+    folder = out / "red"
+    assert {p.name for p in folder.iterdir()} == {"chain.h5", "diagnostics.json", "idata.nc",
+                                                  "summary.csv"}
+    report = json.loads((folder / "diagnostics.json").read_text())
+    assert report["model"] == "ggx" and report["scale"]["method"] == "sandwich"
+    assert report["exactness"]["passed"]
+    assert "exactness" in capsys.readouterr().err
+    assert main(["sample", str(path), "--fit", str(fit), "--out", str(out), "--channels",
+                 "g"]) == 1  # not fitted: a one-line error
+    assert "no fit of channel(s) green" in capsys.readouterr().err

@@ -1,0 +1,79 @@
+"""Sample the posterior of a fitted MERL file, channel by channel (the workflow's builder).
+
+Reads the ``sgdstat fit`` JSON of the file and runs
+:func:`sgdstat.posterior.sampler.sample_posterior` on each of its channels: the honest
+scale, the subsample and its control variate, the start, the sampler, the exactness
+check against the full data. Writes, per channel, ``<out>/<channel>/summary.csv``,
+``diagnostics.json``, ``idata.nc`` and ``chain.h5`` (resumed when it exists), the files of
+the workflow's ``posterior`` rule.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from sgdstat.commands import UserError, progress
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "sample"
+HELP = "posterior of a fitted MERL file per channel (honest scale, exactness check)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``sgdstat sample``."""
+    from sgdstat.posterior.scale import METHODS
+
+    parser.add_argument("file", metavar="FILE.binary", help="MERL file")
+    parser.add_argument("--fit", required=True, metavar="FIT.json",
+                        help="its fit (sgdstat fit; the fit's model and cuts are used)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    parser.add_argument("--channels", default=None,
+                        help="comma-separated channels (default: every channel of the fit)")
+    parser.add_argument("--scale", default="sandwich", choices=METHODS,
+                        help="honest-scale method (default sandwich, see docs/posterior.md)")
+    parser.add_argument("--subsample", type=int, default=4000, metavar="N",
+                        help="samples of the sampler's likelihood (default 4000; 0: all)")
+    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sgdstat sample``; returns 0 (an unconverged channel is reported, not an error)."""
+    from sgdstat.commands.fit import parse_channels
+    from sgdstat.dataset import Material
+    from sgdstat.pipeline import sample_channel
+    from sgdstat.reference import CHANNELS
+
+    try:
+        fit = json.loads(Path(args.fit).read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise UserError(f"cannot read the fit {args.fit}: {err}") from err
+    if not isinstance(fit, dict) or "channels" not in fit or "model" not in fit:
+        raise UserError(f"{args.fit}: not a fit file of sgdstat fit")
+    names = list(fit["channels"])
+    if args.channels is not None:
+        names = [CHANNELS[c] for c in parse_channels(args.channels)]
+        missing = [c for c in names if c not in fit["channels"]]
+        if missing:
+            raise UserError(f"{args.fit}: no fit of channel(s) {', '.join(missing)}")
+    if args.subsample < 0:
+        raise UserError("--subsample must be >= 0")
+    material = Material.from_file(args.file, name=fit.get("material"))
+    posterior = {"scale": args.scale, "subsample": args.subsample}
+    for channel in names:
+        folder = Path(args.out) / channel
+        folder.mkdir(parents=True, exist_ok=True)
+        progress(NAME, f"{channel}: sampling the {fit['model']} posterior")
+        result = sample_channel(material, fit, channel, data=fit.get("data"),
+                                posterior=posterior, seed=args.seed,
+                                backend_path=folder / "chain.h5")
+        result.inference_data().to_netcdf(folder / "idata.nc")
+        result.table.to_csv(folder / "summary.csv", index_label="parameter")
+        (folder / "diagnostics.json").write_text(json.dumps(result.report(), indent=1))
+        diag = result.diagnostics
+        state = "converged" if diag.converged else f"NOT converged ({diag.reason})"
+        progress(NAME, f"{channel}: {state}; exactness {result.exactness.reason}")
+    progress(NAME, f"wrote {args.out}")
+    return 0
