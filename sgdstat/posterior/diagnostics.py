@@ -16,7 +16,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["ConvergenceCriteria", "Diagnostics", "autocorr_times", "burn_and_thin", "diagnose"]
+__all__ = ["ConvergenceCriteria", "Diagnostics", "autocorr_times", "burn_and_thin", "diagnose",
+           "TAIL_QUANTILES"]
+
+TAIL_QUANTILES = (0.05, 0.95)
+"""Quantiles of the tail ESS (Vehtari et al. 2021): the smaller ESS of the two indicators."""
 
 
 @dataclass(frozen=True)
@@ -158,7 +162,8 @@ def _arviz_stats(chain_kept, names):
         ds = az.convert_to_dataset(posterior)
         rhat = az.rhat(ds)
         bulk = az.ess(ds, method="bulk")
-        tail = az.ess(ds, method="tail")
+        # named: ArviZ 0.x defaults to these, 1.x to 1 - ci_prob and ci_prob (0.11, 0.89)
+        tail = az.ess(ds, method="tail", prob=TAIL_QUANTILES)
     return tuple(np.array([float(s[n]) for n in names]) for s in (rhat, bulk, tail))
 
 

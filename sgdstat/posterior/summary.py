@@ -2,7 +2,8 @@
 
 Draw arrays follow ArviZ's ``(chain, draw)`` layout: one emcee walker per chain,
 ``array[nwalkers, ndraws]`` per parameter. Equal-tailed intervals are NumPy quantiles
-(linear interpolation); the highest-density interval is ``arviz.hdi``.
+(linear interpolation); the highest-density interval is ``arviz.hdi``. The calls work with
+ArviZ 0.x (the only line on Python 3.11) and 1.x (arviz-base/arviz-stats, Python >= 3.12).
 """
 
 from __future__ import annotations
@@ -96,7 +97,8 @@ def posterior_table(draws: Mapping[str, np.ndarray], *, hdi_prob: float = 0.95) 
     for name, values in draws.items():
         x = np.asarray(values, dtype=float).reshape(-1)
         q = np.quantile(x, [0.5, 0.16, 0.84, 0.025, 0.975])
-        hdi = np.asarray(az.hdi(x, hdi_prob=hdi_prob), dtype=float).reshape(-1)
+        # the probability is hdi's second parameter in ArviZ 0.x (hdi_prob) and 1.x (prob)
+        hdi = np.asarray(az.hdi(x, hdi_prob), dtype=float).reshape(-1)
         rows[name] = [q[0], x.mean(), x.std(ddof=1), q[1], q[2], q[3], q[4], hdi[0], hdi[1]]
     table = pd.DataFrame.from_dict(rows, orient="index", columns=list(TABLE_COLUMNS))
     table.index.name = "parameter"
@@ -106,7 +108,7 @@ def posterior_table(draws: Mapping[str, np.ndarray], *, hdi_prob: float = 0.95) 
 def to_inference_data(
     draws: Mapping[str, np.ndarray], *, log_prob=None, attrs: Mapping | None = None
 ):
-    """Build ArviZ InferenceData from natural-parameter draws.
+    """Build InferenceData from natural-parameter draws.
 
     Parameters
     ----------
@@ -120,18 +122,21 @@ def to_inference_data(
 
     Returns
     -------
-    arviz.InferenceData
-        Write it with ``idata.to_netcdf(path)``.
+    xarray.DataTree
+        Groups ``posterior`` and ``sample_stats``, each made by
+        ``arviz.convert_to_dataset``: ArviZ 1.x's InferenceData, and with either ArviZ
+        line ``arviz.from_netcdf`` reads the file that ``.to_netcdf(path)`` writes.
     """
     import arviz as az
+    import xarray as xr
 
-    sample_stats = None if log_prob is None else {"lp": np.asarray(log_prob, dtype=float)}
-    idata = az.from_dict(
-        posterior={k: np.asarray(v, dtype=float) for k, v in draws.items()},
-        sample_stats=sample_stats,
-    )
-    idata.posterior.attrs.update(dict(attrs or {}))
-    return idata
+    groups = {"posterior": az.convert_to_dataset(
+        {k: np.asarray(v, dtype=float) for k, v in draws.items()})}
+    if log_prob is not None:
+        groups["sample_stats"] = az.convert_to_dataset(
+            {"lp": np.asarray(log_prob, dtype=float)}, group="sample_stats")
+    groups["posterior"].attrs.update(dict(attrs or {}))
+    return xr.DataTree.from_dict(groups)
 
 
 def read_posterior(path):

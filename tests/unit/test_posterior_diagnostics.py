@@ -31,9 +31,25 @@ def test_iid_chain_converges_and_matches_arviz():
     ds = az.convert_to_dataset({"a": kept[:, :, 0].T, "b": kept[:, :, 1].T})
     assert d.rhat[0] == pytest.approx(float(az.rhat(ds)["a"]), rel=1e-12)
     assert d.ess_bulk[1] == pytest.approx(float(az.ess(ds, method="bulk")["b"]), rel=1e-12)
-    assert d.ess_tail[0] == pytest.approx(float(az.ess(ds, method="tail")["a"]), rel=1e-12)
     out = d.as_dict()
     assert set(out["tau"]) == {"a", "b"} and out["converged"]
+
+
+def test_tail_ess_is_that_of_the_5_and_95_percent_quantiles():
+    # Vehtari et al. (2021), section 4.3: the smaller ESS of the indicators I(x <= q) at the
+    # 5% and 95% quantiles, each the split-chain ESS of a mean; ArviZ 1.x defaults to other
+    # quantiles, so diagnose must name these
+    rng = np.random.default_rng(7)
+    walk = 0.05 * np.cumsum(rng.standard_normal((600, 16, 1)), axis=0)
+    chain = walk + rng.exponential(size=(600, 16, 1))  # skewed and correlated
+    d = diagnose(chain, np.full(16, 0.4), ("x",))
+    kept = chain[d.burn :: d.thin, :, 0].T  # (chain, draw)
+    ess_of_indicator = [
+        float(az.ess(az.convert_to_dataset({"i": (kept <= np.quantile(kept, q)).astype(float)}),
+                     method="mean")["i"])
+        for q in (0.05, 0.95)
+    ]
+    assert d.ess_tail[0] == pytest.approx(min(ess_of_indicator), rel=1e-12)
 
 
 def test_short_correlated_chain_is_flagged_with_reason():

@@ -74,7 +74,10 @@ def test_read_posterior_equals_arviz_posterior_group(tmp_path):
     path = tmp_path / "post.nc"
     to_inference_data(draws, log_prob=np.zeros((4, 50)), attrs={"note": "x"}).to_netcdf(path)
     ours = read_posterior(path)
-    xr.testing.assert_identical(ours, az.from_netcdf(path).posterior)
+    theirs = az.from_netcdf(path)["posterior"]  # ArviZ 0.x: a Dataset; 1.x: a DataTree node
+    if isinstance(theirs, xr.DataTree):
+        theirs = theirs.to_dataset()
+    xr.testing.assert_identical(ours, theirs)
     assert "lp" not in ours  # sample_stats stays in its own group
     path.unlink()  # loaded into memory: the file is not needed any more
     np.testing.assert_array_equal(ours["b"].values, draws["b"])
