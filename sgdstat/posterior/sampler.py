@@ -27,7 +27,6 @@ import copy
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -376,96 +375,6 @@ class EnsembleResult:
         return kept.reshape(-1, kept.shape[-1])
 
 
-def _chunked_hdf_backend(path):
-    """emcee ``HDFBackend`` that buffers steps in memory and writes them on ``flush()``.
-
-    emcee's backend opens the file on every step (about 10 ms each here); this one
-    writes one chunk per file opening. emcee's per-step check of the state reads the
-    ensemble's shape, blob flag and iteration, each by opening the file (about 1.4 ms per
-    step together, as much as the rest of a step); the first two are constant between
-    resets, so they are read once and kept, and the blob check needs no iteration because
-    these chains never carry blobs. The file layout is emcee's, readable with
-    ``emcee.backends.HDFBackend(path, name="mcmc", read_only=True)``; an interruption
-    loses at most the unflushed steps, and the stored generator state always belongs to
-    the last stored step, so resuming stays exact.
-    """
-    import emcee
-
-    class ChunkedHDFBackend(emcee.backends.HDFBackend):
-        def __init__(self, filename):
-            super().__init__(filename, name="mcmc")
-            self._buffer = []
-            self._meta = None  # (nwalkers, ndim, has_blobs) as stored
-
-        def reset(self, nwalkers, ndim):
-            super().reset(nwalkers, ndim)
-            self._meta = None
-
-        def _stored_meta(self):
-            if self._meta is None:
-                with self.open() as f:
-                    attrs = f[self.name].attrs
-                    self._meta = (attrs["nwalkers"], attrs["ndim"], attrs["has_blobs"])
-            return self._meta
-
-        @property
-        def shape(self):
-            return self._stored_meta()[:2]
-
-        def has_blobs(self):
-            return self._stored_meta()[2]
-
-        def _check_blobs(self, blobs):  # emcee's reads the file's iteration at every step
-            if blobs is not None or self.has_blobs():
-                raise ValueError("sgdstat's chains carry no blobs")
-
-        def save_step(self, state, accepted):
-            self._check(state, accepted)
-            self._buffer.append(
-                (
-                    np.array(state.coords),
-                    np.array(state.log_prob),
-                    np.array(accepted),
-                    state.random_state,
-                )
-            )
-
-        def flush(self):
-            if not self._buffer:
-                return
-            with self.open("a") as f:
-                g = f[self.name]
-                it = g.attrs["iteration"]
-                k = len(self._buffer)
-                g["chain"][it : it + k] = np.stack([b[0] for b in self._buffer])
-                g["log_prob"][it : it + k] = np.stack([b[1] for b in self._buffer])
-                g["accepted"][:] += np.sum([b[2] for b in self._buffer], axis=0)
-                for i, v in enumerate(self._buffer[-1][3]):
-                    g.attrs[f"random_state_{i}"] = v
-                g.attrs["iteration"] = it + k
-            self._buffer = []
-
-    return ChunkedHDFBackend(str(path))
-
-
-def _make_backend(path, seed):
-    import emcee
-
-    if path is None:
-        return emcee.backends.Backend()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    backend = _chunked_hdf_backend(path)
-    if backend.initialized:
-        import h5py
-
-        with h5py.File(path, "r") as f:
-            stored = f["mcmc"].attrs.get("sgdstat_seed")
-        if stored is not None and int(stored) != int(seed):
-            raise ValueError(f"{path} was started with seed {stored}, not {seed}")
-    return backend
-
-
 def _record_seed(backend, seed):
     if hasattr(backend, "filename"):
         with backend.open("a") as f:
@@ -511,12 +420,14 @@ def run_ensemble(
     """
     import emcee
 
+    from sgdstat.posterior.hdf_backend import make_backend
+
     config = config or SamplerConfig()
     initial = np.asarray(initial, dtype=float)
     nwalkers, ndim = initial.shape
     if nwalkers != config.nwalkers:
         raise ValueError(f"{nwalkers} initial walkers but config.nwalkers = {config.nwalkers}")
-    backend = _make_backend(backend_path, seed)
+    backend = make_backend(backend_path, seed)
     laplace = copy.copy(laplace)  # refitted between chunks; the caller's stays as given
     sampler = emcee.EnsembleSampler(
         nwalkers,
