@@ -61,7 +61,8 @@ against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_tab
 Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core: 8-11 s of CPU
 time measured with 8-11 jobs sharing 2 cores (30-32 s wall), 24 s CPU (88 s wall) with 14.
 
-The table is cached on disk (``$SGDSTAT_CACHE_DIR``, default ``~/.cache/sgdstat/``) as
+The table is cached on disk (:func:`cache_dir`: ``$SGDSTAT_CACHE_DIR``, else the user cache
+folder, ``$XDG_CACHE_HOME/sgdstat/`` or ``~/.cache/sgdstat/`` on Linux) as
 an ``.npz`` file whose version key holds :data:`TABLE_FORMAT_VERSION`, the build
 parameters and a digest of the exact G1 source. A missing, stale or unreadable file is
 rebuilt; writes go to a temporary file renamed into place, under an advisory lock so that
@@ -86,6 +87,7 @@ from typing import Callable
 
 import casadi as ca
 import numpy as np
+import platformdirs
 from scipy import sparse
 from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
@@ -722,9 +724,14 @@ def build_table(spec: TableSpec = DEFAULT_SPEC, exact: Callable | None = None) -
 
 
 def cache_dir() -> Path:
-    """Directory of the on-disk table cache: ``$SGDSTAT_CACHE_DIR`` or ``~/.cache/sgdstat``."""
+    """Directory of sgdstat's on-disk caches (G1 tables, compiled kernels).
+
+    ``$SGDSTAT_CACHE_DIR`` when set, else the platform's user cache folder
+    (``platformdirs.user_cache_path``): on Linux ``$XDG_CACHE_HOME/sgdstat``, default
+    ``~/.cache/sgdstat``.
+    """
     env = os.environ.get("SGDSTAT_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "sgdstat"
+    return Path(env) if env else platformdirs.user_cache_path("sgdstat", appauthor=False)
 
 
 def _cache_path(key: str) -> Path:
