@@ -34,7 +34,8 @@ synthetic:
   dropout: 0.0            # fraction of samples marked invalid at random
   seed: 2012              # base seed; each material gets a seed derived from it and its name
 
-# Sample selection for every fit (see docs/data.md).
+# Sample selection for every fit (see "Fitted samples" in docs/outputs.md and "Data and
+# weights" in docs/likelihood.md).
 data:
   grazing_cut_deg: 80.0   # drop samples with theta_i or theta_o above this (MERL is unreliable at grazing)
   theta_d_cut_deg: 90.0   # drop samples with theta_d above this (90: keep all)
