@@ -3,7 +3,8 @@
 Subcommands are the modules of :mod:`sgdstat.commands` (see its docstring for the
 contract a command module fulfils). Usage errors and user mistakes produce one line on
 stderr and a non-zero exit status (2 for bad options, 1 for errors while running), never
-a traceback.
+a traceback. The ``sgdstat`` loggers' records (progress at INFO, :mod:`sgdstat.log`) go
+to stderr as ``sgdstat COMMAND: message``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from types import ModuleType
 
 from sgdstat import __version__, commands
 from sgdstat.commands import UserError
+from sgdstat.log import configure
 
 __all__ = ["command_modules", "build_parser", "main"]
 
@@ -70,11 +72,14 @@ def _one_line(exc: BaseException) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run ``sgdstat`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
     args = build_parser().parse_args(argv)
+    undo_logging = configure(sys.stderr, f"sgdstat {args.command}: %(message)s")
     try:
         return int(args._run(args))
     except _user_errors() as exc:
         print(f"sgdstat {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    finally:
+        undo_logging()
 
 
 if __name__ == "__main__":

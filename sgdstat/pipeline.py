@@ -7,7 +7,7 @@ JSON-friendly results, so a Snakemake script only reads inputs and writes output
 
 from __future__ import annotations
 
-import sys
+import logging
 import warnings
 from collections.abc import Iterable, Mapping
 
@@ -17,9 +17,7 @@ from sgdstat.workflow_config import channel_kwargs
 
 __all__ = ["fit_material", "sample_channel"]
 
-
-def _progress(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+_log = logging.getLogger(__name__)
 
 
 def fit_material(
@@ -33,9 +31,11 @@ def fit_material(
     channels: Iterable[str] = CHANNELS,
     laplace: bool = True,
     engine: str = "auto",
-    report=_progress,
 ) -> dict:
     """Maximum-likelihood fits of one model to the channels of one material.
+
+    Logs a progress line per channel at INFO and the fit's warnings at WARNING
+    (:mod:`sgdstat.log`).
 
     Parameters
     ----------
@@ -55,8 +55,6 @@ def fit_material(
         Compute the Laplace covariance and standard errors (needed by the sampler).
     engine : {"auto", "compiled", "symbolic"}
         Objective engine (:data:`sgdstat.fit.mle.ENGINES`).
-    report : callable
-        ``report(message)`` for progress lines (default: stderr).
 
     Returns
     -------
@@ -77,7 +75,7 @@ def fit_material(
            "channels": {}}
     for channel in channels:
         cd = material.channel(channel, **kwargs)
-        report(f"{material.name} {channel}: fitting {model} to {len(cd)} samples")
+        _log.info("%s %s: fitting %s to %d samples", material.name, channel, model, len(cd))
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             result = fit_channel(cd, model, kind, subsample=subsample or None, seed=seed,
@@ -85,7 +83,7 @@ def fit_material(
         entry = result.to_dict()
         entry["warnings"] = list(dict.fromkeys(str(w.message) for w in caught))
         for msg in entry["warnings"]:
-            report(f"{material.name} {channel}: warning: {msg}")
+            _log.warning("%s %s: warning: %s", material.name, channel, msg)
         if published:
             obj, noise = objective_at(
                 Likelihood(cd, "sgd", kind), published_params(material.name, channel),
@@ -93,10 +91,8 @@ def fit_material(
             )
             entry["objective_at_published"] = obj
             entry["noise_at_published"] = noise
-        report(
-            f"{material.name} {channel}: {result.status}, objective {result.objective:.6g}, "
-            f"{result.wall_time:.1f} s"
-        )
+        _log.info("%s %s: %s, objective %.6g, %.1f s", material.name, channel, result.status,
+                  result.objective, result.wall_time)
         out["channels"][channel] = entry
     return out
 

@@ -23,6 +23,7 @@ same bytes.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -45,6 +46,8 @@ __all__ = [
     "gaussian_random_field",
     "synthesize",
 ]
+
+_log = logging.getLogger(__name__)
 
 MODELS = ("sgd", "beckmann", "ggx")
 NOISE_KINDS = ("lognormal", "student-t", "none")
@@ -236,9 +239,10 @@ def synthesize(
     noise: NoiseModel = NoiseModel(),
     seed: int = 0,
     name: str = "synthetic",
-    progress=None,
 ) -> Material:
     """Synthetic measurement of a Cook-Torrance model on a MERL grid.
+
+    Logs a progress line per channel at INFO (:mod:`sgdstat.log`).
 
     Parameters
     ----------
@@ -253,8 +257,6 @@ def synthesize(
         Seed; channel ``c`` uses the ``c``-th child of ``numpy.random.SeedSequence(seed)``.
     name : str, default "synthetic"
         Material name of the result.
-    progress : callable or None
-        Called with a short message before each long step (e.g. printing to stderr).
 
     Returns
     -------
@@ -280,8 +282,8 @@ def synthesize(
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)]
     values = np.empty((3, *dims))
     for c, (p, rng) in enumerate(zip(per_channel, rngs, strict=True)):
-        if progress is not None:
-            progress(f"{CHANNELS[c]}: evaluating {model} on a {'x'.join(map(str, dims))} grid")
+        _log.info("%s %s: evaluating %s on a %s grid", name, CHANNELS[c], model,
+                  "x".join(map(str, dims)))
         f = np.broadcast_to(brdf(model, p, th, td, pd), dims)
         if not np.isfinite(f[above]).all():
             raise ValueError(f"{model} with {dict(p)} is not finite on the {dims} grid")

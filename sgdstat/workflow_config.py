@@ -40,11 +40,16 @@ def channel_kwargs(data: Mapping) -> dict:
 
 
 def log_to_file(path):
-    """Send this process's stderr (warnings, progress, tracebacks) to the rule's log file."""
-    import logging
+    """Send this process's messages to the rule's log file: the ``sgdstat`` loggers' records
+    (progress at INFO, :func:`sgdstat.log.configure`) and stderr (warnings, tracebacks).
+
+    Returns the open file (line-buffered), for the script's own lines.
+    """
     import sys
+
+    from sgdstat.log import configure
 
     handle = open(path, "w", buffering=1)  # noqa: SIM115 - lives as long as the job
     sys.stderr = handle
-    logging.basicConfig(stream=handle, level=logging.INFO, force=True)
+    configure(handle)
     return handle

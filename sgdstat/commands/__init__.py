@@ -16,21 +16,16 @@ For user mistakes (a bad file, an unknown material, inconsistent options) ``run`
 :class:`UserError` (or lets :class:`~sgdstat.merl_io.MerlFormatError`,
 :class:`~sgdstat.dataset.DatasetError` or an ``OSError`` about a file through); the
 console script prints them as one line on stderr and exits with status 1. Anything else
-is a bug and keeps its traceback. Progress on long steps goes to stderr via
-:func:`progress`; results go to stdout or to files.
+is a bug and keeps its traceback. Progress on long steps is logged at INFO to the
+module's logger (``logging.getLogger(__name__)``), which :func:`sgdstat.cli.main` prints
+on stderr as ``sgdstat NAME: message``, like the library's own progress lines; results go
+to stdout or to files.
 """
 
 from __future__ import annotations
 
-import sys
-
-__all__ = ["UserError", "progress"]
+__all__ = ["UserError"]
 
 
 class UserError(Exception):
     """A mistake of the user; printed as ``sgdstat CMD: error: MESSAGE`` without traceback."""
-
-
-def progress(command: str, message: str) -> None:
-    """Print a progress line ``sgdstat COMMAND: MESSAGE`` on stderr (flushed)."""
-    print(f"sgdstat {command}: {message}", file=sys.stderr, flush=True)

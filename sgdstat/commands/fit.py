@@ -13,14 +13,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 from pathlib import Path
 
-from sgdstat.commands import UserError, progress
+from sgdstat.commands import UserError
 
 __all__ = ["NAME", "HELP", "add_arguments", "parse_channels", "fit_file", "run"]
 
 NAME = "fit"
 HELP = "maximum-likelihood fit of SGD/Beckmann/GGX to a MERL file, per channel"
+
+_log = logging.getLogger(__name__)
 
 _ALIASES = {"r": 0, "red": 0, "0": 0, "g": 1, "green": 1, "1": 1, "b": 2, "blue": 2, "2": 2}
 
@@ -69,7 +72,7 @@ def parse_channels(text: str) -> list[int]:
 
 def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt",
              subsample: int | None = 5000, seed: int = 0, grazing_cut_deg: float = 80.0,
-             laplace: bool = True, engine: str = "auto", report=None) -> dict:
+             laplace: bool = True, engine: str = "auto") -> dict:
     """Fit the channels of one MERL file.
 
     Parameters
@@ -81,8 +84,6 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt
     channels : sequence of int
     subsample, seed, grazing_cut_deg, laplace, engine
         As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.dataset.Material.channel`.
-    report : callable, optional
-        ``report(message)`` for progress lines.
 
     Returns
     -------
@@ -99,7 +100,6 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt
         Material.from_file(path), model, data={"grazing_cut_deg": grazing_cut_deg},
         kind=kind, subsample=subsample or 0, seed=seed,
         channels=[CHANNELS[c] for c in channels], laplace=laplace, engine=engine,
-        report=report or (lambda message: None),
     )
     return {"file": str(path), **result}
 
@@ -113,11 +113,8 @@ def run(args: argparse.Namespace) -> int:
     result = fit_file(
         args.file, args.model, channels=parse_channels(args.channels), kind=args.likelihood,
         subsample=args.subsample, seed=args.seed, grazing_cut_deg=args.grazing_cut,
-        laplace=not args.no_laplace, engine=args.engine, report=lambda m: progress(NAME, m))
+        laplace=not args.no_laplace, engine=args.engine)
     out = Path(args.out)
     out.write_text(json.dumps(to_jsonable(result), indent=2) + "\n")
-    for ch in result["channels"].values():
-        for message in ch["warnings"]:
-            progress(NAME, f"warning: {message}")
-    progress(NAME, f"wrote {out}")
+    _log.info("wrote %s", out)
     return 0

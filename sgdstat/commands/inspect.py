@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 
 import numpy as np
-
-from sgdstat.commands import progress
 
 __all__ = [
     "NAME",
@@ -29,6 +28,8 @@ __all__ = [
 
 NAME = "inspect"
 HELP = "summarize a MERL .binary file (dims, valid samples, value range, plot)"
+
+_log = logging.getLogger(__name__)
 
 THETA_I_DEG = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
 """Incidence angles of the plotted slices, degrees."""
@@ -122,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
     summary = material.summary()
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary))
     if args.plot:
-        progress(NAME, f"plotting incidence-plane slices to {args.plot}")
+        _log.info("plotting incidence-plane slices to %s", args.plot)
         theta_o, values = incidence_plane(material)
         plot_incidence_plane(args.plot, theta_o, values, title=f"{material.name}: incidence plane")
     return 0

@@ -9,13 +9,16 @@ gives the same bytes.
 from __future__ import annotations
 
 import argparse
+import logging
 
-from sgdstat.commands import UserError, progress
+from sgdstat.commands import UserError
 
 __all__ = ["NAME", "HELP", "add_arguments", "run"]
 
 NAME = "synth"
 HELP = "write a synthetic MERL .binary file with known parameters and noise"
+
+_log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,7 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Synthesize and write the file; progress on stderr."""
+    """Synthesize and write the file."""
     from pathlib import Path
 
     from sgdstat.merl_io import write_merl
@@ -100,8 +103,7 @@ def run(args: argparse.Namespace) -> int:
         noise=noise,
         seed=args.seed,
         name=args.material,
-        progress=lambda msg: progress(NAME, msg),
     )
     write_merl(args.out, material.values)
-    progress(NAME, f"wrote {args.out}")
+    _log.info("wrote %s", args.out)
     return 0

@@ -88,7 +88,7 @@ def test_synth_matches_library_and_is_seeded(tmp_path, capsys):
     write_merl(tmp_path / "lib.binary", lib.values)
     assert (tmp_path / "lib.binary").read_bytes() == a.read_bytes()
     err = capsys.readouterr().err
-    assert "sgdstat synth: red: evaluating sgd" in err and "wrote" in err
+    assert "sgdstat synth: alum-bronze red: evaluating sgd" in err and "wrote" in err
 
 
 def test_synth_model_choice(tmp_path):

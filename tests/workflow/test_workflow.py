@@ -113,6 +113,8 @@ def test_corrupt_file_fails_only_its_material(tmp_path):
         assert set(fit["channels"]) == {"red", "green", "blue"}
     log = (tmp_path / "logs/check_data/broken.log").read_text()
     assert "MerlFormatError" in log and "broken.binary" in log
+    log = (tmp_path / "logs/fit/green-plastic.log").read_text()  # the library's progress
+    assert "INFO sgdstat.pipeline: green-plastic blue: fitting beckmann to" in log, log
 
 
 def test_rerun_redoes_only_unfinished_jobs(tmp_path):

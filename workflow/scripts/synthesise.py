@@ -15,6 +15,5 @@ data = synthesize(
     noise=noise_model(cfg),
     seed=snakemake.params.seed,  # noqa: F821
     name=material,
-    progress=lambda msg: print(msg, file=log),
 )
 write_merl(snakemake.output[0], data.values)  # noqa: F821
