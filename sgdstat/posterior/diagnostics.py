@@ -158,7 +158,9 @@ def _arviz_stats(chain_kept, names):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=RuntimeWarning)
         # the layout is (chain, draw); a thinned chain may hold fewer draws than walkers
-        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        # (ArviZ 0.x: "More chains ...", 1.x: "Found chain dimension to be longer ...")
+        for message in ("More chains", "Found chain dimension to be longer"):
+            warnings.filterwarnings("ignore", message=message, category=UserWarning)
         ds = az.convert_to_dataset(posterior)
         rhat = az.rhat(ds)
         bulk = az.ess(ds, method="bulk")
