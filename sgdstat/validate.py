@@ -24,6 +24,7 @@ block the model's interpolation across a range of Fresnel and shadowing angles.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -35,6 +36,8 @@ from sgdstat.reference import CHANNELS
 
 if TYPE_CHECKING:
     import pandas
+
+_log = logging.getLogger(__name__)
 
 __all__ = [
     "AXES",
@@ -177,7 +180,7 @@ def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
                       data: Mapping | None = None, fit: Mapping | None = None,
                       posterior: Mapping | None = None, seeds: Sequence[int] = (0, 0, 0),
                       level: float = 0.95, ndraws: int = 200, seed: int = 0,
-                      channels: Sequence[str] = CHANNELS, report=None) -> dict:
+                      channels: Sequence[str] = CHANNELS) -> dict:
     """Held-out validation of one material (module docstring).
 
     Parameters
@@ -193,8 +196,8 @@ def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
     level, ndraws, seed
         As for :func:`channel_coverage`.
     channels : sequence of str
-    report : callable, optional
-        ``report(message)`` for progress lines.
+
+    Logs a line per block and channel at INFO.
 
     Returns
     -------
@@ -207,15 +210,14 @@ def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
 
     fit = dict(fit or {})
     cuts = channel_kwargs(data or {})
-    report = report or (lambda message: None)
     out = {"material": material.name, "model": model, "level": level, "blocks": []}
     for block in blocks:
         rest = held_out(material, block)
-        report(f"{material.name}: block {block.name} held out, fitting {model}")
+        _log.info("%s: block %s held out, fitting %s", material.name, block.name, model)
         fitted = fit_material(rest, model, data=data, kind=fit.get("likelihood",
                               "gaussian_cbrt"), subsample=int(fit.get("subsample", 20000)),
                               seed=int(fit.get("seed", 0)), channels=channels,
-                              engine=fit.get("engine", "auto"), report=report)
+                              engine=fit.get("engine", "auto"))
         rows = {}
         for channel, channel_seed in zip(channels, seeds, strict=True):
             result = sample_channel(rest, fitted, channel, data=data, posterior=posterior,
@@ -234,8 +236,9 @@ def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
                        exact=bool(result.exactness.passed), n_fitted=int(entry["n_samples"]),
                        rms_fitted=float(math.sqrt(2.0 * entry["objective"]))
                        if fitted["kind"] != "student_t_cbrt" else float("nan"))
-            report(f"{material.name} {channel} {block.name}: coverage {row['coverage']:.3f} "
-                   f"(plug-in {row['plugin_coverage']:.3f}) of {row['n']} held-out samples")
+            _log.info("%s %s %s: coverage %.3f (fit's noise band %.3f) of %d held-out samples",
+                      material.name, channel, block.name, row["coverage"],
+                      row["plugin_coverage"], row["n"])
             rows[channel] = row
         out["blocks"].append({"block": block.name, "axis": block.axis,
                               "deg": [block.low, block.high], "channels": rows})

@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 from pathlib import Path
 
-from sgdstat.commands import UserError, progress
+from sgdstat.commands import UserError
 
 __all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+_log = logging.getLogger(__name__)
 
 NAME = "sample"
 HELP = "posterior of a fitted MERL file per channel (honest scale, exactness check)"
@@ -65,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     for channel in names:
         folder = Path(args.out) / channel
         folder.mkdir(parents=True, exist_ok=True)
-        progress(NAME, f"{channel}: sampling the {fit['model']} posterior")
+        _log.info("%s: sampling the %s posterior", channel, fit["model"])
         result = sample_channel(material, fit, channel, data=fit.get("data"),
                                 posterior=posterior, seed=args.seed,
                                 backend_path=folder / "chain.h5")
@@ -74,6 +77,6 @@ def run(args: argparse.Namespace) -> int:
         (folder / "diagnostics.json").write_text(json.dumps(result.report(), indent=1))
         diag = result.diagnostics
         state = "converged" if diag.converged else f"NOT converged ({diag.reason})"
-        progress(NAME, f"{channel}: {state}; exactness {result.exactness.reason}")
-    progress(NAME, f"wrote {args.out}")
+        _log.info("%s: %s; exactness %s", channel, state, result.exactness.reason)
+    _log.info("wrote %s", args.out)
     return 0

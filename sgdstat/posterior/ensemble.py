@@ -25,7 +25,7 @@ was not a sample of the posterior) and sampling starts again, at most
 from __future__ import annotations
 
 import copy
-import sys
+import logging
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 
@@ -40,6 +40,8 @@ from sgdstat.posterior.diagnostics import (
 )
 from sgdstat.posterior.hdf_backend import make_backend, read_attrs, write_attrs
 from sgdstat.posterior.moves import DEFAULT_MOVES, LaplaceProposal, laplace_root, make_moves
+
+_log = logging.getLogger(__name__)
 
 __all__ = [
     "STRAND_NATS",
@@ -80,7 +82,7 @@ class SamplerConfig:
         ``"de"``: emcee's ``DEMove`` (0.8) and ``DESnookerMove`` (0.2), ter Braak &
         Vrugt (2008); ``"stretch"``: Goodman & Weare's stretch move with ``a = 2``.
     progress : bool
-        Print a line per chunk to stderr (default True).
+        Log a line per chunk at INFO to ``sgdstat.posterior.ensemble`` (default True).
     max_init_tries : int
         Redraws of initial walkers outside the support before shrinking (default 100).
     give_up_after : float
@@ -321,12 +323,9 @@ def run_ensemble(
                 diag = diagnose(chain, backend.accepted / it, names, config.criteria, tau=tau)
                 converged, reason = diag.converged, diag.reason
             if config.progress:
-                print(
-                    f"[sgdstat.posterior] step {it}/{config.max_steps} "
-                    f"tau_max {np.max(tau):.1f} ({it / np.max(tau):.0f} tau) "
-                    f"acceptance {np.mean(backend.accepted / it):.2f}: {reason}",
-                    file=sys.stderr,
-                )
+                _log.info("step %d/%d tau_max %.1f (%.0f tau) acceptance %.2f: %s", it,
+                          config.max_steps, np.max(tau), it / np.max(tau),
+                          np.mean(backend.accepted / it), reason)
             if converged:
                 final = diag
                 break
@@ -334,8 +333,8 @@ def run_ensemble(
             if restarts < config.max_restarts and stranded.any():
                 restarts += 1
                 if config.progress:
-                    print(f"[sgdstat.posterior] restart {restarts}: {int(stranded.sum())} "
-                          f"stranded walker(s) moved onto the others", file=sys.stderr)
+                    _log.info("restart %d: %d stranded walker(s) moved onto the others",
+                              restarts, int(stranded.sum()))
                 start = _restart_state(chain, stranded, seed, restarts)
                 backend.reset(nwalkers, ndim)
                 write_attrs(backend, seed=int(seed), restarts=restarts)
@@ -347,7 +346,7 @@ def run_ensemble(
             gave_up = give_up_reason(tau, it, config)
             if gave_up:
                 if config.progress:
-                    print(f"[sgdstat.posterior] {gave_up}", file=sys.stderr)
+                    _log.info("%s", gave_up)
                 diag = diagnose(chain, backend.accepted / it, names, config.criteria, tau=tau)
                 final = replace(diag, reason=f"{diag.reason}; {gave_up}")
                 break

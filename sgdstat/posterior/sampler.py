@@ -24,7 +24,7 @@ checked posterior draws:
 
 from __future__ import annotations
 
-import sys
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
@@ -170,8 +170,7 @@ class PosteriorResult:
         )
 
 
-def _progress(message: str) -> None:
-    print(f"[sgdstat.posterior] {message}", file=sys.stderr, flush=True)
+_log = logging.getLogger(__name__)
 
 
 def sample_posterior(
@@ -256,8 +255,8 @@ def sample_posterior(
                           engine=derivative_engine, seed=seed)
     if config.progress:
         pinned = f", pinned on a bound: {', '.join(coords.pinned)}" if coords.pinned else ""
-        _progress(f"{honest.method} scale: n_eff {honest.n_eff:.3g} of {honest.n} "
-                  f"(range {honest.n_eff_range[0]:.3g}-{honest.n_eff_range[1]:.3g}){pinned}")
+        _log.info("%s scale: n_eff %.3g of %d (range %.3g-%.3g)%s", honest.method,
+                  honest.n_eff, honest.n, *honest.n_eff_range, pinned)
     shape_only = LogPosterior(None, coords, prior, temper=honest.temper,
                               adjustment=honest.adjustment)
     x_start = start_inside(coords, prior, coords.x_hat)
@@ -289,9 +288,9 @@ def sample_posterior(
         pick = spread_draws(flat, exact_draws)
         check = check_exactness(exact, flat[pick], log_prob[pick], x_start)
         if config.progress:
-            _progress(f"exactness ({len(sub)} of {len(data)} samples): {check.reason}; "
-                      f"sd {check.sd:.3g} nats, likelihood gap to the fit "
-                      f"{check.ml_gap:.3g} (median {check.gap_median:.3g})")
+            _log.info("exactness (%d of %d samples): %s; sd %.3g nats, likelihood gap to "
+                      "the fit %.3g (median %.3g)", len(sub), len(data), check.reason,
+                      check.sd, check.ml_gap, check.gap_median)
         if check.passed or size >= len(data):
             break
         attempt += 1

@@ -28,7 +28,7 @@ rank-histogram PNG with matplotlib's Agg backend).
 from __future__ import annotations
 
 import json
-import sys
+import logging
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +38,8 @@ import pandas as pd
 from scipy import stats
 
 from sgdstat.posterior.moves import DEFAULT_MOVES
+
+_log = logging.getLogger(__name__)
 
 __all__ = [
     "SBCResult",
@@ -221,7 +223,7 @@ def run_sbc(
     seed : int, optional
         Seed of the prior draws and of the per-replication seeds.
     progress : bool, optional
-        Print one line per replication to stderr.
+        Log one line per replication at INFO (``sgdstat.posterior.sbc``).
     reference : mapping, optional
         ``{name: info_key}``: rank and cover ``name`` against ``info[info_key]`` instead
         of its prior draw (a pseudo-true value under a misspecified likelihood).
@@ -257,7 +259,7 @@ def run_sbc(
         row.update(info)
         rows.append(row)
         if progress:
-            print(f"[sgdstat.sbc] replication {r + 1}/{nreps} {info}", file=sys.stderr)
+            _log.info("replication %d/%d %s", r + 1, nreps, info)
     return SBCResult(names=names, L=L, level=level, ranks=pd.DataFrame(rows))
 
 

@@ -6,7 +6,7 @@ from sgdstat.dataset import Material
 from sgdstat.validate import Block, validate_material
 from sgdstat.workflow_config import log_to_file
 
-log = log_to_file(snakemake.log[0])  # noqa: F821
+log_to_file(snakemake.log[0])  # noqa: F821
 params = snakemake.params  # noqa: F821
 cfg = params.validate
 material = Material.from_file(snakemake.input.data, name=snakemake.wildcards.material)  # noqa: F821
@@ -21,7 +21,6 @@ result = validate_material(
     level=float(cfg["level"]),
     ndraws=int(cfg["draws"]),
     seed=int(cfg["seed"]),
-    report=lambda message: print(message, file=log, flush=True),
 )
 with open(snakemake.output[0], "w") as fh:  # noqa: F821
     json.dump(result, fh, indent=1)
