@@ -5,8 +5,8 @@ with a subsample of ``n`` after a failed exactness check: datasets ``chain``,
 ``log_prob``, ``accepted``, attributes ``iteration``, ``random_state_*``, ``nwalkers``,
 ``ndim``, ``has_blobs``), readable with ``emcee.backends.HDFBackend(path, name="mcmc",
 read_only=True)``, plus ``sgdstat_*`` attributes (the seed, the restarts of split
-ensembles) so that a resumed run continues the same way. :class:`ChunkedHDFBackend` overrides public methods of
-``emcee.backends.HDFBackend`` only; ``tests/unit/test_posterior_hdf_backend.py`` checks
+ensembles) so that a resumed run continues the same way. :class:`ChunkedHDFBackend`
+overrides public methods of ``emcee.backends.HDFBackend`` only; ``tests/unit/test_posterior_hdf_backend.py`` checks
 that it writes what emcee's own backend writes for the same run, so a change of emcee's
 backend protocol or layout fails there, naming the installed emcee.
 """
