@@ -6,9 +6,10 @@ with a subsample of ``n`` after a failed exactness check: datasets ``chain``,
 ``ndim``, ``has_blobs``), readable with ``emcee.backends.HDFBackend(path, name="mcmc",
 read_only=True)``, plus ``sgdstat_*`` attributes (the seed, the restarts of split
 ensembles) so that a resumed run continues the same way. :class:`ChunkedHDFBackend`
-overrides public methods of ``emcee.backends.HDFBackend`` only; ``tests/unit/test_posterior_hdf_backend.py`` checks
-that it writes what emcee's own backend writes for the same run, so a change of emcee's
-backend protocol or layout fails there, naming the installed emcee.
+overrides public methods of ``emcee.backends.HDFBackend`` only;
+``tests/unit/test_posterior_hdf_backend.py`` checks that it writes what emcee's own
+backend writes for the same run, so a change of emcee's backend protocol or layout fails
+there, naming the installed emcee.
 """
 
 from __future__ import annotations
