@@ -17,15 +17,18 @@ results/posterior/<material>/ and the measurement (results/data/<material>.binar
 from __future__ import annotations
 
 import argparse
+import logging
 from pathlib import Path
 
-from sgdstat.commands import UserError, progress
+from sgdstat.commands import UserError
 
 __all__ = ["NAME", "HELP", "FORMATS", "add_arguments", "run"]
 
 NAME = "export"
 HELP = "write fits as bbm .fit lines, Mitsuba 3 BSDFs and one ArviZ InferenceData per material"
 FORMATS = ("bbm", "mitsuba", "idata")
+
+_log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -115,5 +118,5 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
     for path in written:
-        progress(NAME, f"wrote {path}")
+        _log.info("wrote %s", path)
     return 0

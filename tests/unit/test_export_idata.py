@@ -9,12 +9,13 @@ import pytest
 import sgdstat.dataset
 from sgdstat.export.idata import sampler_subsample
 from sgdstat.fit.mle import fit_channel
-from sgdstat.posterior.sampler import SamplerConfig, sample_posterior
+from sgdstat.posterior.ensemble import SamplerConfig
+from sgdstat.posterior.sampler import sample_posterior
 from sgdstat.posterior.sbc import BRDFSimulation, _simulate_channel
 
 
 def test_reconstructed_subsample_is_the_one_the_sampler_used(tmp_path, monkeypatch):
-    data = _simulate_channel(
+    data, _ = _simulate_channel(
         BRDFSimulation(model="ggx", dims=(8, 8, 16)),
         {"rho_d": 0.2, "rho_s": 0.8, "alpha": 0.15, "F0": 0.3, "F1": 0.1, "sigma": 0.01},
         np.random.default_rng(0))
@@ -28,8 +29,7 @@ def test_reconstructed_subsample_is_the_one_the_sampler_used(tmp_path, monkeypat
 
     monkeypatch.setattr(sgdstat.dataset, "subsample", recording)
     result = sample_posterior(
-        data, "ggx", "gaussian_cbrt", fit.z, fit.covariance, n_sub_min=150, n_sub_max=150,
-        seed=12345, backend_path=tmp_path / "chain.h5", engine="numpy",
+        data, "ggx", "gaussian_cbrt", fit.params, n_sub=150, seed=12345, backend_path=tmp_path / "chain.h5", engine="numpy",
         config=SamplerConfig(nwalkers=12, chunk=100, max_steps=100, progress=False))
     monkeypatch.undo()
     (tmp_path / "diagnostics.json").write_text(json.dumps(result.report()))

@@ -51,7 +51,11 @@ def test_inference_data_works_with_arviz(workdir):
     assert list(idata.posterior["alpha"].dims) == ["chain", "draw", "channel"]
     assert list(idata.posterior.channel.values) == list(CHANNELS)
     assert idata.posterior.sizes["draw"] == 8 and idata.posterior.sizes["chain"] == 16
-    assert idata.log_likelihood["y"].shape == (16, 8, 3 * 300)
+    import json
+
+    n_sub = sum(json.loads((workdir / f"results/posterior/{MATERIAL}/{c}/diagnostics.json")
+                           .read_text())["n_sub"] for c in CHANNELS)
+    assert idata.log_likelihood["y"].shape == (16, 8, n_sub)  # the sampler's subsamples
     loo = az.loo(idata)
     assert np.isfinite(loo["elpd_loo"])
     summary = az.summary(idata)
