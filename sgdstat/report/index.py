@@ -31,6 +31,7 @@ __all__ = [
     "summary_figure",
     "write_thumbnail",
     "write_thumbnails",
+    "interval_sentence",
     "index_page",
 ]
 
@@ -188,9 +189,31 @@ def _link(path, base) -> str:
     return os.path.relpath(Path(path), Path(base)).replace(os.sep, "/")
 
 
+def interval_sentence(vs_published: pd.DataFrame) -> str:
+    """How often the published parameters lie in the posterior's 95% interval.
+
+    Parameters
+    ----------
+    vs_published : pandas.DataFrame
+        ``vs_published.csv`` (columns ``parameter``, ``in_eti95``).
+
+    Returns
+    -------
+    str
+        ``"... in X of N rows (P%); per parameter: ..."``.
+    """
+    inside = vs_published["in_eti95"].astype(bool)
+    per = inside.groupby(vs_published["parameter"], sort=False).mean()
+    return (f"The published parameters (for synthetic data, the truth) lie inside the "
+            f"posterior's 95% equal-tailed interval in {int(inside.sum())} of {len(inside)} "
+            f"rows ({inside.mean():.0%}); per parameter: "
+            + ", ".join(f"{name} {frac:.0%}" for name, frac in per.items()) + ".")
+
+
 def index_page(sgd: pd.DataFrame, comparison: pd.DataFrame, reports: Mapping[str, str],
                models: Iterable[str], *, base=".",
-               thumbnails: Mapping[str, Mapping[str, str | os.PathLike]] | None = None) -> str:
+               thumbnails: Mapping[str, Mapping[str, str | os.PathLike]] | None = None,
+               vs_published: pd.DataFrame | None = None) -> str:
     """The HTML of the index page.
 
     Parameters
@@ -205,6 +228,9 @@ def index_page(sgd: pd.DataFrame, comparison: pd.DataFrame, reports: Mapping[str
     thumbnails : mapping of str to mapping of str to path, optional
         Material to render label to thumbnail file (:func:`write_thumbnails`); each label
         becomes a column of lazily loaded images. None: no thumbnail columns.
+    vs_published : pandas.DataFrame, optional
+        ``vs_published.csv``: the page states how often the published parameters lie in
+        the 95% intervals (:func:`interval_sentence`).
 
     Returns
     -------
@@ -241,6 +267,8 @@ def index_page(sgd: pd.DataFrame, comparison: pd.DataFrame, reports: Mapping[str
         + (f"{n_bad} posterior channel{'s' if n_bad != 1 else ''} not converged (red rows)."
            if n_bad else "every posterior channel converged."),
         cls="flag" if n_bad else "ok")
+    if vs_published is not None and len(vs_published):
+        intro += paragraph(interval_sentence(vs_published))
     caption = ("Cube-root RMS error of the maximum-likelihood fit of each model per "
                "material (lines: mean over the channels; log scale), materials sorted by "
                "their SGD error. Dots: SGD's channels whose posterior converged; red "

@@ -198,3 +198,13 @@ def test_chromium_loads_the_100_material_index_quickly_and_lazily(site):
     assert m["html_bytes"] == len(site["html"].encode("utf-8"))
     assert m["n_images"] < N_MATERIALS * len(LABELS)
     assert m["load_ms"] < 5000
+
+
+def test_the_page_states_how_often_the_published_parameters_are_inside():
+    from sgdstat.report.index import interval_sentence
+
+    vs = pd.DataFrame({"parameter": ["rho_d", "alpha", "rho_d", "alpha"],
+                       "in_eti95": [True, True, False, True]})
+    text = interval_sentence(vs)
+    assert "in 3 of 4 rows (75%)" in text
+    assert "rho_d 50%, alpha 100%" in text

@@ -124,6 +124,13 @@ def export_outputs(materials):
     return targets
 
 
+def vs_published_table():
+    """``vs_published.csv`` when a material is in the published table, else nothing."""
+    if any(m in published_materials() for m in MATERIALS):
+        return ["results/tables/vs_published.csv"]
+    return []
+
+
 def all_outputs():
     """Every final target of the default run."""
     targets = [
@@ -134,8 +141,7 @@ def all_outputs():
         "results/index.html",
     ]
     targets += [f"results/tables/{m}_params.csv" for m in FIT_MODELS if m != "sgd"]
-    if any(m in published_materials() for m in MATERIALS):
-        targets.append("results/tables/vs_published.csv")
+    targets += vs_published_table()
     targets += expand("results/reports/{material}.html", material=MATERIALS)
     targets += export_outputs(MATERIALS)
     return targets

@@ -74,6 +74,7 @@ rule index:
         sgd="results/tables/sgd_params.csv",
         comparison="results/tables/model_comparison.csv",
         images=render_images(MATERIALS),
+        vs_published=vs_published_table(),
     output:
         index="results/index.html",
         thumbnails=directory("results/thumbnails"),
