@@ -4,7 +4,8 @@ sphere thumbnails, summary numbers and report link.
 Inputs: ``reports`` (one HTML per material), ``sgd`` (sgd_params.csv), ``comparison``
 (model_comparison.csv), ``images`` (render image folders, one per material, or none when
 rendering is disabled), ``vs_published`` (vs_published.csv, when a material is
-published). Params: ``materials``, ``models``, ``thumbnails`` (render labels to show). Outputs: ``index`` (results/index.html) and ``thumbnails`` (their folder).
+published). Params: ``materials``, ``models``, ``thumbnails`` (render labels to show).
+Outputs: ``index`` (results/index.html) and ``thumbnails`` (their folder).
 """
 
 from pathlib import Path
