@@ -285,17 +285,18 @@ def exponential_smooth(field, length: float, axis: int) -> np.ndarray:
     """``sum_j exp(-|i - j| / length) field[..., j, ...]`` along ``axis`` (no wrap-around).
 
     A forward and a backward first-order recursion over the axis, each step one
-    vectorised operation on a slab of the field.
+    vectorised operation on a slab of the field (in place on a strided view; along the
+    last axis, whose slabs are not contiguous, on a transposed copy).
     """
     a = np.exp(-1.0 / float(length))
-    x = np.ascontiguousarray(np.moveaxis(np.asarray(field, dtype=float), axis, 0))
-    out = np.empty_like(x)
-    acc = np.zeros_like(x[0])
-    for i in range(x.shape[0]):
-        acc = x[i] + a * acc
-        out[i] = acc
-    acc = np.zeros_like(x[0])
-    for i in range(x.shape[0] - 1, -1, -1):
+    field = np.asarray(field, dtype=float)
+    last = axis in (-1, field.ndim - 1)
+    x = np.ascontiguousarray(np.moveaxis(field, axis, 0)) if last else np.moveaxis(field, axis, 0)
+    out = np.array(x)
+    for i in range(1, out.shape[0]):
+        out[i] += a * out[i - 1]
+    acc = np.zeros_like(out[0])
+    for i in range(out.shape[0] - 1, -1, -1):
         out[i] += a * acc
         acc = x[i] + a * acc
     return np.moveaxis(out, 0, axis)

@@ -64,7 +64,7 @@ __all__ = [
     "LinearAdjustment",
     "HonestScale",
     "score_residuals",
-    "box_gradients",
+    "residuals_and_gradients",
     "honest_scale",
 ]
 
@@ -77,13 +77,13 @@ CALIBRATION_ITERATIONS = 1
 _EIG_FLOOR = 1e-12
 
 
-def score_residuals(likelihood, natural) -> np.ndarray:
+def score_residuals(likelihood, residuals, natural) -> np.ndarray:
     """Per-sample ``e_i`` with ``d loglike / d y = sum_i w_i e_i g_i`` (``g = d T(f) / d y``).
 
     ``r / sigma^2`` for the Gaussian kinds, ``(nu + 1) r / (nu sigma^2 + r^2)`` for
-    Student-t; ``natural`` holds one value per parameter.
+    Student-t, from the residuals ``r`` at ``natural`` (one value per parameter).
     """
-    r = np.asarray(likelihood.residuals(natural), dtype=float).reshape(-1)
+    r = np.asarray(residuals, dtype=float).reshape(-1)
     sigma = float(np.asarray(natural["sigma"]).reshape(-1)[0])
     if likelihood.kind == "student_t_cbrt":
         nu = float(np.asarray(natural["nu"]).reshape(-1)[0])
@@ -91,20 +91,24 @@ def score_residuals(likelihood, natural) -> np.ndarray:
     return r / sigma**2
 
 
-def box_gradients(likelihood, y, *, step: float = 1e-6) -> np.ndarray:
-    """``d T(f_i) / d y`` of the model parameters at box coordinates ``y``, shape (n, k).
+def residuals_and_gradients(likelihood, y, *, step: float = 1e-6):
+    """Residuals at box coordinates ``y`` and ``g = d T(f) / d y`` of the model parameters.
 
-    Central differences of the residuals (one batched evaluation of ``2 k`` points).
+    One batched evaluation of ``k + 1`` points (forward differences, ``step`` in each box
+    coordinate: ``g`` enters the sandwich, where an ``O(step)`` error is immaterial).
+
+    Returns
+    -------
+    residuals : array[n]
+    gradients : array[n, k]
     """
     space = likelihood.space
     k = len(space.model_names)
     y = np.asarray(y, dtype=float)
-    pts = np.repeat(y[None, :], 2 * k, axis=0)
-    for a in range(k):
-        pts[2 * a, a] += step
-        pts[2 * a + 1, a] -= step
+    pts = np.repeat(y[None, :], k + 1, axis=0)
+    pts[1:, :k] += step * np.eye(k)
     r = np.asarray(likelihood.residuals(space.box_to_natural(pts)), dtype=float)
-    return -((r[0::2] - r[1::2]) / (2 * step)).T
+    return r[0], -((r[1:] - r[0]) / step).T
 
 
 @dataclass(frozen=True)
@@ -255,8 +259,8 @@ def honest_scale(method: str, likelihood, coords, indices, shape, *, engine: str
                            {p: float(n) for p in names}, (float(n), float(n)),
                            pinned=tuple(coords.pinned))
     natural = space.box_to_natural(y_hat[None, :])
-    e = score_residuals(likelihood, natural)
-    g = box_gradients(likelihood, y_hat)
+    residuals, g = residuals_and_gradients(likelihood, y_hat)
+    e = score_residuals(likelihood, residuals, natural)
     w = likelihood.weight
     indices = np.asarray(indices, dtype=np.int64)
     _, _, h_full = loglike_derivatives(likelihood, y_hat, engine, coords="box")

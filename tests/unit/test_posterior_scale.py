@@ -14,7 +14,12 @@ from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.control_variate import loglike_derivatives
 from sgdstat.posterior.density import Coordinates
 from sgdstat.posterior.misfit import simulate_field
-from sgdstat.posterior.scale import METHODS, box_gradients, honest_scale, score_residuals
+from sgdstat.posterior.scale import (
+    METHODS,
+    honest_scale,
+    residuals_and_gradients,
+    score_residuals,
+)
 from sgdstat.synth import NoiseModel, synthesize
 
 DIMS = (18, 18, 36)
@@ -87,6 +92,7 @@ def test_score_residuals_and_gradients_against_finite_differences_of_the_loglike
     space = full.space
     y = coords.y_hat + 0.02 * np.abs(coords.y_hat)  # away from the fit: a sizeable gradient
     natural = space.box_to_natural(y[None])
-    score = box_gradients(full, y).T @ (full.weight * score_residuals(full, natural))
+    r, g = residuals_and_gradients(full, y)
+    score = g.T @ (full.weight * score_residuals(full, r, natural))
     grad = loglike_derivatives(full, y, coords="box")[1][: len(space.model_names)]
     np.testing.assert_allclose(score, grad, rtol=1e-5)
