@@ -23,7 +23,7 @@ yet with 1.x):
     observation (:meth:`~sgdstat.fit.likelihood.Likelihood.pointwise_loglike`):
     untempered, each observation once (not weighted by ``count``), without the
     transform's Jacobian and without the sampler's control variate. The draws come from
-    the power posterior (likelihood to the power ``temper``, in the attributes), so
+    the honest-scale posterior (its ``temper`` and ``n_eff`` in the attributes), so
     ``arviz.loo`` estimates the subsample's predictive accuracy under that approximation.
 ``posterior_predictive``
     ``y`` ``(chain, draw, obs)``: one new measurement per draw and observation in the
@@ -34,7 +34,7 @@ yet with 1.x):
 
 The two ``(chain, draw, obs)`` groups are float32 (about ``8 * chains * draws * n_obs``
 bytes together). Attributes of ``posterior``: ``material``, ``model``, ``kind`` and
-``sgdstat`` (JSON: per channel ``temper``, ``n_sub``, ``converged``, ``reason``).
+``sgdstat`` (JSON: per channel ``temper``, ``n_eff``, ``n_sub``, ``converged``, ``reason``).
 """
 
 from __future__ import annotations
@@ -151,7 +151,8 @@ def material_inference_data(material, posterior_dir, data: Mapping | None = None
 
     posterior = stack([p for p, _ in post])
     posterior.attrs.update(material=material.name, model=model, kind=kind, sgdstat=json.dumps({
-        c: {"temper": r["scale"]["temper"], "n_sub": r["n_sub"], "converged": r["converged"],
+        c: {"temper": r["scale"]["temper"], "n_eff": r["scale"]["n_eff"], "n_sub": r["n_sub"],
+            "converged": r["converged"],
             "reason": r["reason"]} for c, r in reports.items()}))
     space = parameter_space(model, kind)
     rng = np.random.default_rng(seed)
