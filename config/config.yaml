@@ -102,10 +102,15 @@ validate:
 
 # Simulation-based calibration (`snakemake --cores 2 sbc`, see docs/posterior.md).
 sbc:
-  replications: 200       # simulated datasets per variant (iid, correlated with and without correction)
-  model: ggx              # model simulated and fitted (ggx: fast fits; sgd works too, about 20x slower)
+  replications: 200       # simulated datasets per variant
+  model: sgd              # model simulated and fitted (sgd, beckmann or ggx; ggx fits are about 5x faster)
   likelihood: gaussian_cbrt
-  grid: [12, 12, 24]      # reduced MERL grid of the simulated data (about 2,400 valid samples inside the cut)
+  grid: [16, 16, 32]      # reduced MERL grid of the simulated data (about 5,800 valid samples inside the cut)
+  steps: 1000             # fixed chain length of each replication (in the workflow's 500-step chunks)
+  burn: 300               # burn-in discarded before the ranks
   seed: 19
-  # iid noise; correlated noise with the power correction, without it, with the sandwich temper
-  variants: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
+  # iid: the likelihood's own noise; misfit: a structured misfit field on top (3% of the
+  # cube-root signal, correlated like the stand-ins' residuals) with all samples, with the
+  # default run's subsample of 4000 and its control variate (misfit_subsample), under the
+  # power posterior (misfit_temper) and under the iid likelihood (misfit_uncorrected)
+  variants: [iid, misfit, misfit_subsample, misfit_uncorrected]

@@ -1,5 +1,5 @@
 # Simulation-based calibration (Talts et al. 2018): `snakemake --cores 2 sbc`.
-SBC_ALL_VARIANTS = ["iid", "correlated_corrected", "correlated_uncorrected", "correlated_sandwich"]
+SBC_ALL_VARIANTS = ["iid", "misfit", "misfit_subsample", "misfit_temper", "misfit_uncorrected"]
 SBC_VARIANTS = config["sbc"]["variants"]
 
 

@@ -137,14 +137,16 @@ properties:
     default: {}
     properties:
       replications: {type: integer, minimum: 10, default: 200}
-      model: {type: string, enum: [sgd, beckmann, ggx], default: ggx}
+      model: {type: string, enum: [sgd, beckmann, ggx], default: sgd}
       likelihood: {type: string, enum: [gaussian_cbrt, gaussian_log], default: gaussian_cbrt}
       grid:
         type: array
         items: {type: integer, minimum: 2}
         minItems: 3
         maxItems: 3
-        default: [12, 12, 24]
+        default: [16, 16, 32]
+      steps: {type: integer, minimum: 100, default: 1000}
+      burn: {type: integer, minimum: 0, default: 300}
       seed: {type: integer, minimum: 0, default: 19}
       variants:
         type: array
@@ -152,5 +154,5 @@ properties:
         uniqueItems: true
         items:
           type: string
-          enum: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
-        default: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
+          enum: [iid, misfit, misfit_subsample, misfit_temper, misfit_uncorrected]
+        default: [iid, misfit, misfit_subsample, misfit_uncorrected]

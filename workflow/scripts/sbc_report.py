@@ -19,7 +19,10 @@ for summary_path in snakemake.input:  # noqa: F821
     sections.append((folder.name.replace("_", " "), parts))
 intro = paragraph(
     "Simulation-based calibration (Talts et al. 2018): parameters drawn from the prior, data "
-    "simulated under the assumed noise, posterior sampled; ranks of the truth among posterior "
-    "draws must be uniform and 90% intervals must cover the truth 90% of the time."
+    "simulated (the likelihood's own noise; in the misfit variants a structured misfit field "
+    "on top, whose pseudo-true parameters are the generating ones), fitted and sampled by the "
+    "workflow's posterior builder; ranks of the truth among posterior draws must be uniform "
+    "and 90% intervals must cover the truth 90% of the time. Under a misfit, sigma estimates "
+    "the residuals' scale, which has no pseudo-true value: its rows are not a criterion."
 )
 Path(snakemake.output[0]).write_text(page("Simulation-based calibration", sections, intro=intro))  # noqa: F821
