@@ -1,22 +1,16 @@
 """Microfacet distributions as objects: the lobe-specific part of Cook-Torrance.
 
 A :class:`Distribution` knows its parameter names and evaluates the normal distribution
-``D(theta_m)`` and the Smith masking ``G1(theta)`` from a parameter mapping. The
-instances are
-
-* :data:`SGD` - Shifted Gamma Distribution (Bagher et al. 2012), params
-  ``rho_d, rho_s, alpha, p, F0, F1``; ``D`` from :func:`sgdstat.models.sgd.sgd_D`,
-  ``G1`` from the smooth table :func:`sgdstat.models.sgd_table.sgd_G1_smooth`;
-* :data:`BECKMANN` - params ``rho_d, rho_s, m, F0, F1``;
-* :data:`GGX` - params ``rho_d, rho_s, alpha, F0, F1``;
-* :data:`SGD_G1_APPROX` - the SGD lobe with the seed's closed-form G1 approximation
-  (:mod:`sgdstat.models.g1_approx`), params ``rho_d, rho_s, alpha, p, lambda, c, k, F0,
-  F1``: the model that bbm's ``Bagher`` and the Mitsuba plugin
-  :mod:`sgdstat.export.mitsuba_sgd` evaluate (not a fitted model, so not in
-  :data:`DISTRIBUTIONS`).
+``D(theta_m)`` and the Smith masking ``G1(theta)`` from a parameter mapping. The lobes of
+the fitted models are defined with their specs (:mod:`sgdstat.models.specs`) and found by
+name with :func:`get_distribution`. This module adds :data:`SGD_G1_APPROX`: the SGD lobe
+with the seed's closed-form G1 approximation (:mod:`sgdstat.models.g1_approx`), params
+``rho_d, rho_s, alpha, p, lambda, c, k, F0, F1``, the model that bbm's ``Bagher`` and the
+Mitsuba plugin :mod:`sgdstat.export.mitsuba_sgd` evaluate (not a fitted model, so not
+registered).
 
 Parameters may be floats, NumPy arrays (broadcast against the angles) or CasADi
-symbols; angles in radians. :func:`get_distribution` maps a name to its instance.
+symbols; angles in radians.
 """
 
 from __future__ import annotations
@@ -24,18 +18,8 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from sgdstat.backend import NUMPY
-from sgdstat.models.beckmann import beckmann_D, beckmann_G1
-from sgdstat.models.ggx import ggx_D, ggx_G1
 
-__all__ = [
-    "Distribution",
-    "SGD",
-    "BECKMANN",
-    "GGX",
-    "SGD_G1_APPROX",
-    "DISTRIBUTIONS",
-    "get_distribution",
-]
+__all__ = ["Distribution", "SGD_G1_APPROX", "get_distribution"]
 
 
 class Distribution:
@@ -126,56 +110,6 @@ class Distribution:
         return f"<Distribution {self.name}: {', '.join(self.param_names)}>"
 
 
-class BeckmannDistribution(Distribution):
-    """Beckmann lobe with RMS slope ``m`` (:mod:`sgdstat.models.beckmann`)."""
-
-    name = "beckmann"
-    lobe_names = ("m",)
-    roughness_name = "m"
-
-    def _D(self, theta_m, m, *, xp):
-        return beckmann_D(theta_m, m, xp=xp)
-
-    def _G1(self, theta, m, *, xp):
-        return beckmann_G1(theta, m, xp=xp)
-
-
-class GGXDistribution(Distribution):
-    """GGX lobe with roughness ``alpha`` (:mod:`sgdstat.models.ggx`)."""
-
-    name = "ggx"
-    lobe_names = ("alpha",)
-    roughness_name = "alpha"
-
-    def _D(self, theta_m, alpha, *, xp):
-        return ggx_D(theta_m, alpha, xp=xp)
-
-    def _G1(self, theta, alpha, *, xp):
-        return ggx_G1(theta, alpha, xp=xp)
-
-
-class SGDDistribution(Distribution):
-    """Shifted Gamma lobe with ``alpha, p`` (Bagher et al. 2012).
-
-    Delegates to :func:`sgdstat.models.sgd.sgd_D` and
-    :func:`sgdstat.models.sgd_table.sgd_G1_smooth`, imported on first use.
-    """
-
-    name = "sgd"
-    lobe_names = ("alpha", "p")
-    roughness_name = "alpha"
-
-    def _D(self, theta_m, alpha, p, *, xp):
-        from sgdstat.models.sgd import sgd_D
-
-        return sgd_D(theta_m, alpha, p, xp=xp)
-
-    def _G1(self, theta, alpha, p, *, xp):
-        from sgdstat.models.sgd_table import sgd_G1_smooth
-
-        return sgd_G1_smooth(theta, alpha, p, xp=xp)
-
-
 class SGDApproxG1Distribution(Distribution):
     """Shifted Gamma lobe ``alpha, p`` whose G1 is the approximation ``lambda, c, k``."""
 
@@ -194,31 +128,25 @@ class SGDApproxG1Distribution(Distribution):
         return g1_approx(theta, lam, c, k, xp=xp)
 
 
-SGD = SGDDistribution()
-BECKMANN = BeckmannDistribution()
-GGX = GGXDistribution()
 SGD_G1_APPROX = SGDApproxG1Distribution()
-DISTRIBUTIONS = {d.name: d for d in (SGD, BECKMANN, GGX)}
 
 
 def get_distribution(name) -> Distribution:
-    """The :class:`Distribution` called ``name`` (case-insensitive).
+    """The :class:`Distribution` of the registered model ``name`` (case-insensitive).
 
     Parameters
     ----------
     name : str or Distribution
-        ``"sgd"``, ``"beckmann"`` or ``"ggx"``; a :class:`Distribution` is returned as is.
+        A name of :mod:`sgdstat.models.registry`; a :class:`Distribution` is returned as
+        is.
 
     Raises
     ------
     ValueError
-        If ``name`` is not a known distribution.
+        If ``name`` is not a registered model.
     """
     if isinstance(name, Distribution):
         return name
-    key = str(name).lower()
-    if key not in DISTRIBUTIONS:
-        raise ValueError(
-            f"unknown distribution {name!r}; valid names: {', '.join(sorted(DISTRIBUTIONS))}"
-        )
-    return DISTRIBUTIONS[key]
+    from sgdstat.models.registry import get_model
+
+    return get_model(name).distribution

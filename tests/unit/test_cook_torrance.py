@@ -8,8 +8,13 @@ import pytest
 
 from sgdstat.backend import CASADI
 from sgdstat.models.cook_torrance import brdf, brdf_dirs, diffuse, specular, visible
-from sgdstat.models.distributions import BECKMANN, GGX, SGD, get_distribution
+from sgdstat.models.distributions import get_distribution
 from sgdstat.models.fresnel import fresnel
+from sgdstat.models.specs.beckmann import SPEC as BECKMANN_SPEC
+from sgdstat.models.specs.ggx import SPEC as GGX_SPEC
+from sgdstat.models.specs.sgd import SPEC as SGD_SPEC
+
+SGD, BECKMANN, GGX = (s.distribution for s in (SGD_SPEC, BECKMANN_SPEC, GGX_SPEC))
 
 HAVE_SGD = all(
     importlib.util.find_spec(m) is not None
