@@ -47,7 +47,6 @@ from sgdstat.fit.mle import (
     refine_active,
     start_points,
 )
-from sgdstat.fit.transforms import LOG_SCALE
 from sgdstat.reference import CHANNELS, published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
 
@@ -68,7 +67,7 @@ def _scipy_fit(lik, start):
     def to_nat(v):
         nat = {}
         for n, x in zip(names, v, strict=True):
-            nat[n] = math.exp(x) if n in LOG_SCALE else x
+            nat[n] = math.exp(x) if n in lik.space.log_scale else x
         nat["F1"] = nat["F0"] - c + v[names.index("F1")]
         return nat
 
@@ -81,7 +80,7 @@ def _scipy_fit(lik, start):
         if n == "F1":
             x0.append(start["F1"] - start["F0"] + c)
             a, b = 0.0, np.inf
-        elif n in LOG_SCALE:
+        elif n in lik.space.log_scale:
             x0.append(math.log(start[n]))
             a, b = math.log(a), math.log(b)
         else:

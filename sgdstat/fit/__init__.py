@@ -9,11 +9,10 @@ documented in ``docs/likelihood.md``.
 from sgdstat.fit.laplace import LaplaceApproximation, laplace_approximation
 from sgdstat.fit.likelihood import KINDS, FitDataError, Likelihood
 from sgdstat.fit.mle import FitConvergenceWarning, FitResult, fit_channel, objective_at
-from sgdstat.fit.transforms import DEFAULT_BOUNDS, ParameterSpace, parameter_space
+from sgdstat.fit.transforms import ParameterSpace, default_bounds, parameter_space
 
 __all__ = [
     "KINDS",
-    "DEFAULT_BOUNDS",
     "FitDataError",
     "FitConvergenceWarning",
     "FitResult",
@@ -23,5 +22,6 @@ __all__ = [
     "fit_channel",
     "laplace_approximation",
     "objective_at",
+    "default_bounds",
     "parameter_space",
 ]

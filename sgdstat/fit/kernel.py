@@ -56,7 +56,8 @@ from sgdstat.fit import simd
 from sgdstat.fit.cbuild import KernelUnavailable, compiler
 from sgdstat.fit.likelihood import sample_objective, transform
 from sgdstat.models.cook_torrance import brdf
-from sgdstat.models.distributions import Distribution, get_distribution
+from sgdstat.models.distributions import Distribution
+from sgdstat.models.registry import get_model
 
 __all__ = [
     "TABLE_NNZ",
@@ -139,8 +140,9 @@ class _Trace:
         nat = {n: theta[j] for j, n in enumerate(names)}
         ang = ca.SX.sym("ang", 3)
         data = ca.SX.sym("data", 3)
-        dist = get_distribution(space.model)
-        traced = DeferredG1(dist) if dist.name == "sgd" else dist
+        spec = get_model(space.model)
+        dist = spec.distribution
+        traced = DeferredG1(dist) if spec.g1_table else dist
         rho = brdf(traced, {n: nat[n] for n in space.model_names}, ang[0], ang[1], ang[2],
                    xp=CASADI)
         calls = getattr(traced, "calls", [])

@@ -130,11 +130,9 @@ def derivatives_box_to_z(space, z, grad_y, hess_y) -> tuple[np.ndarray, np.ndarr
     box coordinates of ``natural(z)``, evaluated by CasADi on the (small) transform graph
     only.
     """
-    from sgdstat.fit.transforms import LOG_SCALE
-
     zs = ca.SX.sym("z", space.ndim)
     nat = space.to_natural(zs, xp=CASADI)
-    y = ca.vertcat(*[ca.log(nat[n]) if n in LOG_SCALE else nat[n] for n in space.names])
+    y = ca.vertcat(*[ca.log(nat[n]) if n in space.log_scale else nat[n] for n in space.names])
     y0 = ca.Function("y", [zs], [y])(np.asarray(z, float))
     dy = y - y0
     q = ca.dot(ca.DM(grad_y), dy) + 0.5 * ca.mtimes([dy.T, ca.DM(hess_y), dy])

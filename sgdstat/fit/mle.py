@@ -2,12 +2,12 @@
 
 Procedure of :func:`fit_channel` (documented in ``docs/likelihood.md``):
 
-1. **Design of starts.** A deterministic grid of candidate lobe shapes
-   (:data:`START_GRID`: ``log alpha x p`` for SGD, ``log m`` for Beckmann, ``log alpha``
-   for GGX). At each shape the model is linear in ``(rho_d, rho_s, rho_s F0, rho_s F1)``;
-   a bounded linear least-squares solve (rows scaled by ``1 / (3 y^(2/3))``, the
-   derivative of the cube root, so it approximates the cube-root residual) gives
-   ``rho_d, rho_s, F0, F1``, then projected onto the constraints.
+1. **Design of starts.** A deterministic grid of candidate lobe shapes (the model's
+   ``start_grid``, :mod:`sgdstat.models.registry`: ``log alpha x p`` for SGD, ``log m`` for
+   Beckmann, ``log alpha`` for GGX). At each shape the model is linear in
+   ``(rho_d, rho_s, rho_s F0, rho_s F1)``; a bounded linear least-squares solve (rows
+   scaled by ``1 / (3 y^(2/3))``, the derivative of the cube root, so it approximates the
+   cube-root residual) gives ``rho_d, rho_s, F0, F1``, then projected onto the constraints.
 2. **Multi-start** on a stratified subsample (:func:`sgdstat.dataset.subsample`, default
    ``subsample=5000``; all data when smaller): the candidates are ranked by their
    objective and IPOPT runs from the best :data:`N_STARTS`; the best optimum wins and the
@@ -44,9 +44,9 @@ from scipy.optimize import lsq_linear
 from sgdstat.backend import CASADI
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.transforms import parameter_space
+from sgdstat.models.registry import get_model
 
 __all__ = [
-    "START_GRID",
     "N_STARTS",
     "RELATIVE_TIE",
     "FitConvergenceWarning",
@@ -63,13 +63,6 @@ __all__ = [
     "objective_at",
     "to_jsonable",
 ]
-
-START_GRID = {
-    "sgd": {"alpha": (1e-4, 1e-3, 1e-2, 0.1, 0.5), "p": (0.1, 0.5, 1.0)},
-    "beckmann": {"m": (0.005, 0.015, 0.04, 0.1, 0.25, 0.6)},
-    "ggx": {"alpha": (0.005, 0.015, 0.04, 0.1, 0.25, 0.6)},
-}
-"""Deterministic design of candidate lobe shapes (natural units); see :func:`fit_channel`."""
 
 N_STARTS = 4
 """IPOPT runs from the best ``N_STARTS`` candidates (ranked by their linear-start objective)."""
@@ -572,7 +565,8 @@ def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]
     likelihood : Likelihood
         Data the linear solves use (usually the subsample).
     grid : dict, optional
-        ``lobe name -> values``; default :data:`START_GRID` for the model.
+        ``lobe name -> values``; default the model's ``start_grid``
+        (:class:`~sgdstat.models.spec.ModelSpec`).
 
     Returns
     -------
@@ -581,7 +575,7 @@ def start_points(likelihood: Likelihood, grid: dict | None = None) -> list[dict]
         ``sigma`` = the RMS transformed residual there, ``nu = 5`` (clipped to its bounds).
     """
     L = likelihood
-    grid = START_GRID[L.model] if grid is None else grid
+    grid = get_model(L.model).start_grid if grid is None else grid
     keys = list(grid)
     out = []
     for combo in itertools.product(*(grid[k] for k in keys)):
@@ -781,7 +775,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     seed : int, optional
         Seed of the subsample.
     grid : dict, optional
-        Candidate design override (:data:`START_GRID`).
+        Candidate design override (default the model's ``start_grid``).
     n_starts : int, optional
         IPOPT runs from the best ``n_starts`` candidates (:data:`N_STARTS`).
     laplace : bool, optional

@@ -7,8 +7,9 @@ natural
     for SGD, ``m`` instead of ``alpha, p`` for Beckmann, ``alpha`` for GGX) followed by
     the noise parameters of the likelihood (``sigma``; ``sigma, nu`` for Student-t).
 box (``y``)
-    The coordinates IPOPT optimises in: ``log x`` for the scale parameters (``alpha``,
-    ``m``, ``sigma``, ``nu``), ``x`` itself for the others. Bounds are box constraints on
+    The coordinates IPOPT optimises in: ``log x`` for the scale parameters
+    (:attr:`ParameterSpace.log_scale`: the model's, e.g. ``alpha`` or ``m``, and ``sigma``,
+    ``nu``), ``x`` itself for the others. Bounds are box constraints on
     ``y``; ``F0 - F1 <= F0_minus_F1_max`` is one linear inequality on ``y``.
 unconstrained (``z``)
     ``R^d``, used by the Laplace approximation and the posterior sampler. Per parameter
@@ -35,10 +36,11 @@ is clipped to ``[margin, 1 - margin]``. The point moves by at most ``margin`` in
 units; the documented consequence for the Laplace approximation is in
 :mod:`sgdstat.fit.laplace`.
 
-Default bounds (``DEFAULT_BOUNDS``; any of them can be overridden by the ``bounds`` dict of
-:func:`parameter_space`): ``rho_d, rho_s >= 0``; ``alpha``, ``m`` in ``[1e-6, 2]``;
-``p`` in ``[0, 4]``; ``F0 >= 0``; ``F1 >= -1``; ``F0 - F1 <= 1``; ``sigma > 0``;
-``nu`` in ``[0.1, 1000]``.
+Default bounds (:func:`default_bounds`; any of them can be overridden by the ``bounds`` dict
+of :func:`parameter_space`): the model's, from its spec (:mod:`sgdstat.models.registry`:
+``rho_d, rho_s >= 0``; ``alpha``, ``m`` in ``[1e-6, 2]``; ``p`` in ``[0, 4]``; ``F0 >= 0``;
+``F1 >= -1``; ``F0 - F1 <= 1``), and the noise parameters' (:data:`NOISE_BOUNDS`:
+``sigma > 0``; ``nu`` in ``[0.1, 1000]``).
 """
 
 from __future__ import annotations
@@ -49,22 +51,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sgdstat.backend import NUMPY
+from sgdstat.models.registry import MODELS, get_model
+from sgdstat.models.spec import SHARED_BOUNDS
 
 __all__ = [
-    "MODEL_PARAMS",
     "NOISE_PARAMS",
-    "LOG_SCALE",
-    "DEFAULT_BOUNDS",
+    "NOISE_BOUNDS",
+    "NOISE_LOG_SCALE",
+    "default_bounds",
     "ParameterSpace",
     "parameter_space",
 ]
-
-MODEL_PARAMS = {
-    "sgd": ("rho_d", "rho_s", "alpha", "p", "F0", "F1"),
-    "beckmann": ("rho_d", "rho_s", "m", "F0", "F1"),
-    "ggx": ("rho_d", "rho_s", "alpha", "F0", "F1"),
-}
-"""Natural model parameter names per model (the order of the coordinate vectors)."""
 
 NOISE_PARAMS = {
     "gaussian_cbrt": ("sigma",),
@@ -73,22 +70,17 @@ NOISE_PARAMS = {
 }
 """Noise parameter names per likelihood kind (appended after the model parameters)."""
 
-LOG_SCALE = frozenset({"alpha", "m", "sigma", "nu"})
-"""Parameters that IPOPT sees as ``log x`` (all others as ``x``)."""
+NOISE_BOUNDS = {"sigma": (0.0, math.inf), "nu": (0.1, 1000.0)}
+"""Bounds of the noise parameters, natural units."""
 
-DEFAULT_BOUNDS = {
-    "rho_d": (0.0, math.inf),
-    "rho_s": (0.0, math.inf),
-    "alpha": (1e-6, 2.0),
-    "m": (1e-6, 2.0),
-    "p": (0.0, 4.0),
-    "F0": (0.0, math.inf),
-    "F1": (-1.0, math.inf),
-    "F0_minus_F1_max": 1.0,
-    "sigma": (0.0, math.inf),
-    "nu": (0.1, 1000.0),
-}
-"""Default bounds, natural units. ``F0_minus_F1_max = None`` drops the Fresnel constraint."""
+NOISE_LOG_SCALE = frozenset({"sigma", "nu"})
+"""Noise parameters that IPOPT sees as ``log x``."""
+
+
+def default_bounds(model: str) -> dict:
+    """Default bounds of a model's and the noise parameters, natural units, and
+    ``"F0_minus_F1_max"`` (the Fresnel constraint; None drops it)."""
+    return {**SHARED_BOUNDS, **get_model(model).bounds, **NOISE_BOUNDS}
 
 
 def _softplus(x, xp):
@@ -108,13 +100,15 @@ class ParameterSpace:
     Attributes
     ----------
     model : str
-        ``"sgd"``, ``"beckmann"`` or ``"ggx"``.
+        A registered model name (:mod:`sgdstat.models.registry`).
     kind : str
         Likelihood kind (a key of :data:`NOISE_PARAMS`).
     names : tuple of str
         Natural parameter names, model parameters then noise parameters; ``d = len(names)``.
     bounds : dict
         ``name -> (lo, hi)`` in natural units, plus ``"F0_minus_F1_max"`` (float or None).
+    log_scale : frozenset of str
+        The names that the box coordinates hold as ``log x``.
     margin : float
         Interior margin used by :meth:`to_unconstrained` (see the module docstring).
     """
@@ -123,6 +117,7 @@ class ParameterSpace:
     kind: str
     names: tuple[str, ...]
     bounds: dict = field(repr=False)
+    log_scale: frozenset = field(repr=False)
     margin: float = 1e-9
 
     # ------------------------------------------------------------------ helpers
@@ -134,7 +129,7 @@ class ParameterSpace:
     @property
     def model_names(self) -> tuple[str, ...]:
         """The model (non-noise) parameter names."""
-        return MODEL_PARAMS[self.model]
+        return get_model(self.model).param_names
 
     @property
     def noise_names(self) -> tuple[str, ...]:
@@ -156,7 +151,7 @@ class ParameterSpace:
         hi = np.empty(self.ndim)
         for j, n in enumerate(self.names):
             a, b = self.bounds[n]
-            if n in LOG_SCALE:
+            if n in self.log_scale:
                 lo[j] = math.log(a) if a > 0 else -math.inf
                 hi[j] = math.log(b) if b < math.inf else math.inf
             else:
@@ -216,7 +211,7 @@ class ParameterSpace:
         cols = []
         for n in self.names:
             v = np.asarray(natural[n], dtype=float)
-            cols.append(np.log(v) if n in LOG_SCALE else v)
+            cols.append(np.log(v) if n in self.log_scale else v)
         return np.stack(np.broadcast_arrays(*cols), axis=-1)
 
     def box_to_natural(self, y, *, xp=NUMPY) -> dict:
@@ -224,7 +219,7 @@ class ParameterSpace:
         out = {}
         for j, n in enumerate(self.names):
             v = _component(y, j, xp)
-            out[n] = xp.exp(v) if n in LOG_SCALE else v
+            out[n] = xp.exp(v) if n in self.log_scale else v
         return out
 
     def project(self, natural: dict) -> dict:
@@ -262,7 +257,7 @@ class ParameterSpace:
                 slack = x - (vals["F0"] - self.fresnel_max)
                 cols.append(np.log(np.maximum(slack, eps)))
             elif math.isfinite(a) and math.isfinite(b):
-                if n in LOG_SCALE:
+                if n in self.log_scale:
                     u = (np.log(x) - math.log(a)) / (math.log(b) - math.log(a))
                 else:
                     u = (x - a) / (b - a)
@@ -298,7 +293,7 @@ class ParameterSpace:
                 out[n] = out["F0"] - self.fresnel_max + xp.exp(zj)
             elif math.isfinite(a) and math.isfinite(b):
                 s = _sigmoid(zj, xp)
-                if n in LOG_SCALE:
+                if n in self.log_scale:
                     la, lb = math.log(a), math.log(b)
                     out[n] = xp.exp(la + (lb - la) * s)
                 else:
@@ -321,7 +316,7 @@ class ParameterSpace:
                 term = zj
             elif math.isfinite(a):
                 log_s_1ms = -_softplus(-zj, xp) - _softplus(zj, xp)
-                if n in LOG_SCALE:
+                if n in self.log_scale:
                     la, lb = math.log(a), math.log(b)
                     s = _sigmoid(zj, xp)
                     term = la + (lb - la) * s + math.log(lb - la) + log_s_1ms
@@ -350,7 +345,7 @@ class ParameterSpace:
             elif math.isfinite(a) and math.isfinite(b):
                 s = 1.0 / (1.0 + math.exp(-z[j]))
                 ds = s * (1.0 - s)
-                if n in LOG_SCALE:
+                if n in self.log_scale:
                     jac[j, j] = x * (math.log(b) - math.log(a)) * ds
                 else:
                     jac[j, j] = (b - a) * ds
@@ -376,11 +371,13 @@ def parameter_space(model: str, kind: str = "gaussian_cbrt", bounds: dict | None
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     kind : {"gaussian_cbrt", "student_t_cbrt", "gaussian_log"}
     bounds : dict, optional
-        Overrides of :data:`DEFAULT_BOUNDS` (``name -> (lo, hi)``, natural units;
-        ``"F0_minus_F1_max" -> float or None``).
+        Overrides of :func:`default_bounds` (``name -> (lo, hi)``, natural units;
+        ``"F0_minus_F1_max" -> float or None``); names of other models' parameters are
+        accepted and ignored.
     margin : float, optional
         Interior margin of :meth:`ParameterSpace.to_unconstrained`.
 
@@ -391,17 +388,17 @@ def parameter_space(model: str, kind: str = "gaussian_cbrt", bounds: dict | None
         bound of a log-scale parameter with a finite upper bound, or an ``F1`` box that the
         Fresnel constraint does not imply (see the module docstring).
     """
-    model = model.lower()
-    if model not in MODEL_PARAMS:
-        raise ValueError(f"unknown model {model!r}; expected one of {sorted(MODEL_PARAMS)}")
+    spec = get_model(model)
     if kind not in NOISE_PARAMS:
         raise ValueError(
             f"unknown likelihood kind {kind!r}; expected one of {sorted(NOISE_PARAMS)}")
-    names = MODEL_PARAMS[model] + NOISE_PARAMS[kind]
-    merged = dict(DEFAULT_BOUNDS)
+    names = spec.param_names + NOISE_PARAMS[kind]
+    log_scale = (spec.log_scale | NOISE_LOG_SCALE) & set(names)
+    merged = default_bounds(spec.name)
+    known = {*merged, *(n for other in MODELS.values() for n in other.bounds)}
     for key, val in (bounds or {}).items():
-        if key not in DEFAULT_BOUNDS:
-            raise ValueError(f"unknown bound {key!r}; expected one of {sorted(DEFAULT_BOUNDS)}")
+        if key not in known:
+            raise ValueError(f"unknown bound {key!r}; expected one of {sorted(known)}")
         merged[key] = val if key == "F0_minus_F1_max" else (float(val[0]), float(val[1]))
     kept = {n: merged[n] for n in names}
     kept["F0_minus_F1_max"] = merged["F0_minus_F1_max"]
@@ -409,9 +406,9 @@ def parameter_space(model: str, kind: str = "gaussian_cbrt", bounds: dict | None
         a, b = kept[n]
         if not a < b:
             raise ValueError(f"empty interval for {n}: ({a}, {b})")
-        if n in LOG_SCALE and a < 0:
+        if n in log_scale and a < 0:
             raise ValueError(f"{n} is a log-scale parameter; its lower bound must be >= 0")
-        if n in LOG_SCALE and a == 0 and math.isfinite(b):
+        if n in log_scale and a == 0 and math.isfinite(b):
             raise ValueError(f"{n}: a finite upper bound needs a positive lower bound")
     c = kept["F0_minus_F1_max"]
     if c is not None:
@@ -421,4 +418,5 @@ def parameter_space(model: str, kind: str = "gaussian_cbrt", bounds: dict | None
             raise ValueError(
                 "with F0 - F1 <= c the F1 box must be implied: need F1_lo <= F0_lo - c and "
                 f"F1_hi = inf, got F1 in ({f1_lo}, {f1_hi}), F0_lo = {f0_lo}, c = {c}")
-    return ParameterSpace(model=model, kind=kind, names=names, bounds=kept, margin=margin)
+    return ParameterSpace(model=spec.name, kind=kind, names=names, bounds=kept,
+                          log_scale=log_scale, margin=margin)

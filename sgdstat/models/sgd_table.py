@@ -41,8 +41,9 @@ Outside the tabulated ``u`` range:
   ``O((a_min / M1)**4)``, far below the table error for the default ``u_min``.
 * ``theta >= pi/2``: ``G1 = 0`` (a design row of zeros).
 
-Parameters outside the table are clipped: ``alpha`` to ``[alpha_min, alpha_max]``
-(default ``[1e-6, 2]``), ``p`` to ``[0, p_max]`` (default ``p_max = 4``); the
+Parameters outside the table are clipped: ``alpha`` to ``[alpha_min, alpha_max]``, ``p``
+to ``[0, p_max]``; the default table spans the SGD model's bounds
+(:mod:`sgdstat.models.specs.sgd`: ``alpha`` in ``[1e-6, 2]``, ``p`` in ``[0, 4]``); the
 derivatives with respect to a clipped parameter are 0, and at a bound itself they are
 the one-sided derivatives from inside. Finite or infinite inputs never give NaN; with
 NumPy a NaN input gives NaN (CasADi: NaN parameters give unspecified finite values).
@@ -92,6 +93,7 @@ from scipy import sparse
 from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
 from sgdstat.backend import CASADI, NUMPY
+from sgdstat.models.specs.sgd import SPEC as _SGD
 
 __all__ = [
     "TABLE_FORMAT_VERSION",
@@ -118,6 +120,8 @@ _CHUNK = 1 << 14
 _DESIGN_CACHE = 4
 #: Floor of alpha before the logarithm (keeps alpha <= 0 finite; then clipped).
 _TINY = 1e-300
+#: The SGD model's box (its spec), which the default table spans.
+_ALPHA, _P = _SGD.bounds["alpha"], _SGD.bounds["p"]
 
 
 @dataclass(frozen=True)
@@ -163,9 +167,9 @@ class TableSpec:
 
     u: Axis = field(default_factory=lambda: Axis((-21.0, 2.5), (164,)))
     log_alpha: Axis = field(
-        default_factory=lambda: Axis((math.log(1e-6), -4.0, math.log(2.0)), (80, 45))
+        default_factory=lambda: Axis((math.log(_ALPHA[0]), -4.0, math.log(_ALPHA[1])), (80, 45))
     )
-    p: Axis = field(default_factory=lambda: Axis((0.0, 0.7, 2.2, 4.0), (14, 50, 30)))
+    p: Axis = field(default_factory=lambda: Axis((_P[0], 0.7, 2.2, _P[1]), (14, 50, 30)))
 
     def key(self) -> dict:
         """JSON-serialisable description of the spec."""

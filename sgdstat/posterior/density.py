@@ -44,8 +44,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sgdstat.fit.transforms import LOG_SCALE
-
 __all__ = ["ENGINES", "batched_loglike", "pinned_parameters", "Coordinates", "LogPosterior"]
 
 ENGINES = ("auto", "compiled", "numpy")
@@ -130,7 +128,7 @@ class Coordinates:
             basis[space.names.index("F1"), self.names.index("F0")] = 1.0
         self.basis = basis
         self.x_hat = self.y_hat[self.free]
-        self._log = np.array([n in LOG_SCALE for n in self.names], dtype=bool)
+        self._log = np.array([n in space.log_scale for n in self.names], dtype=bool)
 
     def to_box(self, x) -> np.ndarray:
         """``array[..., ndim] -> array[..., d]`` box coordinates of all parameters."""

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from sgdstat.backend import CASADI
-from sgdstat.fit.transforms import DEFAULT_BOUNDS, MODEL_PARAMS, NOISE_PARAMS, parameter_space
+from sgdstat.fit.transforms import NOISE_PARAMS, parameter_space
+from sgdstat.models.registry import names
 
-SPACES = [(m, k) for m in MODEL_PARAMS for k in NOISE_PARAMS]
+SPACES = [(m, k) for m in names() for k in NOISE_PARAMS]
 
 
 def _random_natural(space, rng, n):
@@ -50,7 +51,7 @@ def test_every_z_is_feasible(model, kind):
     for n in space.names:
         lo, hi = space.bounds[n]
         assert np.all(nat[n] >= lo) and np.all(nat[n] <= hi)
-    assert np.all(nat["F0"] - nat["F1"] <= DEFAULT_BOUNDS["F0_minus_F1_max"] + 1e-12)
+    assert np.all(nat["F0"] - nat["F1"] <= space.fresnel_max + 1e-12)
 
 
 def test_on_bound_is_moved_into_interior():

@@ -4,7 +4,7 @@ the vectorised log density."""
 import numpy as np
 import pytest
 
-from sgdstat.fit.transforms import LOG_SCALE, parameter_space
+from sgdstat.fit.transforms import parameter_space
 from sgdstat.posterior.density import Coordinates, LogPosterior, pinned_parameters
 from sgdstat.posterior.priors import Prior
 from sgdstat.posterior.scale import LinearAdjustment
@@ -27,7 +27,7 @@ def test_coordinates_without_pins_are_the_box_coordinates():
     back = coords.to_natural(x)
     for k in space.names:
         np.testing.assert_allclose(back[k], nat[k], rtol=1e-13)
-    log = [j for j, n in enumerate(space.names) if n in LOG_SCALE]
+    log = [j for j, n in enumerate(space.names) if n in space.log_scale]
     np.testing.assert_allclose(coords.log_jacobian(x), x[:, log].sum(axis=1))
 
 
