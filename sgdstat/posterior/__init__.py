@@ -7,7 +7,7 @@ coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diag
 :mod:`~sgdstat.posterior.mode` (the sampler's start: mode of the sampled density),
 :mod:`~sgdstat.posterior.control_variate` (subsample likelihood corrected to all samples),
 :mod:`~sgdstat.posterior.summary` (tables, InferenceData), :mod:`~sgdstat.posterior.scale`
-(power-posterior likelihood scale from residual autocorrelation) and
+(the honest scale: the sandwich adjustment or the temper of the likelihood) and
 :mod:`~sgdstat.posterior.sbc` (simulation-based calibration). See ``docs/posterior.md``.
 """
 
@@ -15,7 +15,7 @@ from sgdstat.posterior.density import LogPosterior
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
 from sgdstat.posterior.ensemble import EnsembleResult, SamplerConfig, laplace_walkers, run_ensemble
 from sgdstat.posterior.mode import PosteriorMode, posterior_mode
-from sgdstat.posterior.priors import DEFAULT_PRIORS, Prior
+from sgdstat.posterior.priors import Prior, default_priors
 from sgdstat.posterior.sampler import PosteriorResult, sample_posterior, settings_from_config
 from sgdstat.posterior.scale import HonestScale, honest_scale
 from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table, to_inference_data
@@ -24,7 +24,7 @@ __all__ = [
     "ConvergenceCriteria",
     "Diagnostics",
     "diagnose",
-    "DEFAULT_PRIORS",
+    "default_priors",
     "Prior",
     "EnsembleResult",
     "LogPosterior",

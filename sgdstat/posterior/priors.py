@@ -14,7 +14,9 @@ The region is a parallelogram of area ``f0_max * (1 - f_normal_min)``; ``F0`` an
 
 Densities are with respect to Lebesgue measure in the *natural* parameters; the sampler
 adds the log-Jacobian of the unconstrained transform. Every density is ``-inf`` outside
-its support. The defaults (:data:`DEFAULT_PRIORS`) are documented in ``docs/posterior.md``.
+its support. The defaults (:func:`default_priors`: the model parameters' from their specs,
+:func:`sgdstat.models.registry.model_priors`, and :data:`NOISE_PRIORS`) are documented in
+``docs/posterior.md``.
 
 Configuration is a mapping ``{name: {"dist": ..., **params}}`` plus an optional
 ``"fresnel": {"f0_max": ..., "f_normal_min": ...}`` entry, e.g. the ``posterior.priors``
@@ -29,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "DEFAULT_PRIORS",
+    "NOISE_PRIORS",
+    "default_priors",
     "Uniform",
     "LogUniform",
     "HalfNormal",
@@ -38,17 +41,19 @@ __all__ = [
     "make_marginal",
 ]
 
-DEFAULT_PRIORS: dict[str, dict] = {
-    "rho_d": {"dist": "halfnormal", "scale": 1.0},
-    "rho_s": {"dist": "halfnormal", "scale": 2.0},
-    "alpha": {"dist": "loguniform", "low": 1e-6, "high": 2.0},
-    "m": {"dist": "loguniform", "low": 1e-4, "high": 2.0},
-    "p": {"dist": "uniform", "low": 0.0, "high": 4.0},
+NOISE_PRIORS: dict[str, dict] = {
     "sigma": {"dist": "loguniform", "low": 1e-4, "high": 10.0},
     "nu": {"dist": "loguniform", "low": 1.0, "high": 100.0},
-    "fresnel": {"f0_max": 10.0, "f_normal_min": -0.1},
 }
-"""Default prior configuration (see ``docs/posterior.md`` for the reasoning)."""
+"""Default priors of the likelihoods' noise parameters (see ``docs/posterior.md``)."""
+
+
+def default_priors() -> dict[str, dict]:
+    """The default prior configuration: every registered model parameter's and the noise
+    parameters' (see ``docs/posterior.md`` for the reasoning)."""
+    from sgdstat.models.registry import model_priors
+
+    return {**model_priors(), **NOISE_PRIORS}
 
 
 def _as_array(x):
@@ -214,7 +219,7 @@ class Prior:
     names : sequence of str
         Parameter names in sampler order (model parameters then noise parameters).
     config : mapping, optional
-        Overrides of :data:`DEFAULT_PRIORS`, same layout; entries for names not in
+        Overrides of :func:`default_priors`, same layout; entries for names not in
         ``names`` are ignored. A partial entry replaces the whole entry of that name.
 
     Raises
@@ -224,7 +229,7 @@ class Prior:
     """
 
     def __init__(self, names, config: Mapping | None = None):
-        merged = {**DEFAULT_PRIORS, **(dict(config) if config else {})}
+        merged = {**default_priors(), **(dict(config) if config else {})}
         self.names = tuple(names)
         has_f = ("F0" in self.names, "F1" in self.names)
         if any(has_f) and not all(has_f):

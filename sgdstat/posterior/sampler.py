@@ -347,7 +347,7 @@ def settings_from_config(posterior: Mapping) -> dict:
         ``engine``, ``exact_draws``, for the keys given.
     """
     from sgdstat.posterior.diagnostics import ConvergenceCriteria
-    from sgdstat.posterior.priors import DEFAULT_PRIORS
+    from sgdstat.posterior.priors import default_priors
 
     priors = dict(posterior.get("priors", {}))
     prior_config = {}
@@ -356,7 +356,7 @@ def settings_from_config(posterior: Mapping) -> dict:
         prior_config["rho_d"] = {"dist": "halfnormal", "scale": rho}
         prior_config["rho_s"] = {"dist": "halfnormal", "scale": rho}
     if "F0_max" in priors:
-        prior_config["fresnel"] = {**DEFAULT_PRIORS["fresnel"],
+        prior_config["fresnel"] = {**default_priors()["fresnel"],
                                    "f0_max": float(priors.pop("F0_max"))}
     prior_config.update(priors)
     criteria = {key: float(posterior[name]) for key, name in

@@ -52,26 +52,25 @@ def natural_draws(coords, kept) -> dict[str, np.ndarray]:
 
 
 def add_derived(draws: Mapping[str, np.ndarray], model: str) -> dict[str, np.ndarray]:
-    """Add derived quantities to a draw dictionary.
-
-    For ``model == "sgd"`` adds ``K = sgd_K(alpha, p)``, the SGD normalisation
-    (:func:`sgdstat.models.sgd.sgd_K`). Other models get no derived quantity.
+    """Add the model's derived quantities (``ModelSpec.derived``; SGD: ``K = sgd_K(alpha,
+    p)``, the SGD normalisation) to a draw dictionary.
 
     Parameters
     ----------
     draws : mapping of str to array[...]
     model : str
+        A registered model (:mod:`sgdstat.models.registry`).
 
     Returns
     -------
     dict of str to array[...]
         A new dictionary with the input entries first.
     """
-    out = dict(draws)
-    if model.lower() == "sgd":
-        from sgdstat.models.sgd import sgd_K
+    from sgdstat.models.registry import get_model
 
-        out["K"] = np.asarray(sgd_K(out["alpha"], out["p"]), dtype=float)
+    out = dict(draws)
+    for name, quantity in get_model(model).derived.items():
+        out[name] = np.asarray(quantity(out), dtype=float)
     return out
 
 

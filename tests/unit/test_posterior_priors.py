@@ -7,12 +7,12 @@ import pytest
 from scipy import integrate, stats
 
 from sgdstat.posterior.priors import (
-    DEFAULT_PRIORS,
     FresnelPolygon,
     HalfNormal,
     LogUniform,
     Prior,
     Uniform,
+    default_priors,
     make_marginal,
 )
 
@@ -81,9 +81,9 @@ def test_prior_sums_marginals_and_follows_names():
     lp = prior.log_prob(draws)
     assert lp.shape == (10,)
     expected = sum(
-        make_marginal(DEFAULT_PRIORS[n]).log_prob(draws[n]) for n in SGD_NAMES if n[0] != "F"
+        make_marginal(default_priors()[n]).log_prob(draws[n]) for n in SGD_NAMES if n[0] != "F"
     )
-    expected = expected + FresnelPolygon(**DEFAULT_PRIORS["fresnel"]).log_prob(
+    expected = expected + FresnelPolygon(**default_priors()["fresnel"]).log_prob(
         draws["F0"], draws["F1"]
     )
     np.testing.assert_allclose(lp, expected, rtol=1e-14)
@@ -127,3 +127,17 @@ def test_clip_moves_values_onto_the_support_only_when_outside():
     assert np.isfinite(prior.log_prob(fixed)[0])
     assert fixed["sigma"][0] == 0.05 and fixed["rho_s"][0] == 0.0 and fixed["F0"][0] == 10.0
     assert fixed["F0"][0] - fixed["F1"][0] == 1.0  # F(0) clipped to its upper end
+
+
+def test_default_priors_are_the_documented_ones():
+    """The defaults of docs/posterior.md ("Priors"), from the model specs and NOISE_PRIORS."""
+    assert default_priors() == {
+        "rho_d": {"dist": "halfnormal", "scale": 1.0},
+        "rho_s": {"dist": "halfnormal", "scale": 2.0},
+        "fresnel": {"f0_max": 10.0, "f_normal_min": -0.1},
+        "alpha": {"dist": "loguniform", "low": 1e-6, "high": 2.0},
+        "p": {"dist": "uniform", "low": 0.0, "high": 4.0},
+        "m": {"dist": "loguniform", "low": 1e-4, "high": 2.0},
+        "sigma": {"dist": "loguniform", "low": 1e-4, "high": 10.0},
+        "nu": {"dist": "loguniform", "low": 1.0, "high": 100.0},
+    }
