@@ -13,6 +13,8 @@ from importlib import resources
 
 import pandas as pd
 
+from sgdstat.models.registry import get_model
+
 __all__ = [
     "CHANNELS",
     "SGD_PARAMS",
@@ -23,7 +25,8 @@ __all__ = [
 ]
 
 CHANNELS = ("red", "green", "blue")
-SGD_PARAMS = ("rho_d", "rho_s", "alpha", "p", "F0", "F1")
+SGD_PARAMS = get_model("sgd").param_names
+"""The published table's parameter columns: the SGD model's parameters."""
 
 
 @lru_cache(maxsize=None)

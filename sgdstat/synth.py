@@ -35,19 +35,17 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from sgdstat.dataset import HORIZON_EPS, Material
 from sgdstat.geometry import cos_theta_io
 from sgdstat.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
 from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.registry import get_model
 from sgdstat.reference import CHANNELS, published_params
 
 __all__ = [
-    "MODELS",
     "NOISE_KINDS",
     "NoiseModel",
-    "sgd_half_max_slope2",
     "params_from_sgd",
     "material_params",
     "gaussian_random_field",
@@ -56,7 +54,6 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-MODELS = ("sgd", "beckmann", "ggx")
 NOISE_KINDS = ("gaussian-cbrt", "lognormal", "student-t", "none")
 
 
@@ -135,53 +132,22 @@ class NoiseModel:
         return f * np.exp(eps)
 
 
-def sgd_half_max_slope2(alpha: float, p: float) -> float:
-    """Squared slope ``x = tan^2 theta_m`` where the SGD ``P22`` falls to half its peak.
-
-    ``P22(x) / P22(0) = exp(-x / alpha) (1 + x / alpha^2)^-p`` (Bagher et al. 2012,
-    supplemental), so ``x`` solves ``x / alpha + p log(1 + x / alpha^2) = ln 2``; it lies
-    in ``(0, alpha ln 2]`` (equality for ``p = 0``).
-
-    Parameters
-    ----------
-    alpha : float
-        SGD ``alpha > 0``.
-    p : float
-        SGD ``p >= 0``.
-
-    Returns
-    -------
-    float
-        The half-maximum squared slope.
-    """
-    ln2 = np.log(2.0)
-    top = alpha * ln2
-    if p == 0:
-        return top
-
-    def excess(x):
-        return x / alpha + p * np.log1p(x / alpha**2) - ln2
-
-    return brentq(excess, 0.0, top, xtol=1e-15 * top, rtol=4 * np.finfo(float).eps)
-
-
 def params_from_sgd(model: str, sgd_params: Mapping[str, float]) -> dict[str, float]:
     """Parameters of ``model`` that mimic an SGD parameter set.
 
-    ``rho_d, rho_s, F0, F1`` are copied. The lobe width is matched at half maximum of the
-    squared-slope density: with ``x_half`` from :func:`sgd_half_max_slope2`,
-
-    * Beckmann, ``P22 ~ exp(-x / m^2)``: ``m = sqrt(x_half / ln 2)``, exactly the SGD
-      lobe when ``p = 0`` (SGD with ``p = 0`` is Beckmann with ``m^2 = alpha``);
-    * GGX, ``P22 ~ (1 + x / alpha^2)^-2``: ``alpha = sqrt(x_half / (sqrt 2 - 1))``.
-
-    Matching the half width rather than the slope variance keeps the specular highlight
-    the same size and works for GGX (whose slope variance is infinite) and for the
-    heavy-tailed SGD fits with large ``p``.
+    ``rho_d, rho_s, F0, F1`` are copied; the lobe comes from the model's ``from_sgd``
+    (:class:`~sgdstat.models.spec.ModelSpec`). Beckmann and GGX match the lobe width at
+    half maximum of the squared-slope density
+    (:func:`sgdstat.models.specs.sgd.half_max_slope2`): Beckmann ``m = sqrt(x_half /
+    ln 2)``, exactly the SGD lobe when ``p = 0``; GGX ``alpha = sqrt(x_half / (sqrt 2 -
+    1))``. Matching the half width rather than the slope variance keeps the specular
+    highlight the same size and works for GGX (whose slope variance is infinite) and for
+    the heavy-tailed SGD fits with large ``p``.
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     sgd_params : mapping
         ``rho_d, rho_s, alpha, p, F0, F1``.
 
@@ -190,15 +156,9 @@ def params_from_sgd(model: str, sgd_params: Mapping[str, float]) -> dict[str, fl
     dict
         The parameter names of ``model`` (a copy of the SGD set for ``"sgd"``).
     """
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    spec = get_model(model)
     base = {k: float(sgd_params[k]) for k in ("rho_d", "rho_s", "F0", "F1")}
-    if model == "sgd":
-        return {**base, "alpha": float(sgd_params["alpha"]), "p": float(sgd_params["p"])}
-    x_half = sgd_half_max_slope2(float(sgd_params["alpha"]), float(sgd_params["p"]))
-    if model == "beckmann":
-        return {**base, "m": float(np.sqrt(x_half / np.log(2.0)))}
-    return {**base, "alpha": float(np.sqrt(x_half / (np.sqrt(2.0) - 1.0)))}
+    return {**base, **spec.from_sgd(sgd_params["alpha"], sgd_params["p"])}
 
 
 def material_params(model: str, material: str) -> list[dict[str, float]]:
@@ -310,8 +270,7 @@ def synthesize(
     KeyError
         Unknown material name.
     """
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    get_model(model)  # an unknown model fails here, before any work
     per_channel = (
         material_params(model, params) if isinstance(params, str) else _per_channel(params)
     )

@@ -81,7 +81,7 @@ def _prior_config(path) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Write the chosen formats; returns 0."""
     from sgdstat.export.files import export_bbm, export_idata, export_mitsuba, read_json
-    from sgdstat.export.mitsuba import MODELS
+    from sgdstat.export.mitsuba import mitsuba_models
 
     formats = _formats(args.format)
     if args.draws < 1:
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             written.append(out / f"{read_json(fits['sgd'])['material']}.fit")
             export_bbm(fits["sgd"], args.g1, written[-1])
         if "mitsuba" in formats:
-            models = [m for m in MODELS if m in fits]
+            models = [m for m in mitsuba_models() if m in fits]
             if not models:
                 raise UserError("--format mitsuba needs a Beckmann or GGX --fit")
             for model in models:

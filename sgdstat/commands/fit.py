@@ -31,9 +31,10 @@ _ALIASES = {"r": 0, "red": 0, "0": 0, "g": 1, "green": 1, "1": 1, "b": 2, "blue"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat fit``."""
     from sgdstat.fit.likelihood import KINDS
+    from sgdstat.models.registry import names
 
     parser.add_argument("file", metavar="FILE.binary", help="MERL file to fit")
-    parser.add_argument("--model", required=True, choices=("sgd", "beckmann", "ggx"))
+    parser.add_argument("--model", required=True, choices=names())
     parser.add_argument("--out", required=True, metavar="FIT.json", help="output JSON file")
     parser.add_argument("--channels", default="r,g,b",
                         help="comma-separated channels: r,g,b / red,green,blue / 0,1,2")

@@ -23,11 +23,12 @@ _log = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat synth``."""
+    from sgdstat.models.registry import names
     from sgdstat.synth import NOISE_KINDS
 
     parser.add_argument("--material", required=True, help="material of the published table")
     parser.add_argument("--out", required=True, metavar="FILE.binary", help="output file")
-    parser.add_argument("--model", default="sgd", choices=("sgd", "beckmann", "ggx"))
+    parser.add_argument("--model", default="sgd", choices=names())
     parser.add_argument(
         "--noise",
         default="gaussian-cbrt",

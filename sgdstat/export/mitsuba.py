@@ -38,10 +38,15 @@ import numpy as np
 
 from sgdstat.reference import CHANNELS
 
-__all__ = ["MODELS", "average_fresnel", "mitsuba_params", "mitsuba_xml"]
+__all__ = ["mitsuba_models", "average_fresnel", "mitsuba_params", "mitsuba_xml"]
 
-MODELS = {"beckmann": "m", "ggx": "alpha"}
-"""Models with a Mitsuba 3 microfacet distribution, and their roughness parameter."""
+
+def mitsuba_models() -> dict[str, str]:
+    """The registered models with a Mitsuba 3 microfacet distribution (``ModelSpec.mitsuba``),
+    each with its roughness parameter (Mitsuba's ``alpha``), in registry order."""
+    from sgdstat.models.registry import MODELS
+
+    return {s.name: s.distribution.roughness_name for s in MODELS.values() if s.mitsuba}
 
 _MU, _W = np.polynomial.legendre.leggauss(4)
 _MU, _W = 0.5 * (_MU + 1.0), 0.5 * _W  # Gauss-Legendre on [0, 1], exact for F(mu) mu (degree 6)
@@ -71,7 +76,8 @@ def mitsuba_params(model: str, channels: Mapping[str, Mapping]) -> dict:
 
     Parameters
     ----------
-    model : {"beckmann", "ggx"}
+    model : str
+        A model of :func:`mitsuba_models` (``beckmann``, ``ggx``).
     channels : mapping of channel name to mapping
         The fitted parameters of ``red, green, blue``: ``rho_d, rho_s, F0, F1`` and the
         model's roughness (``m`` or ``alpha``).
@@ -89,19 +95,20 @@ def mitsuba_params(model: str, channels: Mapping[str, Mapping]) -> dict:
     """
     from sgdstat.render.color import luminance
 
-    if model not in MODELS:
-        raise ValueError(f"Mitsuba 3 has no {model!r} distribution; use one of {list(MODELS)}")
+    models = mitsuba_models()
+    if model not in models:
+        raise ValueError(f"Mitsuba 3 has no {model!r} distribution; use one of {list(models)}")
     missing = [c for c in CHANNELS if c not in channels]
     if missing:
         raise ValueError(f"channels {missing} are missing")
     p = {k: np.array([float(channels[c][k]) for c in CHANNELS])
-         for k in ("rho_d", "rho_s", "F0", "F1", MODELS[model])}
+         for k in ("rho_d", "rho_s", "F0", "F1", models[model])}
     spec = np.maximum(4.0 * p["rho_s"] * average_fresnel(p["F0"], p["F1"]) / np.pi, 0.0)
     total = spec.max() + p["rho_d"].max()
     w = spec.max() / total if total > 0 else 0.5
     return {
         "distribution": model,
-        "alpha": float(luminance(p[MODELS[model]])),
+        "alpha": float(luminance(p[models[model]])),
         "weight": float(w),
         "reflectance": [float(v) for v in (p["rho_d"] / (1 - w) if w < 1 else np.zeros(3))],
         "specular_reflectance": [float(v) for v in (spec / w if w > 0 else np.zeros(3))],
@@ -121,7 +128,8 @@ def mitsuba_xml(material: str, model: str, channels: Mapping[str, Mapping]) -> s
     Parameters
     ----------
     material : str
-    model : {"beckmann", "ggx"}
+    model : str
+        As for :func:`mitsuba_params`.
     channels : mapping
         As for :func:`mitsuba_params`.
 

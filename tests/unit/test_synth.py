@@ -12,13 +12,13 @@ from sgdstat.models.beckmann import beckmann_D
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.ggx import ggx_D
 from sgdstat.models.sgd import sgd_D, sgd_P22
+from sgdstat.models.specs.sgd import half_max_slope2
 from sgdstat.reference import published_params, published_sgd
 from sgdstat.synth import (
     NoiseModel,
     gaussian_random_field,
     material_params,
     params_from_sgd,
-    sgd_half_max_slope2,
     synthesize,
 )
 
@@ -224,7 +224,7 @@ def test_half_max_slope_from_p22():
     table = published_sgd()
     rows = table[table["p"] < 0.95].iloc[::17]
     for alpha, p in zip(rows["alpha"], rows["p"], strict=True):
-        x = sgd_half_max_slope2(alpha, p)
+        x = half_max_slope2(alpha, p)
         assert 0 < x <= alpha * np.log(2)
         ratio = sgd_P22(x, alpha, p) / sgd_P22(0.0, alpha, p)
         assert ratio == pytest.approx(0.5, rel=1e-9)
@@ -234,7 +234,7 @@ def test_half_max_slope_from_p22():
 def test_derived_lobes_have_the_sgd_half_width(material):
     for c in range(3):
         sgd = published_params(material, c)
-        x = sgd_half_max_slope2(sgd["alpha"], sgd["p"])
+        x = half_max_slope2(sgd["alpha"], sgd["p"])
         theta = np.arctan(np.sqrt(x))
         m = params_from_sgd("beckmann", sgd)["m"]
         a = params_from_sgd("ggx", sgd)["alpha"]
