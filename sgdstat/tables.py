@@ -153,7 +153,8 @@ def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     inputs : TableInputs
         Needs the fits of ``model``, the metrics and, when ``model`` is the posterior
         model, the posterior summaries and diagnostics.
@@ -164,9 +165,9 @@ def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
     Returns
     -------
     pandas.DataFrame
-        ``material, channel``, the model parameters (ML), ``K`` (SGD: ``sgd_K(alpha,
-        p)`` at the ML point), ``error`` (cube-root RMS of the ML fit on the fitted
-        samples), then
+        ``material, channel``, the model parameters (ML), its derived quantities at the
+        ML point (``ModelSpec.derived``; SGD: ``K = sgd_K(alpha, p)``), ``error``
+        (cube-root RMS of the ML fit on the fitted samples), then
 
         * posterior model: ``<q>_median, <q>_lo95, <q>_hi95`` for every parameter (and
           ``K``) from ``summary.csv``, ``converged`` and ``posterior_reason`` from
@@ -176,9 +177,10 @@ def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
 
         and ``fit_status``, ``fit_success``, ``hessian_pd``.
     """
-    from sgdstat.models.distributions import get_distribution
+    from sgdstat.models.registry import get_model
 
-    names = list(get_distribution(model).param_names)
+    spec = get_model(model)
+    names = list(spec.param_names)
     posterior = model == posterior_model
     rows = []
     for material in materials:
@@ -189,12 +191,9 @@ def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
             params = entry["params"]
             row = {"material": material, "channel": channel}
             row.update({n: as_float(params[n]) for n in names})
-            quantities = list(names)
-            if model == "sgd":
-                from sgdstat.models.sgd import sgd_K
-
-                row["K"] = float(sgd_K(row["alpha"], row["p"]))
-                quantities.append("K")
+            for q, quantity in spec.derived.items():
+                row[q] = float(quantity(row))
+            quantities = [*names, *spec.derived]
             row["error"] = metrics["channels"][channel]["models"][model]["cbrt_rms"]
             if posterior:
                 summary = _need(inputs.summaries, (material, channel), "the posterior summary")
@@ -325,8 +324,9 @@ def vs_published_table(inputs: TableInputs, materials: Iterable[str]) -> pd.Data
         ``paper_error`` (the paper's ``error``, on the paper's data). Empty when no
         material is published.
     """
-    from sgdstat.models.sgd import sgd_K
+    from sgdstat.models.registry import get_model
 
+    sgd = get_model("sgd")
     rows = []
     for material in materials:
         metrics = _need(inputs.metrics, material, "the metrics file")
@@ -339,14 +339,14 @@ def vs_published_table(inputs: TableInputs, materials: Iterable[str]) -> pd.Data
             ours = ch["models"]["sgd"]
             summary = _need(inputs.summaries, (material, channel), "the posterior summary")
             ml = {n: as_float(fit["channels"][channel]["params"][n]) for n in SGD_PARAMS}
-            ml["K"] = float(sgd_K(ml["alpha"], ml["p"]))
+            ml.update({q: float(quantity(ml)) for q, quantity in sgd.derived.items()})
             published = {**pub["params"], "K": pub["K"]}
             shared = {}
             for metric in (*METRIC_NAMES, "loglike"):
                 shared[f"ours_{metric}"] = as_float(ours[metric])
                 shared[f"published_{metric}"] = as_float(pub[metric])
             shared["paper_error"] = as_float(pub["paper_error"])
-            for name in (*SGD_PARAMS, "K"):
+            for name in (*SGD_PARAMS, *sgd.derived):
                 lo = float(summary.loc[name, "eti95_low"])
                 hi = float(summary.loc[name, "eti95_high"])
                 value = float(published[name])
@@ -387,9 +387,11 @@ def build_tables(inputs: TableInputs, materials: Iterable[str], models: Iterable
         ``"vs_published"``.
     """
     materials, models = list(materials), list(models)
-    if posterior_model != "sgd":
-        raise ValueError(f"the G1 table needs the SGD posterior; posterior model is "
-                         f"{posterior_model!r}")
+    from sgdstat.models.registry import get_model
+
+    if not get_model(posterior_model).g1_approximation:
+        raise ValueError(f"the G1 table needs the posterior of a model with the G1 "
+                         f"approximation (SGD); posterior model is {posterior_model!r}")
     out = {f"{m}_params": params_table(m, inputs, materials, posterior_model=posterior_model)
            for m in models}
     out["g1_params"] = g1_table(inputs, materials)

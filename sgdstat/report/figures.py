@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = [
+    "line_styles",
     "lobes",
     "fresnel_bands",
     "g1_bands",
@@ -23,11 +24,16 @@ __all__ = [
 ]
 
 CHANNEL_COLOURS = {"red": "#c0392b", "green": "#27ae60", "blue": "#2e59c9"}
-MODEL_STYLES = {
-    "beckmann": dict(color="#e67e22", ls="--", lw=1.2),
-    "ggx": dict(color="#8e44ad", ls="-.", lw=1.2),
-    "published": dict(color="k", ls=":", lw=1.2),
-}
+PUBLISHED_STYLE = dict(color="k", ls=":", lw=1.2)
+"""Line style of the published curves."""
+
+
+def line_styles() -> dict:
+    """Line style of every registered model (its spec's ``style``), then ``published``."""
+    from sgdstat.models.registry import MODELS
+
+    return {**{name: dict(spec.style) for name, spec in MODELS.items()},
+            "published": PUBLISHED_STYLE}
 
 
 def lobes(panels, *, cut_deg=None):
@@ -39,7 +45,8 @@ def lobes(panels, *, cut_deg=None):
         Each inner dict holds ``theta_o_deg`` (n,), the signed viewing angles in degrees
         (ascending), and may hold ``data`` (n,), ``band`` (3, n) = (lo, median, hi) of
         the SGD posterior predictive, ``credible`` (2, n) = (lo, hi) of the SGD BRDF, and
-        any of ``beckmann``, ``ggx``, ``published`` (n,). Values in 1/sr.
+        the curves of other models (by model name) and ``published`` (n,), drawn in
+        :func:`line_styles`. Values in 1/sr.
     cut_deg : float, optional
         Grazing cut of the fits: viewing angles beyond it are shaded (not fitted).
 
@@ -68,7 +75,7 @@ def lobes(panels, *, cut_deg=None):
                 lo, hi = np.cbrt(cur["credible"])
                 ax.fill_between(theta_o_deg, lo, hi, color=col, alpha=0.6, lw=0,
                                 label="SGD BRDF 95%")
-            for name, style in MODEL_STYLES.items():
+            for name, style in line_styles().items():
                 if name in cur:
                     ax.plot(theta_o_deg, np.cbrt(cur[name]), label=name, **style)
             if "data" in cur:
@@ -143,7 +150,7 @@ def g1_bands(curves):
         ax.plot(x[keep], np.asarray(cur["exact"])[keep], "k-", lw=0.8, label="exact (ML)")
         if "published" in cur:
             ax.plot(x[keep], np.asarray(cur["published"])[keep], label="published approx.",
-                    **MODEL_STYLES["published"])
+                    **PUBLISHED_STYLE)
         ax.set_xscale("log")
         ax.set_title(ch, fontsize=9)
         ax.set_xlabel("90° − θ (deg)")
@@ -287,10 +294,6 @@ def corner_plot(samples, labels, truths=None, *, size_in: float = 7.0):
     return fig
 
 
-SGD_STYLE = dict(color="#222", ls="-", lw=1.4)
-"""Line style of SGD in :func:`model_errors` (the other models: :data:`MODEL_STYLES`)."""
-
-
 def model_errors(materials, errors, converged):
     """Error of every model per material, in the given order, with the SGD posterior's
     convergence per channel (like the comparison plots of Bagher et al. 2012).
@@ -314,9 +317,10 @@ def model_errors(materials, errors, converged):
     converged = np.asarray(converged, dtype=bool)
     fig, ax = plt.subplots(figsize=(min(max(4.0 + 0.11 * n, 6.0), 16.0), 3.6),
                            layout="constrained")
+    styles = line_styles()
     for model, err in errors.items():
         err = np.asarray(err, dtype=float)
-        style = SGD_STYLE if model == "sgd" else MODEL_STYLES.get(model, {})
+        style = styles.get(model, {})
         ax.plot(x, err.mean(axis=1), marker=".", ms=4, label=model, **style)
         if model == "sgd":
             xs = np.broadcast_to(x[:, None], err.shape)

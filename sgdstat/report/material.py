@@ -181,6 +181,20 @@ def _thresholds(diagnostics: Mapping) -> tuple[float, float]:
             as_float(diagnostics.get("ess_min", crit.ess_min)))
 
 
+def _with_derived(params: Mapping, wanted) -> dict:
+    """``params`` plus the ``wanted`` derived quantities (``ModelSpec.derived``) that they
+    determine: those of a model whose lobe parameters are all in ``params``."""
+    from sgdstat.models.registry import MODELS
+
+    out = dict(params)
+    values = {k: as_float(v) for k, v in params.items()}
+    for spec in MODELS.values():
+        if all(n in params for n in spec.lobe_names):
+            out.update({q: float(quantity(values)) for q, quantity in spec.derived.items()
+                        if q in wanted and q not in out})
+    return out
+
+
 def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapping, *,
                     published: Mapping | None = None) -> pd.DataFrame:
     """One channel's parameters: ML, posterior summary, published value, diagnostics.
@@ -212,11 +226,7 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
     scale = diagnostics.get("scale", {})
     n_eff = scale.get("n_eff_params", {})
     pinned = set(scale.get("pinned", []))
-    params = dict(fit_entry["params"])
-    if "K" in summary.index and "alpha" in params and "p" in params:
-        from sgdstat.models.sgd import sgd_K
-
-        params["K"] = float(sgd_K(as_float(params["alpha"]), as_float(params["p"])))
+    params = _with_derived(fit_entry["params"], summary.index)
     rows = []
     for name in summary.index:
         s = summary.loc[name]
@@ -374,7 +384,7 @@ def _lobe_panels(inputs: MaterialInputs, *, kind, angles_deg, n_draws, seed, pos
                                            q=(0.025, 0.975)),
             }
             for model, fit in inputs.fits.items():
-                if model != posterior_model and model in figures.MODEL_STYLES:
+                if model != posterior_model:
                     params = get_distribution(model).param_names
                     p = {k: as_float(fit["channels"][channel]["params"][k]) for k in params}
                     cur[model] = brdf(model, p, th, td, pd_)
@@ -487,9 +497,11 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     str
         A complete HTML document.
     """
+    from sgdstat.models.registry import get_model
     from sgdstat.workflow_config import channel_kwargs
 
     material = inputs.material
+    spec, sgd = get_model(posterior_model), get_model("sgd")  # sgd: the published table's
     if posterior_model not in inputs.fits:
         raise ValueError(f"material {material.name!r}: no {posterior_model} fit for the report")
     fit = inputs.fits[posterior_model]
@@ -529,7 +541,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
         if published:
             t = published_sgd()
             row = t[(t["material"] == material.name) & (t["channel"] == channel)].iloc[0]
-            pub = {k: float(row[k]) for k in ("rho_d", "rho_s", "alpha", "p", "F0", "F1", "K")}
+            pub = {k: float(row[k]) for k in (*sgd.param_names, *sgd.derived)}
         rep = inputs.diagnostics[channel]
         status = "converged" if rep["converged"] else f"NOT CONVERGED: {rep['reason']}"
         rhat_max, ess_min = _thresholds(rep["diagnostics"])
@@ -628,7 +640,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
         "means a systematic misfit.")]))
 
     corner_parts = []
-    names = [n for n in inputs.summaries[CHANNELS[0]].index if n != "K"]
+    names = [n for n in inputs.summaries[CHANNELS[0]].index if n not in spec.derived]
     for c, channel in enumerate(CHANNELS):
         draws = select_draws(inputs.posteriors[channel], names, corner_samples, seed + c)
         truths = [as_float(fit["channels"][channel]["params"].get(n)) for n in names]
