@@ -5,6 +5,8 @@ from pathlib import Path
 
 from snakemake.utils import validate
 
+from sgdstat.models.registry import get_model, names as model_names
+
 validate(config, schema="../schemas/config.schema.yaml")
 
 CHANNELS = ["red", "green", "blue"]
@@ -61,7 +63,7 @@ FITTED_MODELS = list(dict.fromkeys([*FIT_MODELS, POSTERIOR_MODEL]))
 wildcard_constraints:
     material="|".join(re.escape(m) for m in sorted(MATERIALS)),
     channel="red|green|blue",
-    model="sgd|beckmann|ggx",
+    model="|".join(model_names()),
 
 
 # Depth first: among the jobs that are ready, Snakemake starts those of the later stages
@@ -108,18 +110,18 @@ def channel_seeds(section):
     ]
 
 
-MITSUBA_MODELS = [m for m in FITTED_MODELS if m in ("beckmann", "ggx")]
+MITSUBA_MODELS = [m for m in FITTED_MODELS if get_model(m).mitsuba]
 
 
 def export_outputs(materials):
-    """The export files of the default run (bbm needs the SGD posterior's G1 refits)."""
+    """The export files of the default run (bbm needs the G1 refits of the posterior)."""
     targets = expand("results/export/{material}/{material}.idata.nc", material=materials)
     targets += expand(
         "results/export/{material}/{material}_{model}.xml",
         material=materials,
         model=MITSUBA_MODELS,
     )
-    if POSTERIOR_MODEL == "sgd":
+    if get_model(POSTERIOR_MODEL).g1_approximation:
         targets += expand("results/export/{material}/{material}.fit", material=materials)
     return targets
 

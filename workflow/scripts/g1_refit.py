@@ -11,6 +11,7 @@ per channel). Outputs: one G1 JSON per channel, of
 import json
 
 from sgdstat.evaluate import g1_posterior_refit, select_draws
+from sgdstat.models.registry import get_model
 from sgdstat.posterior.summary import read_posterior
 from sgdstat.workflow_config import log_to_file
 
@@ -19,7 +20,7 @@ params = snakemake.params  # noqa: F821
 material = snakemake.wildcards.material  # noqa: F821
 with open(snakemake.input.fit) as fh:  # noqa: F821
     fit = json.load(fh)
-if fit["model"] != "sgd":
+if not get_model(fit["model"]).g1_approximation:
     raise ValueError(f"material {material!r}: the G1 refit needs the SGD posterior, not "
                      f"{fit['model']!r}")
 jobs = zip(params.channels, params.seeds, snakemake.input.idata, snakemake.output,  # noqa: F821
