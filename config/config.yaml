@@ -1,5 +1,7 @@
-# sgdstat workflow configuration. Validated against workflow/schemas/config.schema.yaml;
-# every key has a default there, so a user config only needs the keys it changes.
+# sgdstat workflow configuration. Validated against workflow/schemas/config.schema.yaml (a
+# link to sgdstat/config.schema.yaml, the one home of every default: the library and the
+# command line read theirs from it); every key has a default there, so a user config only
+# needs the keys it changes. This file lists them all, with the schema's values.
 
 # Where measurements come from.
 #   synthetic: generate MERL-format files from the published SGD table (embedded default;
@@ -53,7 +55,7 @@ fit:
 posterior:
   model: sgd              # model whose posterior is sampled (sgd, beckmann or ggx)
   subsample: 4000         # samples per likelihood evaluation (stratified over theta_h; a control variate corrects it to all samples; grown 4x and rerun when the exactness check fails)
-  scale: sandwich         # honest scale: sandwich (likelihood curvature-adjusted to the sandwich covariance of a misfit model fitted to the residuals), temper (coarsened posterior, likelihood^(n_eff/n)) or none (iid)
+  scale: sandwich         # honest scale: sandwich (likelihood curvature-adjusted to the sandwich covariance of a misfit model fitted to the residuals), temper (the likelihood to the power temper = n_eff/n) or none (iid)
   exact_draws: 200        # draws at which the exact full-data density is checked against the sampler's after every run
   nwalkers: 32            # emcee walkers
   max_steps: 20000        # stop here even if the chain is shorter than 50 tau
@@ -62,7 +64,7 @@ posterior:
   ess_min: 800            # ... every bulk and tail ESS exceeds this ...
   rhat_max: 1.02          # ... and every split R-hat (each walker a chain) is below this (docs/posterior.md)
   seed: 11
-  engine: auto            # log-likelihood: compiled (C vectorised over walkers, needs gcc/$CC), numpy, or auto (compiled if a compiler works)
+  engine: auto            # as fit.engine: compiled (the walkers' log-likelihood in C, needs gcc/$CC), symbolic (NumPy and CasADi, no compiler, slower) or auto (compiled if a compiler works)
   # Prior overrides, {name: {dist: ..., params}}; unset names keep the defaults of
   # docs/posterior.md: rho_d ~ HalfNormal(1), rho_s ~ HalfNormal(2), alpha ~ LogUniform(1e-6, 2),
   # m ~ LogUniform(1e-4, 2), p ~ Uniform(0, 4), sigma ~ LogUniform(1e-4, 10),
@@ -102,10 +104,11 @@ validate:
 
 # Simulation-based calibration (`snakemake --cores 2 sbc`, see docs/posterior.md).
 sbc:
-  replications: 200       # simulated datasets per variant (iid, correlated with and without correction)
+  replications: 200       # simulated datasets per variant
   model: ggx              # model simulated and fitted (ggx: fast fits; sgd works too, about 20x slower)
   likelihood: gaussian_cbrt
   grid: [12, 12, 24]      # reduced MERL grid of the simulated data (about 2,400 valid samples inside the cut)
   seed: 19
-  # iid noise; correlated noise with the power correction, without it, with the sandwich temper
-  variants: [iid, correlated_corrected, correlated_uncorrected, correlated_sandwich]
+  # iid noise; a structured misfit with the sandwich scale (all samples, and the default
+  # run's subsample with its control variate), with the temper, and with the iid likelihood
+  variants: [iid, misfit, misfit_subsample, misfit_temper, misfit_uncorrected]

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from sgdstat.posterior.moves import DEFAULT_MOVES
+from sgdstat.config import DEFAULTS
 
 _log = logging.getLogger(__name__)
 
@@ -269,7 +269,8 @@ class BRDFSimulation:
 
     Attributes
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     kind : str
         Likelihood kind (``"gaussian_cbrt"`` or ``"gaussian_log"``; Gaussian noise in
         the transformed space is simulated).
@@ -295,20 +296,24 @@ class BRDFSimulation:
     nwalkers : int
     moves : str
         Sampler moves (:data:`sgdstat.posterior.moves.MOVES`).
+
+    The defaults of the fields that the configuration sets are the schema's
+    (:data:`sgdstat.config.DEFAULTS`: ``model``, ``kind`` and ``dims`` from ``sbc``, the
+    cut from ``data``, ``scale``, ``nwalkers`` and ``moves`` from ``posterior``).
     """
 
-    model: str = "sgd"
-    kind: str = "gaussian_cbrt"
-    dims: tuple = (16, 16, 32)
-    grazing_cut_deg: float = 80.0
+    model: str = DEFAULTS["sbc"]["model"]
+    kind: str = DEFAULTS["sbc"]["likelihood"]
+    dims: tuple = DEFAULTS["sbc"]["grid"]
+    grazing_cut_deg: float = DEFAULTS["data"]["grazing_cut_deg"]
     misfit: float = 0.0
     misfit_lengths: tuple = ((0.08, 0.3), (0.08, 0.3), (1.0, 3.0))
-    scale: str = "sandwich"
+    scale: str = DEFAULTS["posterior"]["scale"]
     n_sub: int = 0
     nsteps: int = 2000
     burn: int = 500
-    nwalkers: int = 32
-    moves: str = DEFAULT_MOVES
+    nwalkers: int = DEFAULTS["posterior"]["nwalkers"]
+    moves: str = DEFAULTS["posterior"]["moves"]
 
 
 def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Generator):
@@ -443,7 +448,8 @@ valid for any proper prior as long as the same one simulates and analyses)."""
 VARIANTS = {
     "iid": {"misfit": 0.0, "scale": "sandwich"},
     "misfit": {"misfit": 0.03, "scale": "sandwich"},
-    "misfit_subsample": {"misfit": 0.03, "scale": "sandwich", "n_sub": 4000},
+    "misfit_subsample": {"misfit": 0.03, "scale": "sandwich",
+                         "n_sub": DEFAULTS["posterior"]["subsample"]},
     "misfit_temper": {"misfit": 0.03, "scale": "temper"},
     "misfit_uncorrected": {"misfit": 0.03, "scale": "none"},
 }
@@ -461,8 +467,8 @@ def run_variant(
     replications: int,
     grid,
     seed: int,
-    model: str = "sgd",
-    kind: str = "gaussian_cbrt",
+    model: str = DEFAULTS["sbc"]["model"],
+    kind: str = DEFAULTS["sbc"]["likelihood"],
     nsteps: int = 2000,
     burn: int = 500,
     L: int = 99,

@@ -1,5 +1,4 @@
 # Simulation-based calibration (Talts et al. 2018): `snakemake --cores 2 sbc`.
-SBC_ALL_VARIANTS = ["iid", "correlated_corrected", "correlated_uncorrected", "correlated_sandwich"]
 SBC_VARIANTS = config["sbc"]["variants"]
 
 
@@ -13,7 +12,7 @@ rule sbc_variant:
     benchmark:
         "results/benchmarks/sbc/{variant}.tsv"
     wildcard_constraints:
-        variant="|".join(SBC_ALL_VARIANTS),
+        variant="|".join(SBC_VARIANTS),
     conda:
         "../envs/sgdstat.yaml"
     threads: 1

@@ -14,8 +14,8 @@ result = run_variant(
     replications=int(cfg["replications"]),
     grid=tuple(cfg["grid"]),
     seed=int(cfg["seed"]),
-    model=cfg.get("model", "ggx"),
-    kind=cfg.get("likelihood", "gaussian_cbrt"),
+    model=cfg["model"],
+    kind=cfg["likelihood"],
 )
 outdir = Path(snakemake.output.summary).parent  # noqa: F821
 paths = write_report(result, outdir, nbins=10, title=f"SBC {variant}")
