@@ -13,7 +13,7 @@ multi-start (IPOPT on a 50,000-sample stratified subsample, then the warm-starte
 on all samples) from the same start, plus the whole ``fit_channel`` (multi-start on
 5,000 samples, polish on 50,000 then all samples, Laplace) for the three channels.
 
-``--engine`` picks the IPOPT objective (:data:`sgdstat.fit.mle.ENGINES`; default
+``--engine`` picks the IPOPT objective (:data:`sgdstat.fit.cbuild.ENGINES`; default
 ``auto``: the compiled C kernel when gcc works). The compiled libraries are built once
 per machine and cached on disk, and loaded once per process by an untimed fit on 2,000
 samples (the SciPy side likewise starts with its NumPy sample geometry cached); the
@@ -37,10 +37,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from sgdstat.dataset import subsample
+from sgdstat.fit.cbuild import ENGINES
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import (
     _POLISH_OPTIONS,
-    ENGINES,
     IpoptProblem,
     fit_channel,
     polish,
@@ -55,7 +55,7 @@ MATERIAL = "alum-bronze"
 
 def _material(model):
     truth = [params_from_sgd(model, published_params(MATERIAL, c)) for c in CHANNELS]
-    return synthesize(model, truth, noise=NoiseModel(sigma=0.05), seed=0)
+    return synthesize(model, truth, noise=NoiseModel(kind="lognormal", sigma=0.05), seed=0)
 
 
 def _scipy_fit(lik, start):
@@ -156,7 +156,7 @@ def main(argv=None):
         if not args.no_full_fit:
             for c, color in enumerate(CHANNELS):
                 t = time.process_time()
-                res = fit_channel(material.channel(c), model, engine=args.engine)
+                res = fit_channel(material.channel(c), model, subsample=5000, engine=args.engine)
                 print(f"{model:9s} fit_channel {color:5s} n={res.n_samples}: "
                       f"{time.process_time() - t:.2f} s CPU ({res.wall_time:.2f} s wall), "
                       f"{res.status}, objective {res.objective:.9e}", flush=True)

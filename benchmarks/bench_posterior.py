@@ -44,7 +44,7 @@ def synthetic_channel(material: str, grid, seed: int):
     from sgdstat.synth import NoiseModel, synthesize
 
     truth = published_params(material, "red")
-    noise = NoiseModel(sigma=0.05)
+    noise = NoiseModel(kind="lognormal", sigma=0.05)
     mat = synthesize("sgd", truth, dims=tuple(grid), noise=noise, seed=seed)
     names = ("rho_d", "rho_s", "alpha", "p", "F0", "F1")
     return mat.channel(0), {k: float(truth[k]) for k in names}
@@ -108,7 +108,7 @@ def converged_posterior(data, truth, start: str, seed: int, moves: str) -> dict:
     out = {"moves": moves, "n_samples": len(data)}
     t0 = time.perf_counter()
     if start == "mle":
-        params = fit_channel(data, "sgd", "gaussian_cbrt", seed=seed).params
+        params = fit_channel(data, "sgd", "gaussian_cbrt", subsample=5000, seed=seed).params
     else:
         like = Likelihood(data, "sgd", "gaussian_cbrt")
         params = {**truth, "sigma": like.gaussian_sigma(truth)}

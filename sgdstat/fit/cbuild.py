@@ -16,7 +16,41 @@ import threading
 import warnings
 from pathlib import Path
 
-__all__ = ["FLAGS", "KernelUnavailable", "compile_source", "compiled_or_none", "compiler"]
+__all__ = ["ENGINES", "FLAGS", "KernelUnavailable", "check_engine", "compile_source",
+           "compiled_or_none", "compiler"]
+
+ENGINES = ("auto", "compiled", "symbolic")
+"""How a likelihood is evaluated, in the fit and in the sampler (``fit.engine``,
+``posterior.engine`` of the configuration):
+
+``"compiled"``
+    Generated C, compiled once per machine (needs a C compiler): the fit's objective with
+    its exact derivatives (:mod:`sgdstat.fit.kernel`) and the sampler's log-likelihood
+    batched over walkers (:mod:`sgdstat.fit.batch_kernel`).
+``"symbolic"``
+    No compiler: CasADi expressions differentiated by CasADi (the fit's objective, the
+    sampler's derivatives) and the NumPy log-likelihood for the sampler's walkers; slower.
+``"auto"``
+    ``"compiled"`` when a C compiler works, otherwise ``"symbolic"`` with a warning.
+"""
+
+_RENAMED = {"numpy": "symbolic"}
+
+
+def check_engine(engine: str, user: str) -> str:
+    """``engine`` if it is one of :data:`ENGINES`; ``user`` (``"fit"``, ``"posterior"``)
+    names the caller in the message.
+
+    Raises
+    ------
+    ValueError
+        For an unknown engine, or an old name (``"numpy"``: now ``"symbolic"``).
+    """
+    if engine in _RENAMED:
+        raise ValueError(f"the {user} engine {engine!r} is now called {_RENAMED[engine]!r}")
+    if engine not in ENGINES:
+        raise ValueError(f"unknown {user} engine {engine!r}; expected one of {ENGINES}")
+    return engine
 
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off")
 """Default compiler flags: portable (no ``-march=native``), no FMA contraction."""

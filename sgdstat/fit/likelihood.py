@@ -46,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from sgdstat.backend import NUMPY
+from sgdstat.config import DEFAULTS
 from sgdstat.dataset import DatasetError
 from sgdstat.fit.transforms import NOISE_PARAMS, ParameterSpace, parameter_space
 from sgdstat.geometry import cos_theta_io
@@ -175,7 +176,8 @@ class Likelihood:
         ``theta_d``, ``phi_d`` (radians), ``value`` (1/sr), optional ``cos_i`` (computed
         from the angles when absent) and ``weight``, ``count`` (see
         :func:`sample_weights`); optional ``material`` and ``channel`` labels for messages.
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     kind : {"gaussian_cbrt", "student_t_cbrt", "gaussian_log"}
     space : ParameterSpace, optional
         Default ``parameter_space(model, kind)``.
@@ -187,7 +189,7 @@ class Likelihood:
         or an all-zero channel; the message names the material and channel.
     """
 
-    def __init__(self, channel_data, model, kind="gaussian_cbrt", *,
+    def __init__(self, channel_data, model, kind=DEFAULTS["fit"]["likelihood"], *,
                  space: ParameterSpace | None = None):
         if kind not in KINDS:
             raise ValueError(f"unknown likelihood kind {kind!r}; expected one of {KINDS}")

@@ -8,10 +8,11 @@ Procedure of :func:`fit_channel` (documented in ``docs/likelihood.md``):
    ``(rho_d, rho_s, rho_s F0, rho_s F1)``; a bounded linear least-squares solve (rows
    scaled by ``1 / (3 y^(2/3))``, the derivative of the cube root, so it approximates the
    cube-root residual) gives ``rho_d, rho_s, F0, F1``, then projected onto the constraints.
-2. **Multi-start** on a stratified subsample (:func:`sgdstat.dataset.subsample`, default
-   ``subsample=5000``; all data when smaller): the candidates are ranked by their
-   objective and IPOPT runs from the best :data:`N_STARTS`; the best optimum wins and the
-   starts summary counts the runs within ``1e-6`` relative of it.
+2. **Multi-start** on a stratified subsample (:func:`sgdstat.dataset.subsample` of
+   ``subsample`` samples, default the schema's ``fit.subsample``; all data when smaller):
+   the candidates are ranked by their objective and IPOPT runs from the best
+   :data:`N_STARTS`; the best optimum wins and the starts summary counts the runs within
+   ``1e-6`` relative of it.
 3. **Polish** the best optimum on a larger stratified subsample (``intermediate=50000``)
    and then on all samples (warm-started IPOPT; skipped when the subsample is the data).
 4. **Noise parameters** (closed form for the Gaussian kinds, jointly optimised for
@@ -22,8 +23,10 @@ The NLP is posed in the box coordinates ``y`` of :class:`~sgdstat.fit.transforms
 ``F0 - F1 <= 1`` one linear constraint. The objective is
 :meth:`~sgdstat.fit.likelihood.Likelihood.objective` divided by its value at the start (so
 IPOPT's tolerances are relative); the gradient and Hessian are exact, from generated C
-(the ``"compiled"`` engine, :mod:`sgdstat.fit.kernel`) or from CasADi AD of one
-vectorised MX expression over the data (``"symbolic"``), see :data:`ENGINES`.
+(the ``"compiled"`` engine, :mod:`sgdstat.fit.kernel`: value, gradient and exact Hessian
+summed by a C loop, handed to IPOPT as a CasADi callback) or from CasADi AD of one
+vectorised MX expression over the data (``"symbolic"``: no compiler; slower, and its
+construction costs seconds per sample geometry), see :data:`sgdstat.fit.cbuild.ENGINES`.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from sgdstat.backend import CASADI
+from sgdstat.config import DEFAULTS
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.transforms import parameter_space
 from sgdstat.models.registry import get_model
@@ -52,7 +56,6 @@ __all__ = [
     "FitConvergenceWarning",
     "FitResult",
     "IpoptProblem",
-    "ENGINES",
     "NEAR_ACTIVE",
     "REJECT_MARGIN",
     "refine_active",
@@ -221,29 +224,12 @@ def _geometry_key(likelihood: Likelihood) -> str:
     return h.hexdigest()
 
 
-ENGINES = ("auto", "compiled", "symbolic")
-"""Objective engines of :class:`IpoptProblem`:
-
-``"compiled"``
-    :class:`sgdstat.fit.kernel.CompiledObjective`: value, gradient and exact Hessian
-    summed by a generated C loop (needs a C compiler; the library is cached on disk),
-    handed to IPOPT as a CasADi callback.
-``"symbolic"``
-    One vectorised CasADi MX expression over the data columns, differentiated by CasADi
-    (no compiler; slower, and its construction costs seconds per sample geometry).
-``"auto"`` (default)
-    ``"compiled"`` when a C compiler works, otherwise ``"symbolic"`` with a warning.
-"""
-
-
 def _compiled_objective(likelihood: Likelihood, engine: str):
     """The likelihood's compiled objective (cached on it), or None for the symbolic engine."""
-    from sgdstat.fit.cbuild import compiled_or_none
+    from sgdstat.fit.cbuild import check_engine, compiled_or_none
     from sgdstat.fit.kernel import CompiledObjective
 
-    if engine not in ENGINES:
-        raise ValueError(f"unknown fit engine {engine!r}; expected one of {ENGINES}")
-    if engine == "symbolic":
+    if check_engine(engine, "fit") == "symbolic":
         return None
     cached = likelihood.__dict__.get("_compiled_objective")
     if cached is not None:
@@ -326,7 +312,8 @@ class IpoptProblem:
     ipopt : dict, optional
         IPOPT options overriding the defaults.
     engine : {"auto", "compiled", "symbolic"}, optional
-        How the objective and its exact derivatives are evaluated (:data:`ENGINES`).
+        How the objective and its exact derivatives are evaluated
+        (:data:`sgdstat.fit.cbuild.ENGINES`).
     """
 
     def __init__(self, likelihood: Likelihood, names, *, fixed=None, ipopt=None,
@@ -751,24 +738,26 @@ def objective_at(likelihood: Likelihood, model_params: dict, *, ipopt=None,
     return float(res["objective"]), {n: full[n] for n in L.space.noise_names}
 
 
-def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds=None,
-                subsample: int | None = 5000, intermediate: int | None = 50000,
-                seed: int = 0, grid: dict | None = None,
+def fit_channel(channel_data, model: str, kind: str = DEFAULTS["fit"]["likelihood"], *,
+                bounds=None, subsample: int | None = DEFAULTS["fit"]["subsample"],
+                intermediate: int | None = 50000, seed: int = 0, grid: dict | None = None,
                 n_starts: int = N_STARTS, laplace: bool = True,
-                ipopt: dict | None = None, engine: str = "auto") -> FitResult:
+                ipopt: dict | None = None, engine: str = DEFAULTS["fit"]["engine"]) -> FitResult:
     """Maximum-likelihood fit of one channel (procedure in the module docstring).
 
     Parameters
     ----------
     channel_data : ChannelData
         One channel's samples (see :class:`~sgdstat.fit.likelihood.Likelihood`).
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     kind : {"gaussian_cbrt", "student_t_cbrt", "gaussian_log"}
+        Likelihood kind (default the schema's ``fit.likelihood``, :mod:`sgdstat.config`).
     bounds : dict, optional
         Bound overrides (:func:`~sgdstat.fit.transforms.parameter_space`).
     subsample : int or None, optional
-        Samples of the stratified multi-start subsample (default 5000; None or >= n: all
-        samples, no polish).
+        Samples of the stratified multi-start subsample (default the schema's
+        ``fit.subsample``, 20000; None or >= n: all samples, no polish).
     intermediate : int or None, optional
         Samples of a second stratified subsample on which the best start is polished
         before all samples (default 50000; skipped when None or not between the two).
@@ -783,7 +772,7 @@ def fit_channel(channel_data, model: str, kind: str = "gaussian_cbrt", *, bounds
     ipopt : dict, optional
         IPOPT option overrides (e.g. ``{"tol": 1e-12}``).
     engine : {"auto", "compiled", "symbolic"}, optional
-        Objective engine (:data:`ENGINES`); recorded in ``extra["engine"]``.
+        Objective engine (:data:`sgdstat.fit.cbuild.ENGINES`); recorded in ``extra["engine"]``.
 
     Returns
     -------

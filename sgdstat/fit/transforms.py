@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sgdstat.backend import NUMPY
+from sgdstat.config import DEFAULTS
 from sgdstat.models.registry import MODELS, get_model
 from sgdstat.models.spec import SHARED_BOUNDS
 
@@ -365,8 +366,8 @@ def _component(v, j, xp):
     return v[j]
 
 
-def parameter_space(model: str, kind: str = "gaussian_cbrt", bounds: dict | None = None,
-                    *, margin: float = 1e-9) -> ParameterSpace:
+def parameter_space(model: str, kind: str = DEFAULTS["fit"]["likelihood"],
+                    bounds: dict | None = None, *, margin: float = 1e-9) -> ParameterSpace:
     """Build the :class:`ParameterSpace` of a model and likelihood kind.
 
     Parameters

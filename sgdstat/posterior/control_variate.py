@@ -59,7 +59,7 @@ def loglike_derivative_fn(likelihood, engine: str = "auto", *, coords: str = "z"
     evaluation. The point ``x`` and the derivatives are in the unconstrained coordinates
     ``z`` (``coords="z"``) or in the box coordinates ``y`` (``coords="box"``: ``log x``
     for the scale parameters, ``x`` for the others; points on a bound are taken as they
-    are). ``engine`` as for the fit (:data:`sgdstat.fit.mle.ENGINES`): the compiled
+    are). ``engine`` as for the fit (:data:`sgdstat.fit.cbuild.ENGINES`): the compiled
     objective's value, gradient and Hessian in box coordinates, turned into
     ``-loglike``'s (:func:`~sgdstat.fit.laplace.nll_box_derivatives`) and for ``z``
     chained (:func:`~sgdstat.fit.laplace.derivatives_box_to_z`); or CasADi AD of the

@@ -44,23 +44,18 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["ENGINES", "batched_loglike", "pinned_parameters", "Coordinates", "LogPosterior"]
-
-ENGINES = ("auto", "compiled", "numpy")
-"""How the log-likelihood over walkers is evaluated: ``"compiled"``
-(:class:`sgdstat.fit.batch_kernel.BatchLoglike`, one C loop vectorised over the
-walkers), ``"numpy"`` (``Likelihood.loglike`` batched over walkers in NumPy) or
-``"auto"`` (compiled when a C compiler works, else NumPy with a warning)."""
+__all__ = ["batched_loglike", "pinned_parameters", "Coordinates", "LogPosterior"]
 
 
 def batched_loglike(likelihood, engine: str = "auto") -> Callable:
     """``natural (dict of array[m, 1]) -> array[m]``: the log-likelihood of ``likelihood``
-    over many parameter points (see :data:`ENGINES`); both engines agree to rounding."""
-    from sgdstat.fit.cbuild import compiled_or_none
+    over many parameter points: ``"compiled"``, :class:`sgdstat.fit.batch_kernel.BatchLoglike`
+    (one C loop vectorised over the walkers), or ``"symbolic"``, ``Likelihood.loglike``
+    batched over walkers in NumPy (:data:`sgdstat.fit.cbuild.ENGINES`); both agree to
+    rounding."""
+    from sgdstat.fit.cbuild import check_engine, compiled_or_none
 
-    if engine not in ENGINES:
-        raise ValueError(f"unknown posterior engine {engine!r}; expected one of {ENGINES}")
-    if engine == "numpy":
+    if check_engine(engine, "posterior") == "symbolic":
         return likelihood.loglike
     from sgdstat.fit.batch_kernel import BatchLoglike
 

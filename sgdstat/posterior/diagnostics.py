@@ -16,6 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
+
 __all__ = ["ConvergenceCriteria", "Diagnostics", "autocorr_times", "burn_and_thin", "diagnose",
            "TAIL_QUANTILES"]
 
@@ -30,7 +32,9 @@ class ConvergenceCriteria:
     Attributes
     ----------
     min_tau_multiple : float
-        Chain length must be at least this many ``tau_max`` (default 50).
+        Chain length must be at least this many ``tau_max`` (default 50; this,
+        ``rhat_max`` and ``ess_min`` default to the schema's ``posterior`` section,
+        :data:`sgdstat.config.DEFAULTS`).
     burn_tau : float
         Burn-in discarded, in units of ``tau_max`` (default 3; at least 3 enforced).
     thin_tau : float
@@ -44,11 +48,11 @@ class ConvergenceCriteria:
         Mean acceptance fraction must lie in this range (default (0.1, 0.9)).
     """
 
-    min_tau_multiple: float = 50.0
+    min_tau_multiple: float = float(DEFAULTS["posterior"]["tau_factor"])
     burn_tau: float = 3.0
     thin_tau: float = 0.5
-    rhat_max: float = 1.02
-    ess_min: float = 800.0
+    rhat_max: float = float(DEFAULTS["posterior"]["rhat_max"])
+    ess_min: float = float(DEFAULTS["posterior"]["ess_min"])
     acceptance_range: tuple[float, float] = (0.1, 0.9)
 
     def __post_init__(self):

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.posterior.diagnostics import (
     ConvergenceCriteria,
     Diagnostics,
@@ -70,7 +71,9 @@ class SamplerConfig:
     Attributes
     ----------
     nwalkers : int
-        Number of walkers (default 32; must exceed ``2 * ndim``).
+        Number of walkers (default 32; must exceed ``2 * ndim``; this, ``max_steps`` and
+        ``moves`` default to the schema's ``posterior`` section,
+        :data:`sgdstat.config.DEFAULTS`).
     chunk : int
         Steps between convergence checks (default 500).
     max_steps : int
@@ -96,9 +99,9 @@ class SamplerConfig:
         Stopping and ``converged`` thresholds.
     """
 
-    nwalkers: int = 32
+    nwalkers: int = DEFAULTS["posterior"]["nwalkers"]
     chunk: int = 500
-    max_steps: int = 20000
+    max_steps: int = DEFAULTS["posterior"]["max_steps"]
     moves: str = DEFAULT_MOVES
     progress: bool = True
     max_init_tries: int = 100

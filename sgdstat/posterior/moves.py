@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
+
 __all__ = [
     "MOVES",
     "DEFAULT_MOVES",
@@ -39,8 +41,8 @@ __all__ = [
 MOVES = ("laplace", "de", "stretch")
 """Names accepted by :func:`make_moves` (``SamplerConfig.moves``)."""
 
-DEFAULT_MOVES = "laplace"
-"""Moves of the posterior sampler unless configured otherwise."""
+DEFAULT_MOVES = DEFAULTS["posterior"]["moves"]
+"""Moves of the posterior sampler unless configured otherwise (the schema's)."""
 
 LAPLACE_DF = 4.0
 """Degrees of freedom of the Laplace proposal's Student-t."""

@@ -30,7 +30,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sgdstat.posterior.density import ENGINES, Coordinates, LogPosterior, batched_loglike
+from sgdstat.config import DEFAULTS
+from sgdstat.posterior.density import Coordinates, LogPosterior, batched_loglike
 from sgdstat.posterior.ensemble import (
     EnsembleResult,
     SamplerConfig,
@@ -40,16 +41,12 @@ from sgdstat.posterior.ensemble import (
 from sgdstat.posterior.moves import DEFAULT_MOVES, LaplaceProposal
 
 __all__ = [
-    "EXACT_DRAWS",
     "SUBSAMPLE_GROWTH",
     "PosteriorResult",
     "start_inside",
     "sample_posterior",
     "settings_from_config",
 ]
-
-EXACT_DRAWS = 200
-"""Draws at which the exact full-data density is evaluated after sampling."""
 
 SUBSAMPLE_GROWTH = 4
 """Factor by which the subsample grows when the exactness check fails."""
@@ -103,7 +100,7 @@ class PosteriorResult:
     attempts : int
         Runs made (a failed exactness check starts a new one with a larger subsample).
     engine : str
-        Log-likelihood engine used, ``"compiled"`` or ``"numpy"`` (:data:`ENGINES`).
+        Engine used, ``"compiled"`` or ``"symbolic"`` (:data:`sgdstat.fit.cbuild.ENGINES`).
     mode : sgdstat.posterior.mode.PosteriorMode
     moves : str
     group : str
@@ -122,7 +119,7 @@ class PosteriorResult:
     n_sub: int
     subsample_index: np.ndarray
     attempts: int = 1
-    engine: str = "numpy"
+    engine: str = "symbolic"
     mode: object = None
     moves: str = DEFAULT_MOVES
     group: str = "mcmc"
@@ -180,21 +177,25 @@ def sample_posterior(
     fit: Mapping,
     *,
     prior_config: Mapping | None = None,
-    scale: str = "sandwich",
-    n_sub: int = 4000,
+    scale: str = DEFAULTS["posterior"]["scale"],
+    n_sub: int = DEFAULTS["posterior"]["subsample"],
     config: SamplerConfig | None = None,
     seed: int = 0,
     backend_path=None,
-    engine: str = "auto",
-    exact_draws: int = EXACT_DRAWS,
+    engine: str = DEFAULTS["posterior"]["engine"],
+    exact_draws: int = DEFAULTS["posterior"]["exact_draws"],
 ) -> PosteriorResult:
     """Posterior of one channel, started from its maximum-likelihood fit (module docstring).
+
+    The defaults of the arguments that the ``posterior`` config section sets are the
+    schema's (:data:`sgdstat.config.DEFAULTS`).
 
     Parameters
     ----------
     data : sgdstat.dataset.ChannelData
         All samples of the channel (native grid).
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     kind : str
         Likelihood kind of :class:`sgdstat.fit.likelihood.Likelihood`.
     fit : mapping of str to float
@@ -212,10 +213,10 @@ def sample_posterior(
         Seeds the subsample, the initial walkers and emcee.
     backend_path : str or Path, optional
         HDF5 chain file (resumed when it holds a started run).
-    engine : {"auto", "compiled", "numpy"}
-        Log-likelihood evaluation (:data:`ENGINES`); the derivatives (mode, control
-        variate, Hessian) follow it (compiled fit objective, or CasADi AD of the
-        symbolic likelihood for ``"numpy"``).
+    engine : {"auto", "compiled", "symbolic"}
+        Likelihood evaluation (:data:`sgdstat.fit.cbuild.ENGINES`): the walkers'
+        log-likelihood and the derivatives (mode, control variate, Hessian) from
+        compiled C, or from NumPy and CasADi AD of the symbolic likelihood.
     exact_draws : int
         Draws of the exactness check.
 
@@ -225,6 +226,7 @@ def sample_posterior(
     """
     from sgdstat.dataset import subsample
     from sgdstat.fit.batch_kernel import BatchLoglike
+    from sgdstat.fit.cbuild import check_engine
     from sgdstat.fit.likelihood import Likelihood, sample_weights
     from sgdstat.posterior.control_variate import quadratic_correction
     from sgdstat.posterior.exactness import check_exactness, spread_draws
@@ -233,10 +235,8 @@ def sample_posterior(
     from sgdstat.posterior.scale import honest_scale
     from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table
 
-    if engine not in ENGINES:
-        raise ValueError(f"unknown posterior engine {engine!r}; expected one of {ENGINES}")
+    check_engine(engine, "posterior")
     config = config or SamplerConfig()
-    derivative_engine = "symbolic" if engine == "numpy" else engine
     full = Likelihood(data, model, kind)
     space = full.space
     prior = Prior(space.names, prior_config)
@@ -252,7 +252,7 @@ def sample_posterior(
     keep = sample_weights(data) > 0
     indices = np.column_stack([data.i, data.j, data.k])[keep]
     honest = honest_scale(scale, full, coords, indices, tuple(data.dims),
-                          engine=derivative_engine, seed=seed)
+                          engine=engine, seed=seed)
     if config.progress:
         pinned = f", pinned on a bound: {', '.join(coords.pinned)}" if coords.pinned else ""
         _log.info("%s scale: n_eff %.3g of %d (range %.3g-%.3g)%s", honest.method,
@@ -260,7 +260,7 @@ def sample_posterior(
     shape_only = LogPosterior(None, coords, prior, temper=honest.temper,
                               adjustment=honest.adjustment)
     x_start = start_inside(coords, prior, coords.x_hat)
-    mode = posterior_mode(full, shape_only, x_start, engine=derivative_engine)
+    mode = posterior_mode(full, shape_only, x_start, engine=engine)
     u_mode = shape_only.likelihood_point(mode.z[None, :])[0]
     exact = LogPosterior(batched_loglike(full, engine), coords, prior, temper=honest.temper,
                          adjustment=honest.adjustment)
@@ -271,7 +271,7 @@ def sample_posterior(
             sub = subsample(data, size, seed=seed)
             like = Likelihood(sub, model, kind, space=space)
             cv = quadratic_correction(full, like, u_mode, temper=honest.temper,
-                                      engine=derivative_engine)
+                                      engine=engine)
             loglike, index = batched_loglike(like, engine), _kept_positions(data, sub)
         else:
             sub, cv, loglike, index = data, None, exact.loglike, np.arange(len(data))
@@ -308,7 +308,7 @@ def sample_posterior(
         n_sub=len(sub),
         subsample_index=index,
         attempts=attempt,
-        engine="compiled" if isinstance(loglike, BatchLoglike) else "numpy",
+        engine="compiled" if isinstance(loglike, BatchLoglike) else "symbolic",
         mode=mode,
         moves=config.moves,
         group=group,
@@ -337,7 +337,7 @@ def settings_from_config(posterior: Mapping) -> dict:
         R-hat bound), ``exact_draws``, ``priors`` (``rho_scale``: half-normal scale of
         ``rho_d`` and ``rho_s``; ``F0_max``: upper end of ``F0``; any
         :class:`~sgdstat.posterior.priors.Prior` entry is passed on), ``engine``
-        (:data:`ENGINES`). Keys left out keep :func:`sample_posterior`'s and
+        (:data:`sgdstat.fit.cbuild.ENGINES`). Keys left out keep :func:`sample_posterior`'s and
         :class:`SamplerConfig`'s defaults.
 
     Returns

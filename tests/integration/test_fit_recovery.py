@@ -145,7 +145,7 @@ def test_nbrdf_stand_ins_full_grid(nbrdf_merl_dir, model):
         mat = Material.from_file(nbrdf_merl_dir(name))
         for c, color in enumerate(CHANNELS):
             data = mat.channel(c)
-            res = fit_channel(data, model)
+            res = fit_channel(data, model, subsample=5000)
             start = params_from_sgd(model, published_params(name, color))
             at_pub, _ = objective_at(Likelihood(data, model), start)
             report.append((name, color, res.status, res.objective, at_pub, res.wall_time))

@@ -44,7 +44,7 @@ def test_every_channel_converges_or_is_flagged(nbrdf_merl_dir, material, tmp_pat
     mat = Material.from_file(nbrdf_merl_dir(material, GRID), name=material)
     for channel in range(3):
         data = mat.channel(channel)
-        fit = fit_channel(data, "sgd", "gaussian_cbrt", seed=channel)
+        fit = fit_channel(data, "sgd", "gaussian_cbrt", subsample=5000, seed=channel)
         res = sample_posterior(data, "sgd", "gaussian_cbrt", fit.params, seed=channel,
                                config=SamplerConfig(progress=False),
                                backend_path=tmp_path / f"{channel}.h5")

@@ -31,7 +31,8 @@ KINDS = ("gaussian_cbrt", "student_t_cbrt", "gaussian_log")
 
 def _likelihood(model, kind, dims=(10, 10, 20)):
     truth = params_from_sgd(model, published_params("alum-bronze", "green"))
-    data = synthesize(model, truth, dims=dims, noise=NoiseModel(sigma=0.03), seed=4)
+    data = synthesize(model, truth, dims=dims,
+                      noise=NoiseModel(kind="lognormal", sigma=0.03), seed=4)
     return Likelihood(data.channel(0), model, kind)
 
 
@@ -117,9 +118,11 @@ def test_no_compiler_falls_back_or_fails_clearly(monkeypatch, tmp_path):
         batched_loglike(lik, "compiled")
     with pytest.warns(RuntimeWarning, match="NumPy log-likelihood"):
         assert batched_loglike(lik, "auto") == lik.loglike
-    assert batched_loglike(lik, "numpy") == lik.loglike
+    assert batched_loglike(lik, "symbolic") == lik.loglike
     with pytest.raises(ValueError, match="unknown posterior engine"):
         batched_loglike(lik, "fast")
+    with pytest.raises(ValueError, match="'numpy' is now called 'symbolic'"):
+        batched_loglike(lik, "numpy")
 
 
 def test_isa_flags_name_an_instruction_set_level():

@@ -29,7 +29,8 @@ def test_reconstructed_subsample_is_the_one_the_sampler_used(tmp_path, monkeypat
 
     monkeypatch.setattr(sgdstat.dataset, "subsample", recording)
     result = sample_posterior(
-        data, "ggx", "gaussian_cbrt", fit.params, n_sub=150, seed=12345, backend_path=tmp_path / "chain.h5", engine="numpy",
+        data, "ggx", "gaussian_cbrt", fit.params, n_sub=150, seed=12345,
+        backend_path=tmp_path / "chain.h5", engine="symbolic",
         config=SamplerConfig(nwalkers=12, chunk=100, max_steps=100, progress=False))
     monkeypatch.undo()
     (tmp_path / "diagnostics.json").write_text(json.dumps(result.report()))
