@@ -11,8 +11,9 @@ idle core and stay meaningful on a shared machine; the posterior also reports wa
    passes per call and for all ``--nwalkers`` walkers; the NumPy log-likelihood batched
    over the walkers is timed too. Each is the best of 5 interleaved rounds. Goal: >= 10x.
 2. Wall time of a converged SGD posterior for one channel at the workflow's default
-   settings (the ``posterior`` section of ``config/config.yaml``: subsample, walkers,
-   chain length, power correction, as ``sgdstat.pipeline.sample_channel`` passes them to
+   settings (the schema's ``posterior`` defaults, :data:`sgdstat.config.DEFAULTS`:
+   subsample, walkers, chain length, honest scale, as ``sgdstat.pipeline.sample_channel``
+   passes them to
    :func:`sgdstat.posterior.sampler.sample_posterior`), on synthetic
    data from the published parameters of ``--material`` on ``--grid``. The start is the
    maximum-likelihood fit (``--start mle``, timed separately) or the Laplace
@@ -32,22 +33,20 @@ import argparse
 import json
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from sgdstat.config import DEFAULTS
 
 
 def synthetic_channel(material: str, grid, seed: int):
-    from sgdstat.reference import published_params
+    from sgdstat.reference import SGD_PARAMS, published_params
     from sgdstat.synth import NoiseModel, synthesize
 
     truth = published_params(material, "red")
     noise = NoiseModel(kind="lognormal", sigma=0.05)
     mat = synthesize("sgd", truth, dims=tuple(grid), noise=noise, seed=seed)
-    names = ("rho_d", "rho_s", "alpha", "p", "F0", "F1")
-    return mat.channel(0), {k: float(truth[k]) for k in names}
+    return mat.channel(0), {k: float(truth[k]) for k in SGD_PARAMS}
 
 
 def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
@@ -92,14 +91,6 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
     }
 
 
-def default_posterior_section() -> dict:
-    """The ``posterior`` section of the workflow's ``config/config.yaml`` (its defaults)."""
-    import yaml
-
-    with open(ROOT / "config" / "config.yaml") as fh:
-        return dict(yaml.safe_load(fh)["posterior"])
-
-
 def converged_posterior(data, truth, start: str, seed: int, moves: str) -> dict:
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.fit.mle import fit_channel
@@ -113,7 +104,7 @@ def converged_posterior(data, truth, start: str, seed: int, moves: str) -> dict:
         like = Likelihood(data, "sgd", "gaussian_cbrt")
         params = {**truth, "sigma": like.gaussian_sigma(truth)}
     out[f"start_{start}_s"] = time.perf_counter() - t0
-    settings = settings_from_config({**default_posterior_section(), "moves": moves})
+    settings = settings_from_config({**DEFAULTS["posterior"], "moves": moves})
     t0, c0 = time.perf_counter(), time.process_time()
     res = sample_posterior(data, "sgd", "gaussian_cbrt", params, seed=seed, **settings)
     out["posterior_s"] = time.perf_counter() - t0
@@ -134,8 +125,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--material", default="red-plastic")
     ap.add_argument("--grid", type=int, nargs=3, default=[90, 90, 180])
-    ap.add_argument("--n-sub", type=int, default=4000)
-    ap.add_argument("--nwalkers", type=int, default=32)
+    ap.add_argument("--n-sub", type=int, default=DEFAULTS["posterior"]["subsample"])
+    ap.add_argument("--nwalkers", type=int, default=DEFAULTS["posterior"]["nwalkers"])
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--start", choices=["mle", "truth"], default="truth")
     ap.add_argument("--skip-posterior", action="store_true")

@@ -18,19 +18,22 @@ Angles in radians, cuts given in degrees.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.geometry import cos_theta_io
 from sgdstat.merl_io import angles_to_bins, bin_angles, bin_edges, read_merl
 from sgdstat.reference import CHANNELS
 
 __all__ = [
-    "GRAZING_CUT_DEG",
     "HORIZON_EPS",
     "WEIGHTS",
+    "channel_kwargs",
+    "DEFAULT_CUTS",
     "DatasetError",
     "ChannelData",
     "Material",
@@ -41,12 +44,6 @@ __all__ = [
     "bin_average",
 ]
 
-GRAZING_CUT_DEG = 80.0
-"""Default cut on theta_i and theta_o, degrees: MERL data are least reliable near grazing
-(few camera pixels per sample, large Fresnel and shadowing effects, and in the
-NBRDF-derived stand-ins large network errors), and a few grazing samples with huge values
-would otherwise dominate a least-squares fit."""
-
 HORIZON_EPS = 1e-10
 """A direction with ``cos theta <= HORIZON_EPS`` counts as at or below the horizon (the
 same threshold as the NBRDF converter, so that directions exactly on the horizon, whose
@@ -54,6 +51,32 @@ cosine rounds to +-1e-17, are classified consistently)."""
 
 WEIGHTS = ("uniform", "solid_angle")
 """Weighting schemes of :meth:`Material.channel`."""
+
+
+def channel_kwargs(data: Mapping) -> dict:
+    """Keyword arguments of :meth:`Material.channel` from a ``data`` config section.
+
+    Keys left out take the schema's defaults (:data:`sgdstat.config.DEFAULTS`). A cut of
+    90 degrees (or more), or None (as a fit file records it), means no cut, so the
+    ``data`` a fit file records maps to itself.
+    """
+    def cut(key):
+        value = data.get(key, DEFAULTS["data"][key])
+        return None if value is None or float(value) >= 90.0 else float(value)
+
+    return {
+        "grazing_cut_deg": cut("grazing_cut_deg"),
+        "theta_d_cut_deg": cut("theta_d_cut_deg"),
+        "weights": data.get("weights", DEFAULTS["data"]["weights"]),
+    }
+
+
+DEFAULT_CUTS = channel_kwargs({})
+"""The defaults of :meth:`Material.channel`, the schema's ``data`` section: a cut on
+``theta_i`` and ``theta_o`` at 80 degrees (MERL data are least reliable near grazing: few
+camera pixels per sample, large Fresnel and shadowing effects, and in the NBRDF-derived
+stand-ins large network errors; a few grazing samples with huge values would otherwise
+dominate a least-squares fit), no ``theta_d`` cut, uniform weights."""
 
 
 class DatasetError(ValueError):
@@ -274,9 +297,9 @@ class Material:
         self,
         channel: int | str,
         *,
-        grazing_cut_deg: float | None = GRAZING_CUT_DEG,
-        theta_d_cut_deg: float | None = None,
-        weights: str = "uniform",
+        grazing_cut_deg: float | None = DEFAULT_CUTS["grazing_cut_deg"],
+        theta_d_cut_deg: float | None = DEFAULT_CUTS["theta_d_cut_deg"],
+        weights: str = DEFAULT_CUTS["weights"],
     ) -> ChannelData:
         """Valid samples of one channel inside the cuts, as flat columns.
 
@@ -289,10 +312,9 @@ class Material:
         ----------
         channel : int or str
             0/1/2 or ``"red"``/``"green"``/``"blue"``.
-        grazing_cut_deg : float or None, default 80
+        grazing_cut_deg : float or None, default 80 (:data:`DEFAULT_CUTS`)
             Keep only ``theta_i < cut`` and ``theta_o < cut`` (degrees): grazing data are
-            the least reliable (see :data:`GRAZING_CUT_DEG`). None keeps everything above
-            the horizon.
+            the least reliable. None keeps everything above the horizon.
         theta_d_cut_deg : float or None, default None
             Keep only ``theta_d < cut`` (degrees). Off by default; useful because the
             NBRDF stand-ins and the MERL gantry are both unreliable at ``theta_d > 85``

@@ -81,7 +81,8 @@ def model_metrics(channel_data, model: str, params: Mapping, *, geometry=None) -
     ----------
     channel_data : sgdstat.dataset.ChannelData
         The fitted samples.
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     params : mapping
         The model's natural parameters (extra keys such as ``sigma`` are ignored).
     geometry : sgdstat.models.cook_torrance.Geometry, optional
@@ -228,7 +229,7 @@ def evaluate_material(material, fits: Mapping[str, Mapping], *, data: Mapping | 
     ValueError
         If the fits belong to another material, mix likelihood kinds or lack a channel.
     """
-    from sgdstat.workflow_config import channel_kwargs
+    from sgdstat.dataset import channel_kwargs
 
     if not fits:
         raise ValueError(f"material {material.name!r}: no fit to evaluate")

@@ -11,9 +11,9 @@ import logging
 import warnings
 from collections.abc import Iterable, Mapping
 
-from sgdstat.dataset import Material
+from sgdstat.config import DEFAULTS
+from sgdstat.dataset import Material, channel_kwargs
 from sgdstat.reference import CHANNELS, published_materials, published_params
-from sgdstat.workflow_config import channel_kwargs
 
 __all__ = ["fit_material", "sample_channel"]
 
@@ -25,12 +25,12 @@ def fit_material(
     model: str,
     *,
     data: Mapping | None = None,
-    kind: str = "gaussian_cbrt",
-    subsample: int = 20000,
+    kind: str = DEFAULTS["fit"]["likelihood"],
+    subsample: int = DEFAULTS["fit"]["subsample"],
     seed: int = 0,
     channels: Iterable[str] = CHANNELS,
     laplace: bool = True,
-    engine: str = "auto",
+    engine: str = DEFAULTS["fit"]["engine"],
 ) -> dict:
     """Maximum-likelihood fits of one model to the channels of one material.
 
@@ -40,11 +40,13 @@ def fit_material(
     Parameters
     ----------
     material : Material
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     data : mapping, optional
         The ``data`` config section (cuts, weights; :func:`channel_kwargs`).
     kind : str
-        Likelihood kind (:data:`sgdstat.fit.likelihood.KINDS`).
+        Likelihood kind (:data:`sgdstat.fit.likelihood.KINDS`); defaults of this and the
+        others that a config key sets are the schema's (:data:`sgdstat.config.DEFAULTS`).
     subsample : int
         Multi-start subsample size (0: all samples).
     seed : int
@@ -54,7 +56,7 @@ def fit_material(
     laplace : bool
         Compute the Laplace covariance and standard errors (needed by the sampler).
     engine : {"auto", "compiled", "symbolic"}
-        Objective engine (:data:`sgdstat.fit.mle.ENGINES`).
+        Objective engine (:data:`sgdstat.fit.cbuild.ENGINES`).
 
     Returns
     -------

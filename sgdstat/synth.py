@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.dataset import HORIZON_EPS, Material
 from sgdstat.geometry import cos_theta_io
 from sgdstat.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
@@ -63,28 +64,32 @@ class NoiseModel:
 
     Attributes
     ----------
-    kind : {"gaussian-cbrt", "lognormal", "student-t", "none"}, default "lognormal"
+    kind : {"gaussian-cbrt", "lognormal", "student-t", "none"}
         Distribution of the independent residual ``eps`` (of the cube root for
         ``"gaussian-cbrt"``, of the log for the others).
-    sigma : float, default 0.05
+    sigma : float
         Standard deviation (``"gaussian-cbrt"``, ``"lognormal"``) or scale
-        (``"student-t"``) of ``eps``; about a 5 % multiplicative scatter by default.
+        (``"student-t"``) of ``eps``.
     dof : float or None, default None
         Degrees of freedom of ``"student-t"`` (required there, > 0).
     corr_length : float or None, default None
         Correlation length ``L`` of the correlated component, in bins; None: no component.
-    corr_sigma : float, default 0
+    corr_sigma : float
         Standard deviation of the correlated component.
-    dropout : float, default 0
+    dropout : float
         Probability that a sample above the horizon is stored invalid, in ``[0, 1)``.
+
+    The defaults of ``kind``, ``sigma``, ``corr_sigma`` and ``dropout`` are the schema's
+    ``synthetic`` section (:data:`sgdstat.config.DEFAULTS`: cube-root Gaussian noise,
+    ``sigma = 0.01``).
     """
 
-    kind: str = "lognormal"
-    sigma: float = 0.05
+    kind: str = DEFAULTS["synthetic"]["noise"]
+    sigma: float = DEFAULTS["synthetic"]["sigma"]
     dof: float | None = None
     corr_length: float | None = None
-    corr_sigma: float = 0.0
-    dropout: float = 0.0
+    corr_sigma: float = DEFAULTS["synthetic"]["corr_sigma"]
+    dropout: float = DEFAULTS["synthetic"]["dropout"]
 
     def __post_init__(self):
         if self.kind not in NOISE_KINDS:
@@ -166,7 +171,8 @@ def material_params(model: str, material: str) -> list[dict[str, float]]:
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     material : str
         MERL material name in :func:`sgdstat.reference.published_materials`.
 
@@ -245,13 +251,15 @@ def synthesize(
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     params : mapping, sequence of three mappings, or str
         One parameter set for all channels, one per channel (red, green, blue), or a
         material name of the published table (:func:`material_params`).
     dims : tuple of int, default (90, 90, 180)
         ``(n_theta_h, n_theta_d, n_phi_d)``.
-    noise : NoiseModel, default ``NoiseModel()`` (log-normal, sigma 0.05)
+    noise : NoiseModel, default ``NoiseModel()`` (the schema's: cube-root Gaussian, sigma
+        0.01)
     seed : int, default 0
         Seed; channel ``c`` uses the ``c``-th child of ``numpy.random.SeedSequence(seed)``.
     name : str, default "synthetic"

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
 
 if TYPE_CHECKING:
@@ -118,7 +119,8 @@ def held_out(material, block: Block):
 
 
 def channel_coverage(data, model: str, kind: str, draws: Mapping, fit_params: Mapping, *,
-                     level: float = 0.95, ndraws: int = 200, seed: int = 0,
+                     level: float = DEFAULTS["validate"]["level"],
+                     ndraws: int = DEFAULTS["validate"]["draws"], seed: int = 0,
                      chunk: int = 20000) -> dict:
     """Coverage of the held-out samples ``data`` of one channel.
 
@@ -176,10 +178,12 @@ def channel_coverage(data, model: str, kind: str, draws: Mapping, fit_params: Ma
     }
 
 
-def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
+def validate_material(material, blocks: Sequence[Block], *,
+                      model: str = DEFAULTS["posterior"]["model"],
                       data: Mapping | None = None, fit: Mapping | None = None,
                       posterior: Mapping | None = None, seeds: Sequence[int] = (0, 0, 0),
-                      level: float = 0.95, ndraws: int = 200, seed: int = 0,
+                      level: float = DEFAULTS["validate"]["level"],
+                      ndraws: int = DEFAULTS["validate"]["draws"], seed: int = 0,
                       channels: Sequence[str] = CHANNELS) -> dict:
     """Held-out validation of one material (module docstring).
 
@@ -194,7 +198,8 @@ def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
     seeds : sequence of int
         Posterior seed per channel (the workflow's).
     level, ndraws, seed
-        As for :func:`channel_coverage`.
+        As for :func:`channel_coverage` (defaults of ``model``, ``level`` and ``ndraws``:
+        the schema's).
     channels : sequence of str
 
     Logs a line per block and channel at INFO.
@@ -205,8 +210,8 @@ def validate_material(material, blocks: Sequence[Block], *, model: str = "sgd",
         ``{"material", "model", "level", "blocks": [{"block", "axis", "deg",
         "channels": {channel: {..., "converged", "exact", "n_fitted", "rms_fitted"}}}]}``.
     """
+    from sgdstat.dataset import channel_kwargs
     from sgdstat.pipeline import fit_material, sample_channel
-    from sgdstat.workflow_config import channel_kwargs
 
     fit = dict(fit or {})
     cuts = channel_kwargs(data or {})

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 
 from sgdstat.synth import NoiseModel
 
-__all__ = ["noise_model", "channel_kwargs", "log_to_file"]
+__all__ = ["noise_model", "log_to_file"]
 
 
 def noise_model(synthetic: Mapping) -> NoiseModel:
@@ -24,23 +24,6 @@ def noise_model(synthetic: Mapping) -> NoiseModel:
         corr_sigma=float(synthetic["corr_sigma"]),
         dropout=float(synthetic["dropout"]),
     )
-
-
-def channel_kwargs(data: Mapping) -> dict:
-    """Keyword arguments of :meth:`sgdstat.dataset.Material.channel` from a ``data`` section.
-
-    A cut of 90 degrees (or more), or None (as a fit file records it), means no cut, so
-    the ``data`` a fit file records maps to itself.
-    """
-    def cut(key, default):
-        value = data.get(key, default)
-        return None if value is None or float(value) >= 90.0 else float(value)
-
-    return {
-        "grazing_cut_deg": cut("grazing_cut_deg", 80.0),
-        "theta_d_cut_deg": cut("theta_d_cut_deg", 90.0),
-        "weights": data.get("weights", "uniform"),
-    }
 
 
 def log_to_file(path):

@@ -33,6 +33,8 @@ _log = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat export``."""
+    from sgdstat.config import DEFAULTS
+
     parser.add_argument("--format", default="bbm,mitsuba,idata",
                         help="comma-separated formats among bbm, mitsuba, idata (default all)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
@@ -47,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="CONFIG.yaml",
                         help="workflow config whose posterior priors were used (idata; "
                              "default: the default priors)")
-    parser.add_argument("--draws", type=int, default=10, metavar="N",
-                        help="posterior draws per chain kept in the idata file (default 10)")
+    parser.add_argument("--draws", type=int, default=DEFAULTS["export"]["draws"], metavar="N",
+                        help="posterior draws per chain kept in the idata file "
+                             "(default %(default)s)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the prior and posterior-predictive draws (default 0)")
 

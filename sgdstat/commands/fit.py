@@ -17,6 +17,7 @@ import logging
 from pathlib import Path
 
 from sgdstat.commands import UserError
+from sgdstat.config import DEFAULTS
 
 __all__ = ["NAME", "HELP", "add_arguments", "parse_channels", "fit_file", "run"]
 
@@ -30,26 +31,31 @@ _ALIASES = {"r": 0, "red": 0, "0": 0, "g": 1, "green": 1, "1": 1, "b": 2, "blue"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat fit``."""
+    from sgdstat.fit.cbuild import ENGINES
     from sgdstat.fit.likelihood import KINDS
     from sgdstat.models.registry import names
+
+    fit, data = DEFAULTS["fit"], DEFAULTS["data"]
 
     parser.add_argument("file", metavar="FILE.binary", help="MERL file to fit")
     parser.add_argument("--model", required=True, choices=names())
     parser.add_argument("--out", required=True, metavar="FIT.json", help="output JSON file")
     parser.add_argument("--channels", default="r,g,b",
                         help="comma-separated channels: r,g,b / red,green,blue / 0,1,2")
-    parser.add_argument("--likelihood", default="gaussian_cbrt", choices=KINDS,
-                        help="likelihood kind (default gaussian_cbrt, see docs/likelihood.md)")
-    parser.add_argument("--subsample", type=int, default=5000, metavar="N",
-                        help="samples of the multi-start subsample (default 5000; 0: all)")
+    parser.add_argument("--likelihood", default=fit["likelihood"], choices=KINDS,
+                        help="likelihood kind (default %(default)s, see docs/likelihood.md)")
+    parser.add_argument("--subsample", type=int, default=fit["subsample"], metavar="N",
+                        help="samples of the multi-start subsample (default %(default)s; 0: all)")
     parser.add_argument("--seed", type=int, default=0, help="subsample seed (default 0)")
-    parser.add_argument("--grazing-cut", type=float, default=80.0, metavar="DEG",
-                        help="keep theta_i, theta_o below DEG degrees (default 80)")
+    parser.add_argument("--grazing-cut", type=float, default=data["grazing_cut_deg"],
+                        metavar="DEG",
+                        help="keep theta_i, theta_o below DEG degrees (default %(default)g)")
     parser.add_argument("--no-laplace", action="store_true",
                         help="skip the Laplace covariance and standard errors")
-    parser.add_argument("--engine", default="auto", choices=("auto", "compiled", "symbolic"),
+    parser.add_argument("--engine", default=fit["engine"], choices=ENGINES,
                         help="objective engine: compiled C kernel (needs gcc or $CC), symbolic "
-                             "CasADi expression, or auto (compiled when a compiler works)")
+                             "CasADi expression (no compiler), or auto (compiled when a "
+                             "compiler works); default %(default)s")
 
 
 def parse_channels(text: str) -> list[int]:
@@ -71,9 +77,10 @@ def parse_channels(text: str) -> list[int]:
     return out
 
 
-def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt",
-             subsample: int | None = 5000, seed: int = 0, grazing_cut_deg: float = 80.0,
-             laplace: bool = True, engine: str = "auto") -> dict:
+def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = DEFAULTS["fit"]["likelihood"],
+             subsample: int | None = DEFAULTS["fit"]["subsample"], seed: int = 0,
+             grazing_cut_deg: float = DEFAULTS["data"]["grazing_cut_deg"], laplace: bool = True,
+             engine: str = DEFAULTS["fit"]["engine"]) -> dict:
     """Fit the channels of one MERL file.
 
     Parameters
@@ -84,7 +91,8 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = "gaussian_cbrt
         Model and likelihood kind.
     channels : sequence of int
     subsample, seed, grazing_cut_deg, laplace, engine
-        As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.dataset.Material.channel`.
+        As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.dataset.Material.channel`
+        (defaults: the schema's, :data:`sgdstat.config.DEFAULTS`).
 
     Returns
     -------

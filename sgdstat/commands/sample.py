@@ -27,7 +27,10 @@ HELP = "posterior of a fitted MERL file per channel (honest scale, exactness che
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat sample``."""
+    from sgdstat.config import DEFAULTS
     from sgdstat.posterior.scale import METHODS
+
+    posterior = DEFAULTS["posterior"]
 
     parser.add_argument("file", metavar="FILE.binary", help="MERL file")
     parser.add_argument("--fit", required=True, metavar="FIT.json",
@@ -35,10 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder")
     parser.add_argument("--channels", default=None,
                         help="comma-separated channels (default: every channel of the fit)")
-    parser.add_argument("--scale", default="sandwich", choices=METHODS,
-                        help="honest-scale method (default sandwich, see docs/posterior.md)")
-    parser.add_argument("--subsample", type=int, default=4000, metavar="N",
-                        help="samples of the sampler's likelihood (default 4000; 0: all)")
+    parser.add_argument("--scale", default=posterior["scale"], choices=METHODS,
+                        help="honest-scale method (default %(default)s, see docs/posterior.md)")
+    parser.add_argument("--subsample", type=int, default=posterior["subsample"], metavar="N",
+                        help="samples of the sampler's likelihood (default %(default)s; 0: all)")
     parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
 
 

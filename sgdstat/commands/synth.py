@@ -1,9 +1,10 @@
 """Write a synthetic MERL .binary file from a published material's parameters.
 
 The model (SGD, or Beckmann/GGX with a lobe width matched to the published SGD fit, see
-sgdstat.synth.params_from_sgd) is evaluated on the MERL grid, observed with multiplicative
-noise obs = model * exp(eps + g) and written in the standard MERL format. The same seed
-gives the same bytes.
+sgdstat.synth.params_from_sgd) is evaluated on the MERL grid, observed with noise
+(sgdstat.synth.NoiseModel: of the cube root, cbrt(obs) = cbrt(model) + eps, or
+multiplicative, obs = model * exp(eps + g)) and written in the standard MERL format. The
+same seed gives the same bytes.
 """
 
 from __future__ import annotations
@@ -23,25 +24,29 @@ _log = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat synth``."""
+    from sgdstat.config import DEFAULTS
+    from sgdstat.merl_io import MERL_DIMS
     from sgdstat.models.registry import names
     from sgdstat.synth import NOISE_KINDS
 
+    synthetic = DEFAULTS["synthetic"]
+
     parser.add_argument("--material", required=True, help="material of the published table")
     parser.add_argument("--out", required=True, metavar="FILE.binary", help="output file")
-    parser.add_argument("--model", default="sgd", choices=names())
+    parser.add_argument("--model", default=synthetic["model"], choices=names())
     parser.add_argument(
         "--noise",
-        default="gaussian-cbrt",
+        default=synthetic["noise"],
         choices=NOISE_KINDS,
         help="independent residual eps: of the cube root (gaussian-cbrt, the default "
-             "likelihood's noise; default) or of the log (lognormal, student-t)",
+             "likelihood's noise) or of the log (lognormal, student-t); default %(default)s",
     )
     parser.add_argument(
         "--sigma",
         type=float,
-        default=0.01,
+        default=synthetic["sigma"],
         help="sd (gaussian-cbrt, in sr^-1/3; lognormal) or scale (student-t) of eps "
-             "(default 0.01)",
+             "(default %(default)g)",
     )
     parser.add_argument("--dof", type=float, help="degrees of freedom of student-t noise")
     parser.add_argument(
@@ -54,9 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dropout",
         type=float,
-        default=0.0,
+        default=synthetic["dropout"],
         metavar="R",
-        help="fraction of samples stored invalid at random (default 0)",
+        help="fraction of samples stored invalid at random (default %(default)g)",
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
@@ -64,8 +69,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         nargs=3,
         metavar=("NTH", "NTD", "NPD"),
-        default=(90, 90, 180),
-        help="grid dims (default 90 90 180)",
+        default=MERL_DIMS,
+        help=f"grid dims (default {' '.join(map(str, MERL_DIMS))}, MERL's own)",
     )
 
 

@@ -13,6 +13,7 @@ import json
 from collections.abc import Mapping
 from pathlib import Path
 
+from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
 
 __all__ = ["read_json", "export_bbm", "export_mitsuba", "export_idata"]
@@ -83,7 +84,8 @@ def export_mitsuba(fit_path, out_path) -> None:
 
 
 def export_idata(data_path, fit_path, posterior_dir, out_path, *,
-                 prior_config: Mapping | None = None, draws: int = 10, seed: int = 0) -> None:
+                 prior_config: Mapping | None = None, draws: int = DEFAULTS["export"]["draws"],
+                 seed: int = 0) -> None:
     """Write the material's InferenceData (:mod:`sgdstat.export.idata`).
 
     Parameters

@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
 
 __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data"]
@@ -94,8 +95,8 @@ def _evenly_spaced(n: int, k: int) -> np.ndarray:
 
 
 def material_inference_data(material, posterior_dir, data: Mapping | None = None, *,
-                            prior_config: Mapping | None = None, draws: int = 10,
-                            seed: int = 0) -> dict:
+                            prior_config: Mapping | None = None,
+                            draws: int = DEFAULTS["export"]["draws"], seed: int = 0) -> dict:
     """The groups of a material's InferenceData (see the module docstring).
 
     Parameters

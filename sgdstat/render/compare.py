@@ -24,6 +24,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.models.distributions import get_distribution
 from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display
 from sgdstat.render.lighting import make_lighting
@@ -336,9 +337,9 @@ def render_comparison(
     measured,
     fits: Mapping[str, tuple],
     *,
-    lighting="sky",
-    resolution=256,
-    spp=64,
+    lighting=DEFAULTS["render"]["lighting"],
+    resolution=DEFAULTS["render"]["size"],
+    spp=DEFAULTS["render"]["spp"],
     seed=0,
     proposal="sgd",
     defensive=0.5,
@@ -363,7 +364,8 @@ def render_comparison(
         ``"sky"``, ``"point"`` (:func:`sgdstat.render.lighting.make_lighting`) or a
         :class:`SkyEnvironment` / :class:`PointLight`.
     resolution, spp, seed : int, optional
-        Passed to :func:`sgdstat.render.sphere.render_spheres`.
+        Passed to :func:`sgdstat.render.sphere.render_spheres` (defaults of ``lighting``,
+        ``resolution`` and ``spp``: the schema's ``render`` section).
     proposal : str, optional
         Label of the fit whose seed importance sampling drives every render (default
         ``"sgd"``; without it the first SGD fit, else the first fit).

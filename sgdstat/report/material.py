@@ -8,7 +8,7 @@ self-contained page (:mod:`sgdstat.report.html`). Sections, in order:
 1. warnings (a non-converged posterior channel, a failed fit), then the parameter table
    of each channel (ML, posterior median, 95% interval, published value, R-hat, ESS,
    tau) and the sampler diagnostics;
-2. the honest-scale correction (``n_eff``, the misfit model and its residual
+2. the honest scale (``n_eff``, the misfit model and its residual
    autocorrelation) and the exactness check of the sampler against the full-data density;
 3. the model comparison (metrics of every model and of the published parameters);
 4. incidence-plane lobes in cube root with the data, the SGD posterior-predictive band,
@@ -273,7 +273,7 @@ def diagnostics_table(diagnostics: Mapping[str, Mapping]) -> pd.DataFrame:
 
 
 def scale_table(diagnostics: Mapping[str, Mapping]) -> pd.DataFrame:
-    """The honest-scale correction of each channel.
+    """The honest scale of each channel.
 
     Returns
     -------
@@ -420,10 +420,10 @@ def _g1_curves(inputs: MaterialInputs):
 
 
 def _residual_maps(inputs: MaterialInputs, data_config, posterior_model):
+    from sgdstat.dataset import channel_kwargs
     from sgdstat.models.cook_torrance import brdf
     from sgdstat.models.distributions import get_distribution
     from sgdstat.predictive import residual_map
-    from sgdstat.workflow_config import channel_kwargs
 
     names = get_distribution(posterior_model).param_names
     maps = {}
@@ -497,8 +497,8 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     str
         A complete HTML document.
     """
+    from sgdstat.dataset import channel_kwargs
     from sgdstat.models.registry import get_model
-    from sgdstat.workflow_config import channel_kwargs
 
     material = inputs.material
     spec, sgd = get_model(posterior_model), get_model("sgd")  # sgd: the published table's
@@ -557,7 +557,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
 
     curves = {c: rep["scale"]["misfit"]["autocorrelation"]
               for c, rep in inputs.diagnostics.items() if rep["scale"].get("misfit")}
-    sections.append(("Honest-scale correction and exactness", [
+    sections.append(("Honest scale and exactness", [
         paragraph("The model cannot represent these measurements exactly, and the fit's "
                   "residuals are smooth over the MERL grid, so the i.i.d. likelihood "
                   "overstates the information in n samples. The residuals are modelled as "

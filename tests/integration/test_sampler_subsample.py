@@ -22,7 +22,8 @@ from sgdstat.synth import NoiseModel, synthesize
 
 @pytest.fixture(scope="module")
 def channel():
-    material = synthesize("ggx", "silver-paint", dims=(18, 18, 36), noise=NoiseModel(sigma=0.05),
+    material = synthesize("ggx", "silver-paint", dims=(18, 18, 36),
+                          noise=NoiseModel(kind="lognormal", sigma=0.05),
                           seed=5, name="silver-paint")
     data = material.channel("blue")
     return data, fit_channel(data, "ggx", subsample=None)

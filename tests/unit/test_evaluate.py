@@ -44,7 +44,8 @@ def _fit_at(material: Material, model: str, params_per_channel, kind="gaussian_c
 
 @pytest.fixture(scope="module")
 def noisy():
-    return synthesize("sgd", "green-plastic", dims=DIMS, seed=3, name="green-plastic")
+    return synthesize("sgd", "green-plastic", dims=DIMS, seed=3, name="green-plastic",
+                      noise=NoiseModel(kind="lognormal", sigma=0.05))
 
 
 def test_true_parameters_on_noise_free_data_give_zero_error():

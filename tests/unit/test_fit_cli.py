@@ -18,7 +18,7 @@ DIMS = (10, 10, 20)
 
 def test_fit_writes_json_with_published_objective(tmp_path, capsys):
     mat = synthesize("sgd", material_params("sgd", "alum-bronze"), dims=DIMS,
-                     noise=NoiseModel(sigma=0.03), seed=4)
+                     noise=NoiseModel(kind="lognormal", sigma=0.03), seed=4)
     path = tmp_path / "alum-bronze.binary"
     write_merl(path, mat.values)
     out = tmp_path / "fit.json"
@@ -39,7 +39,7 @@ def test_fit_writes_json_with_published_objective(tmp_path, capsys):
 def _unpublished_ggx_file(tmp_path):
     """A noisy GGX material whose name is not in the published table, written as MERL."""
     mat = synthesize("ggx", {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.2, "F0": 0.05, "F1": 0.0},
-                     dims=DIMS, noise=NoiseModel(sigma=0.03), seed=1)
+                     dims=DIMS, noise=NoiseModel(kind="lognormal", sigma=0.03), seed=1)
     path = tmp_path / "my-sample.binary"
     write_merl(path, mat.values)
     return path

@@ -34,7 +34,8 @@ KINDS = ("gaussian_cbrt", "student_t_cbrt", "gaussian_log")
 
 def _likelihood(model, kind, material="alum-bronze", channel="green", dims=(10, 10, 20)):
     truth = params_from_sgd(model, published_params(material, channel))
-    data = synthesize(model, truth, dims=dims, noise=NoiseModel(sigma=0.03), seed=4)
+    data = synthesize(model, truth, dims=dims,
+                      noise=NoiseModel(kind="lognormal", sigma=0.03), seed=4)
     return Likelihood(data.channel(0), model, kind), truth
 
 
@@ -121,7 +122,8 @@ def test_table_coefficient_derivatives_match_casadi_ad(alpha, p):
 @pytest.mark.parametrize("model", ["sgd", "beckmann"])
 def test_engines_reach_the_same_optimum(model):
     truth = params_from_sgd(model, published_params("blue-rubber", "blue"))
-    data = synthesize(model, truth, dims=(16, 16, 32), noise=NoiseModel(sigma=0.02), seed=2)
+    data = synthesize(model, truth, dims=(16, 16, 32),
+                      noise=NoiseModel(kind="lognormal", sigma=0.02), seed=2)
     res = {eng: fit_channel(data.channel(0), model, subsample=2000, intermediate=None,
                             engine=eng) for eng in ("compiled", "symbolic")}
     assert res["compiled"].extra["engine"] == "compiled"
@@ -213,7 +215,8 @@ def test_angle_layout_is_shared_by_channels_and_equals_a_fresh_build(model, monk
     """Two channels of the same samples share one read-only angle layout (features, G1
     design rows); the objective from the shared layout equals one built from scratch."""
     truth = params_from_sgd(model, published_params("alum-bronze", "green"))
-    data = synthesize(model, truth, dims=(10, 10, 20), noise=NoiseModel(sigma=0.03), seed=4)
+    data = synthesize(model, truth, dims=(10, 10, 20),
+                      noise=NoiseModel(kind="lognormal", sigma=0.03), seed=4)
     red, blue = (Likelihood(data.channel(c), model, "gaussian_cbrt") for c in (0, 2))
     monkeypatch.setattr(kernel, "_LAYOUTS", type(kernel._LAYOUTS)())
     first = kernel.CompiledObjective(red)

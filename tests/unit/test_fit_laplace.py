@@ -15,7 +15,8 @@ TRUTH = {"rho_d": 0.15, "rho_s": 0.4, "alpha": 0.2, "F0": 0.1, "F1": 0.05}
 
 @pytest.fixture(scope="module")
 def channel():
-    return synthesize("ggx", TRUTH, dims=(10, 10, 20), noise=NoiseModel(sigma=0.05),
+    return synthesize("ggx", TRUTH, dims=(10, 10, 20),
+                      noise=NoiseModel(kind="lognormal", sigma=0.05),
                       seed=5).channel(0)
 
 

@@ -19,7 +19,8 @@ BECK = {"rho_d": 0.12, "rho_s": 0.6, "m": 0.25, "F0": 0.08, "F1": 0.02}
 
 @pytest.fixture(scope="module")
 def channel():
-    mat = synthesize("beckmann", BECK, dims=DIMS, noise=NoiseModel(sigma=0.05), seed=3)
+    mat = synthesize("beckmann", BECK, dims=DIMS,
+                     noise=NoiseModel(kind="lognormal", sigma=0.05), seed=3)
     return mat.channel(1)
 
 

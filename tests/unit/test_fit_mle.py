@@ -75,7 +75,8 @@ def test_rho_s_zero_leaves_the_lobe_unidentified():
 
 def test_starts_summary_and_json_round_trip():
     truth = params_from_sgd("beckmann", published_params("alum-bronze", "blue"))
-    data = synthesize("beckmann", truth, dims=DIMS, noise=NoiseModel(sigma=0.05), seed=1).channel(2)
+    data = synthesize("beckmann", truth, dims=DIMS,
+                      noise=NoiseModel(kind="lognormal", sigma=0.05), seed=1).channel(2)
     res = fit_channel(data, "beckmann", subsample=2000, seed=3)
     assert res.n_subsample == 2000 and res.n_samples == len(data)
     s = res.starts
@@ -95,7 +96,8 @@ def test_starts_summary_and_json_round_trip():
 
 def test_student_t_profiles_noise_and_beats_truth():
     truth = {"rho_d": 0.1, "rho_s": 0.3, "alpha": 0.15, "F0": 0.05, "F1": 0.0}
-    data = synthesize("ggx", truth, dims=(12, 12, 24), noise=NoiseModel(sigma=0.05),
+    data = synthesize("ggx", truth, dims=(12, 12, 24),
+                      noise=NoiseModel(kind="lognormal", sigma=0.05),
                       seed=2).channel(0)
     res = fit_channel(data, "ggx", "student_t_cbrt", subsample=None)
     assert res.success and set(res.params) == {*truth, "sigma", "nu"}
@@ -139,8 +141,8 @@ def test_rejected_pins_are_not_retried_on_later_stages(monkeypatch):
 
     truth = params_from_sgd("sgd", published_params("aventurnine", "red"))
     assert truth["alpha"] < mle.NEAR_ACTIVE
-    data = synthesize("sgd", truth, dims=(16, 16, 32), noise=NoiseModel(sigma=0.03),
-                      seed=3).channel(0)
+    data = synthesize("sgd", truth, dims=(16, 16, 32),
+                      noise=NoiseModel(kind="lognormal", sigma=0.03), seed=3).channel(0)
     calls = []
     original = mle.IpoptProblem.solve
 

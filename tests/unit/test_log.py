@@ -16,7 +16,8 @@ DIMS = (8, 8, 16)
 
 
 def tiny(name="tiny"):
-    return synthesize("ggx", "green-plastic", dims=DIMS, noise=NoiseModel(sigma=0.03),
+    return synthesize("ggx", "green-plastic", dims=DIMS,
+                      noise=NoiseModel(kind="lognormal", sigma=0.03),
                       name=name)
 
 

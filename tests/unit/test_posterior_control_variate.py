@@ -20,7 +20,7 @@ def setting():
         "ggx",
         "green-plastic",
         dims=(30, 30, 60),
-        noise=NoiseModel(sigma=0.05),
+        noise=NoiseModel(kind="lognormal", sigma=0.05),
         seed=3,
         name="green-plastic",
     )
@@ -120,7 +120,8 @@ def test_compiled_derivatives_match_symbolic_ad(model, kind):
 
     if compiler() is None:
         pytest.skip("needs a C compiler")
-    data = synthesize(model, "green-plastic", dims=(12, 12, 24), noise=NoiseModel(sigma=0.05),
+    data = synthesize(model, "green-plastic", dims=(12, 12, 24),
+                      noise=NoiseModel(kind="lognormal", sigma=0.05),
                       seed=3, name="green-plastic").channel("red")
     lik = Likelihood(data, model, kind)
     nat = {**params_from_sgd(model, published_params("green-plastic", "red")),

@@ -26,7 +26,8 @@ from sgdstat.synth import NoiseModel, synthesize
 @pytest.fixture(scope="module")
 def channel():
     material = synthesize("ggx", "green-plastic", dims=(18, 18, 36),
-                          noise=NoiseModel(sigma=0.05), seed=5, name="green-plastic")
+                          noise=NoiseModel(kind="lognormal", sigma=0.05), seed=5,
+                          name="green-plastic")
     data = material.channel("green")
     fit = fit_channel(data, "ggx", subsample=None)
     full = Likelihood(data, "ggx")

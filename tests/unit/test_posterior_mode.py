@@ -17,7 +17,8 @@ TEMPER = 0.9
 @pytest.fixture(scope="module")
 def bounded():
     """SGD fit of silver-paint's blue channel, whose F0 ends on its bound 0 (pinned)."""
-    material = synthesize("sgd", "silver-paint", dims=(20, 20, 40), noise=NoiseModel(sigma=0.05),
+    material = synthesize("sgd", "silver-paint", dims=(20, 20, 40),
+                          noise=NoiseModel(kind="lognormal", sigma=0.05),
                           seed=3, name="silver-paint")
     data = material.channel("blue")
     fit = fit_channel(data, "sgd", subsample=None)

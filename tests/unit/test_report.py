@@ -42,7 +42,7 @@ from sgdstat.report.material import (
     material_report,
     parameter_table,
 )
-from sgdstat.synth import synthesize
+from sgdstat.synth import NoiseModel, synthesize
 from sgdstat.tables import build_tables, load_inputs
 
 NAME = "green-plastic"
@@ -192,7 +192,8 @@ def _posterior(material, fit, channel, folder, rng):
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     root = tmp_path_factory.mktemp("results")
-    material = synthesize("sgd", NAME, dims=(8, 8, 16), seed=4, name=NAME)
+    material = synthesize("sgd", NAME, dims=(8, 8, 16), seed=4, name=NAME,
+                          noise=NoiseModel(kind="lognormal", sigma=0.05))
     data = root / f"{NAME}.binary"
     write_merl(data, material.values)
     material = Material.from_file(data)
@@ -251,7 +252,7 @@ def results(tmp_path_factory):
 @pytest.mark.slow
 def test_report_has_every_section(results):
     html = results["html"]
-    for heading in ("Parameters and diagnostics", "Honest-scale correction and exactness",
+    for heading in ("Parameters and diagnostics", "Honest scale and exactness",
                     "Model comparison",
                     "Incidence-plane lobes", "Fresnel", "Shadowing G1", "Residual maps",
                     "Corner plots", "Renders"):

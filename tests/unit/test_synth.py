@@ -79,7 +79,8 @@ def test_params_may_be_one_or_three_mappings():
 def test_lognormal_sigma_matches_requested():
     sigma = 0.08
     params = material_params("beckmann", "red-plastic")
-    m = synthesize("beckmann", params, dims=MEDIUM, noise=NoiseModel(sigma=sigma), seed=3)
+    m = synthesize("beckmann", params, dims=MEDIUM,
+                   noise=NoiseModel(kind="lognormal", sigma=sigma), seed=3)
     for r in _log_residuals(m.values, "beckmann", params, MEDIUM):
         assert np.std(r) == pytest.approx(sigma, rel=0.02)
         assert abs(np.mean(r)) < 5 * sigma / np.sqrt(r.size)
@@ -174,7 +175,7 @@ def test_random_field_3d_covariance_over_many_draws():
 
 def test_dropout_rate_and_invalid_marking():
     rate = 0.2
-    noise = NoiseModel(sigma=0.05, dropout=rate)
+    noise = NoiseModel(kind="lognormal", sigma=0.05, dropout=rate)
     clean = synthesize("sgd", "alum-bronze", dims=MEDIUM, noise=NoiseModel(kind="none"))
     m = synthesize("sgd", "alum-bronze", dims=MEDIUM, noise=noise, seed=6)
     above = clean.values[0] >= 0

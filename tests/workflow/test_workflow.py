@@ -54,7 +54,8 @@ def merl_folder(root: Path) -> Path:
     folder = root / "merl"
     folder.mkdir()
     for i, name in enumerate(["green-plastic", "red-fabric"]):
-        m = synthesize("sgd", name, dims=GRID, noise=NoiseModel(sigma=0.05), seed=i)
+        m = synthesize("sgd", name, dims=GRID,
+                       noise=NoiseModel(kind="lognormal", sigma=0.05), seed=i)
         write_merl(folder / f"{name}.binary", m.values)
     good = (folder / "green-plastic.binary").read_bytes()
     (folder / "broken.binary").write_bytes(good[: len(good) // 2])

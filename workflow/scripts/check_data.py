@@ -2,9 +2,9 @@
 
 import json
 
-from sgdstat.dataset import Material
+from sgdstat.dataset import Material, channel_kwargs
 from sgdstat.reference import CHANNELS
-from sgdstat.workflow_config import channel_kwargs, log_to_file
+from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
 material = Material.from_file(snakemake.input[0], name=snakemake.wildcards.material)  # noqa: F821
