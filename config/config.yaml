@@ -111,4 +111,4 @@ sbc:
   seed: 19
   # iid noise; a structured misfit with the sandwich scale (all samples, and the default
   # run's subsample with its control variate), with the temper, and with the iid likelihood
-  variants: [iid, misfit, misfit_subsample, misfit_temper, misfit_uncorrected]
+  variants: [iid, misfit, misfit_subsample, misfit_temper, misfit_none]

@@ -160,5 +160,5 @@ properties:
         uniqueItems: true
         items:
           type: string
-          enum: [iid, misfit, misfit_subsample, misfit_temper, misfit_uncorrected]
-        default: [iid, misfit, misfit_subsample, misfit_temper, misfit_uncorrected]
+          enum: [iid, misfit, misfit_subsample, misfit_temper, misfit_none]
+        default: [iid, misfit, misfit_subsample, misfit_temper, misfit_none]

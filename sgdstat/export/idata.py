@@ -23,8 +23,9 @@ yet with 1.x):
     observation (:meth:`~sgdstat.fit.likelihood.Likelihood.pointwise_loglike`):
     untempered, each observation once (not weighted by ``count``), without the
     transform's Jacobian and without the sampler's control variate. The draws come from
-    the power posterior (likelihood to the power ``temper``, in the attributes), so
-    ``arviz.loo`` estimates the subsample's predictive accuracy under that approximation.
+    the honest-scale posterior (adjusted or tempered likelihood, its ``scale`` in the
+    attributes), so ``arviz.loo`` estimates the subsample's predictive accuracy under
+    that approximation.
 ``posterior_predictive``
     ``y`` ``(chain, draw, obs)``: one new measurement per draw and observation in the
     same scale (:func:`sgdstat.predictive.predictive_draws`).

@@ -451,7 +451,7 @@ VARIANTS = {
     "misfit_subsample": {"misfit": 0.03, "scale": "sandwich",
                          "n_sub": DEFAULTS["posterior"]["subsample"]},
     "misfit_temper": {"misfit": 0.03, "scale": "temper"},
-    "misfit_uncorrected": {"misfit": 0.03, "scale": "none"},
+    "misfit_none": {"misfit": 0.03, "scale": "none"},
 }
 """The SBC runs of the workflow, all with the default honest scale unless named: iid noise;
 structured misfit (a relative model error of 3% of the cube-root value, correlated over

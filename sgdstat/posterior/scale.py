@@ -32,8 +32,9 @@ Methods (:data:`METHODS`):
     where the control variate of :mod:`sgdstat.posterior.control_variate` is accurate to
     its third-order remainder. The noise parameters are not adjusted.
 ``"temper"``
-    The coarsened (power) posterior of Miller & Dunson (2019): ``l`` times
-    ``temper = n_eff / n``; matches the sandwich in volume, not per direction.
+    The likelihood to the power ``temper = n_eff / n`` (the coarsened posterior of
+    Miller & Dunson 2019): ``l`` times ``temper``; matches the sandwich in volume, not
+    per direction.
 ``"none"``
     The iid posterior.
 
@@ -127,7 +128,7 @@ class LinearAdjustment:
 
 @dataclass(frozen=True)
 class HonestScale:
-    """The honest-scale correction of one channel (module docstring).
+    """The honest scale of one channel (module docstring).
 
     Attributes
     ----------
@@ -210,7 +211,7 @@ def _n_eff(n, lam) -> float:
 
 def honest_scale(method: str, likelihood, coords, indices, shape, *, engine: str = "auto",
                  window=None, split: bool = True, nsim: int = 2, seed: int = 0) -> HonestScale:
-    """Honest-scale correction of one channel from its maximum-likelihood fit.
+    """The honest scale of one channel from its maximum-likelihood fit.
 
     Parameters
     ----------

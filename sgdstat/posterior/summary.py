@@ -117,8 +117,8 @@ def to_inference_data(
         Log posterior density of each draw (sampler coordinates), stored as
         ``sample_stats.lp``.
     attrs : mapping, optional
-        Scalar or string attributes of the posterior group (diagnostics, scale
-        correction); nested values must already be strings (e.g. JSON).
+        Scalar or string attributes of the posterior group (diagnostics, honest
+        scale); nested values must already be strings (e.g. JSON).
 
     Returns
     -------

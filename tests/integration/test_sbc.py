@@ -39,7 +39,7 @@ MISFIT = dict(
     replications=NREPS, grid=(12, 12, 24), seed=6, model="ggx", nsteps=700, burn=200,
     progress=False,
 )
-RUNS = {"iid": IID, "misfit": MISFIT, "misfit_uncorrected": MISFIT}
+RUNS = {"iid": IID, "misfit": MISFIT, "misfit_none": MISFIT}
 
 
 @pytest.fixture(scope="module")
@@ -62,11 +62,11 @@ def test_sbc_iid_noise_is_calibrated(tables):
 @pytest.fixture(scope="module")
 def misfit_coverage(tables):
     return {variant: tables[variant].loc[MODEL_PARAMS, "coverage"].to_numpy()
-            for variant in ("misfit", "misfit_uncorrected")}
+            for variant in ("misfit", "misfit_none")}
 
 
-def test_misfit_uncorrected_under_covers(misfit_coverage):
+def test_misfit_none_under_covers(misfit_coverage):
     cov_c = misfit_coverage["misfit"]
-    cov_u = misfit_coverage["misfit_uncorrected"]
+    cov_u = misfit_coverage["misfit_none"]
     assert cov_u.mean() < cov_c.mean() - 0.15, (cov_u, cov_c)
 

@@ -1,4 +1,4 @@
-"""Unit tests of sgdstat.posterior.scale: the honest-scale correction of a channel.
+"""Unit tests of sgdstat.posterior.scale: the honest scale of a channel.
 
 Synthetic GGX channels on an 18 x 18 x 36 grid (about 7,800 samples): with the
 likelihood's own iid noise the misfit model must find no correlation (inflation near 1,
