@@ -33,6 +33,8 @@ _log = logging.getLogger(__name__)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat export``."""
+    from sgdstat.config import DEFAULTS
+
     parser.add_argument("--format", default="bbm,mitsuba,idata",
                         help="comma-separated formats among bbm, mitsuba, idata (default all)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
@@ -47,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="CONFIG.yaml",
                         help="workflow config whose posterior priors were used (idata; "
                              "default: the default priors)")
-    parser.add_argument("--draws", type=int, default=10, metavar="N",
-                        help="posterior draws per chain kept in the idata file (default 10)")
+    parser.add_argument("--draws", type=int, default=DEFAULTS["export"]["draws"], metavar="N",
+                        help="posterior draws per chain kept in the idata file "
+                             "(default %(default)s)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the prior and posterior-predictive draws (default 0)")
 
@@ -81,7 +84,7 @@ def _prior_config(path) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Write the chosen formats; returns 0."""
     from sgdstat.export.files import export_bbm, export_idata, export_mitsuba, read_json
-    from sgdstat.export.mitsuba import MODELS
+    from sgdstat.export.mitsuba import mitsuba_models
 
     formats = _formats(args.format)
     if args.draws < 1:
@@ -99,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             written.append(out / f"{read_json(fits['sgd'])['material']}.fit")
             export_bbm(fits["sgd"], args.g1, written[-1])
         if "mitsuba" in formats:
-            models = [m for m in MODELS if m in fits]
+            models = [m for m in mitsuba_models() if m in fits]
             if not models:
                 raise UserError("--format mitsuba needs a Beckmann or GGX --fit")
             for model in models:

@@ -23,8 +23,9 @@ yet with 1.x):
     observation (:meth:`~sgdstat.fit.likelihood.Likelihood.pointwise_loglike`):
     untempered, each observation once (not weighted by ``count``), without the
     transform's Jacobian and without the sampler's control variate. The draws come from
-    the honest-scale posterior (its ``temper`` and ``n_eff`` in the attributes), so
-    ``arviz.loo`` estimates the subsample's predictive accuracy under that approximation.
+    the honest-scale posterior (its ``scale``, ``temper`` and ``n_eff`` in the
+    attributes), so ``arviz.loo`` estimates the subsample's predictive accuracy under
+    that approximation.
 ``posterior_predictive``
     ``y`` ``(chain, draw, obs)``: one new measurement per draw and observation in the
     same scale (:func:`sgdstat.predictive.predictive_draws`).
@@ -45,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
 
 __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data"]
@@ -94,8 +96,8 @@ def _evenly_spaced(n: int, k: int) -> np.ndarray:
 
 
 def material_inference_data(material, posterior_dir, data: Mapping | None = None, *,
-                            prior_config: Mapping | None = None, draws: int = 10,
-                            seed: int = 0) -> dict:
+                            prior_config: Mapping | None = None,
+                            draws: int = DEFAULTS["export"]["draws"], seed: int = 0) -> dict:
     """The groups of a material's InferenceData (see the module docstring).
 
     Parameters

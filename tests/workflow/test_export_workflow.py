@@ -47,7 +47,7 @@ def test_inference_data_works_with_arviz(workdir):
     idata = az.from_netcdf(workdir / f"results/export/{MATERIAL}/{MATERIAL}.idata.nc")
     for group in ("posterior", "sample_stats", "observed_data", "log_likelihood",
                   "posterior_predictive", "prior"):
-        assert group in idata.groups(), group
+        assert getattr(idata, group, None) is not None, group  # InferenceData or DataTree
     assert list(idata.posterior["alpha"].dims) == ["chain", "draw", "channel"]
     assert list(idata.posterior.channel.values) == list(CHANNELS)
     assert idata.posterior.sizes["draw"] == 8 and idata.posterior.sizes["chain"] == 16
