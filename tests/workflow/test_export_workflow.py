@@ -57,10 +57,14 @@ def test_inference_data_works_with_arviz(workdir):
                            .read_text())["n_sub"] for c in CHANNELS)
     assert idata.log_likelihood["y"].shape == (16, 8, n_sub)  # the sampler's subsamples
     loo = az.loo(idata)
-    assert np.isfinite(loo["elpd_loo"])
+    elpd = loo.elpd if hasattr(loo, "elpd") else loo["elpd_loo"]  # ArviZ 1.x, 0.x
+    assert np.isfinite(elpd)
     summary = az.summary(idata)
     assert "alpha[green]" in summary.index and "K[blue]" in summary.index
-    assert az.plot_ppc(idata, num_pp_samples=20) is not None
+    if hasattr(az, "plot_ppc_dist"):  # ArviZ 1.x
+        assert az.plot_ppc_dist(idata, num_samples=20) is not None
+    else:
+        assert az.plot_ppc(idata, num_pp_samples=20) is not None
 
 
 def test_log_likelihood_is_the_gaussian_density_of_each_observation(workdir):
