@@ -6,6 +6,7 @@ folder, never in the checkout.
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import shutil
@@ -163,10 +164,13 @@ def test_two_runs_give_identical_tables(tmp_path):
         workdir.mkdir()
         cfg = workdir / "config.yaml"
         cfg.write_text(yaml.safe_dump(config))
-        run(workdir, *(f"results/tables/{t}" for t in tables), "--configfile", str(cfg))
+        index = ("results/index.html",) if name == "a" else ()  # the published material's page
+        run(workdir, *(f"results/tables/{t}" for t in tables), *index, "--configfile", str(cfg))
         outputs.append([(workdir / "results" / "tables" / t).read_bytes() for t in tables])
     for table, first, second in zip(tables, *outputs, strict=True):
         assert first == second, f"{table} differs between two runs of the same config"
+    page = html.unescape((tmp_path / "a" / "results" / "index.html").read_text(encoding="utf-8"))
+    assert "lie inside the posterior's 95% equal-tailed interval in" in page
 
 
 def _slurm_partition_up(partition: str) -> bool:
