@@ -131,9 +131,10 @@ def sample_channel(
     sgdstat.posterior.sampler.PosteriorResult
     """
     from sgdstat.posterior.sampler import sample_posterior, settings_from_config
+    from sgdstat.results import FitFile
 
-    entry = fit["channels"][channel]
-    if not entry.get("params"):
+    fit = FitFile.of(fit)
+    if not fit.entry(channel).get("params"):
         raise ValueError(
             f"material {material.name!r}, channel {channel}: the fit has no "
             "maximum-likelihood point to start the sampler from"
@@ -141,9 +142,9 @@ def sample_channel(
     cd = material.channel(channel, **channel_kwargs(data or {}))
     return sample_posterior(
         cd,
-        fit["model"],
-        fit["kind"],
-        entry["params"],
+        fit.model,
+        fit.kind,
+        fit.params(channel),
         seed=seed,
         backend_path=backend_path,
         **settings_from_config(posterior or {}),

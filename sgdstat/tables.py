@@ -23,7 +23,6 @@ Intervals are the 95% equal-tailed posterior intervals (``eti95_low``, ``eti95_h
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -31,8 +30,18 @@ from pathlib import Path
 
 import pandas as pd
 
-from sgdstat.evaluate import METRIC_NAMES, as_float
+from sgdstat.evaluate import METRIC_NAMES
 from sgdstat.reference import CHANNELS, SGD_PARAMS
+from sgdstat.results import (
+    FitFile,
+    as_float,
+    material_channel,
+    ml_vs_posterior,
+    read_diagnostics,
+    read_g1,
+    read_metrics,
+    read_summary,
+)
 
 __all__ = [
     "COMPARISON_METRICS",
@@ -73,7 +82,7 @@ class TableInputs:
 
     Attributes
     ----------
-    fits : dict of (model, material) to dict
+    fits : dict of (model, material) to sgdstat.results.FitFile
     metrics : dict of material to dict
     summaries : dict of (material, channel) to pandas.DataFrame
     diagnostics : dict of (material, channel) to dict
@@ -88,20 +97,6 @@ class TableInputs:
     diagnostics: dict = field(default_factory=dict)
     g1: dict = field(default_factory=dict)
     renders: pd.DataFrame | None = None
-
-
-def _read_json(path) -> dict:
-    with open(path) as fh:
-        return json.load(fh)
-
-
-def _material_channel(path) -> tuple[str, str]:
-    """``(material, channel)`` of ``.../{material}/{channel}/<file>``."""
-    parts = Path(path).parts
-    if len(parts) < 3 or parts[-2] not in CHANNELS:
-        raise ValueError(f"{path}: expected a path .../<material>/<channel>/<file> with "
-                         f"channel in {CHANNELS}")
-    return parts[-3], parts[-2]
 
 
 def load_inputs(*, fits: Iterable = (), metrics: Iterable = (), summaries: Iterable = (),
@@ -119,17 +114,17 @@ def load_inputs(*, fits: Iterable = (), metrics: Iterable = (), summaries: Itera
     """
     out = TableInputs()
     for path in fits:
-        fit = _read_json(path)
-        out.fits[(fit["model"], fit["material"])] = fit
+        fit = FitFile.read(path)
+        out.fits[(fit.model, fit.material)] = fit
     for path in metrics:
-        m = _read_json(path)
+        m = read_metrics(path)
         out.metrics[m["material"]] = m
     for path in summaries:
-        out.summaries[_material_channel(path)] = pd.read_csv(path, index_col="parameter")
+        out.summaries[material_channel(path)] = read_summary(path)
     for path in diagnostics:
-        out.diagnostics[_material_channel(path)] = _read_json(path)
+        out.diagnostics[material_channel(path)] = read_diagnostics(path)
     for path in g1:
-        g = _read_json(path)
+        g = read_g1(path)
         out.g1[(g["material"], g["channel"])] = g
     frames = [pd.read_csv(path) for path in renders]
     out.renders = pd.concat(frames, ignore_index=True) if frames else None
@@ -143,8 +138,8 @@ def _need(mapping, key, what):
         raise KeyError(f"{what} is missing for {key!r}") from None
 
 
-def _channels(fit) -> list[str]:
-    return [c for c in CHANNELS if c in fit["channels"]]
+def _channels(fit: FitFile) -> list[str]:
+    return [c for c in CHANNELS if c in fit.channels]
 
 
 def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
@@ -184,13 +179,13 @@ def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
     posterior = model == posterior_model
     rows = []
     for material in materials:
-        fit = _need(inputs.fits, (model, material), f"the {model} fit")
+        fit = FitFile.of(_need(inputs.fits, (model, material), f"the {model} fit"))
         metrics = _need(inputs.metrics, material, "the metrics file")
         for channel in _channels(fit):
-            entry = fit["channels"][channel]
-            params = entry["params"]
+            entry = fit.entry(channel)
+            params = fit.params(channel)
             row = {"material": material, "channel": channel}
-            row.update({n: as_float(params[n]) for n in names})
+            row.update({n: params[n] for n in names})
             for q, quantity in spec.derived.items():
                 row[q] = float(quantity(row))
             quantities = [*names, *spec.derived]
@@ -198,18 +193,20 @@ def params_table(model: str, inputs: TableInputs, materials: Iterable[str], *,
             if posterior:
                 summary = _need(inputs.summaries, (material, channel), "the posterior summary")
                 diag = _need(inputs.diagnostics, (material, channel), "the posterior diagnostics")
+                try:
+                    joined = ml_vs_posterior(params, summary, quantities)
+                except KeyError as exc:
+                    raise KeyError(f"material {material!r}, channel {channel}: "
+                                   f"{exc.args[0]}") from None
                 for q in quantities:
-                    if q not in summary.index:
-                        raise KeyError(f"material {material!r}, channel {channel}: summary.csv "
-                                       f"has no row {q!r}")
-                    row[f"{q}_median"] = float(summary.loc[q, "median"])
-                    row[f"{q}_lo95"] = float(summary.loc[q, "eti95_low"])
-                    row[f"{q}_hi95"] = float(summary.loc[q, "eti95_high"])
+                    row[f"{q}_median"] = joined.loc[q, "median"]
+                    row[f"{q}_lo95"] = joined.loc[q, "lo95"]
+                    row[f"{q}_hi95"] = joined.loc[q, "hi95"]
                 row["converged"] = bool(diag["converged"])
                 row["posterior_reason"] = diag["reason"]
             else:
                 se = entry.get("std_errors") or {}
-                row["sigma"] = as_float(params["sigma"])
+                row["sigma"] = params["sigma"]
                 for q in [*names, "sigma"]:
                     row[f"{q}_se"] = as_float(se.get(q))
             row["fit_status"] = entry["status"]
@@ -332,27 +329,26 @@ def vs_published_table(inputs: TableInputs, materials: Iterable[str]) -> pd.Data
         metrics = _need(inputs.metrics, material, "the metrics file")
         if not metrics["published"]:
             continue
-        fit = _need(inputs.fits, ("sgd", material), "the sgd fit")
+        fit = FitFile.of(_need(inputs.fits, ("sgd", material), "the sgd fit"))
         for channel in CHANNELS:
             ch = metrics["channels"][channel]
             pub = ch["published"]
             ours = ch["models"]["sgd"]
             summary = _need(inputs.summaries, (material, channel), "the posterior summary")
-            ml = {n: as_float(fit["channels"][channel]["params"][n]) for n in SGD_PARAMS}
-            ml.update({q: float(quantity(ml)) for q, quantity in sgd.derived.items()})
+            joined = ml_vs_posterior(fit.params(channel, SGD_PARAMS), summary,
+                                     (*SGD_PARAMS, *sgd.derived))
             published = {**pub["params"], "K": pub["K"]}
             shared = {}
             for metric in (*METRIC_NAMES, "loglike"):
                 shared[f"ours_{metric}"] = as_float(ours[metric])
                 shared[f"published_{metric}"] = as_float(pub[metric])
             shared["paper_error"] = as_float(pub["paper_error"])
-            for name in (*SGD_PARAMS, *sgd.derived):
-                lo = float(summary.loc[name, "eti95_low"])
-                hi = float(summary.loc[name, "eti95_high"])
+            for name, j in joined.iterrows():
+                lo, hi = j["lo95"], j["hi95"]
                 value = float(published[name])
                 rows.append({
                     "material": material, "channel": channel, "parameter": name,
-                    "ml": ml[name], "median": float(summary.loc[name, "median"]),
+                    "ml": j["ml"], "median": j["median"],
                     "lo95": lo, "hi95": hi, "published": value,
                     "in_eti95": bool(lo <= value <= hi), **shared,
                 })

@@ -212,6 +212,7 @@ def validate_material(material, blocks: Sequence[Block], *,
     """
     from sgdstat.dataset import channel_kwargs
     from sgdstat.pipeline import fit_material, sample_channel
+    from sgdstat.results import FitFile
 
     fit = dict(fit or {})
     cuts = channel_kwargs(data or {})
@@ -223,20 +224,21 @@ def validate_material(material, blocks: Sequence[Block], *,
                               "gaussian_cbrt"), subsample=int(fit.get("subsample", 20000)),
                               seed=int(fit.get("seed", 0)), channels=channels,
                               engine=fit.get("engine", "auto"))
+        fitted = FitFile.of(fitted)
         rows = {}
         for channel, channel_seed in zip(channels, seeds, strict=True):
             result = sample_channel(rest, fitted, channel, data=data, posterior=posterior,
                                     seed=int(channel_seed))
-            entry = fitted["channels"][channel]
+            entry = fitted.entry(channel)
             mask = holdout_mask(material.dims, block)
             full = material.channel(channel, **cuts)
             cells = mask[full.i, full.j, full.k]
             if not cells.any():
                 raise ValueError(f"{material.name} {channel}: no valid sample of block "
                                  f"{block.name} inside the cuts")
-            row = channel_coverage(full.take(np.flatnonzero(cells)), model, fitted["kind"],
-                                   result.draws, entry["params"], level=level, ndraws=ndraws,
-                                   seed=seed)
+            row = channel_coverage(full.take(np.flatnonzero(cells)), model, fitted.kind,
+                                   result.draws, fitted.params(channel), level=level,
+                                   ndraws=ndraws, seed=seed)
             row.update(converged=bool(result.diagnostics.converged),
                        exact=bool(result.exactness.passed), n_fitted=int(entry["n_samples"]),
                        rms_fitted=float(math.sqrt(2.0 * entry["objective"]))

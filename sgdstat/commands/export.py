@@ -83,8 +83,9 @@ def _prior_config(path) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Write the chosen formats; returns 0."""
-    from sgdstat.export.files import export_bbm, export_idata, export_mitsuba, read_json
+    from sgdstat.export.files import export_bbm, export_idata, export_mitsuba
     from sgdstat.export.mitsuba import mitsuba_models
+    from sgdstat.results import read_json
 
     formats = _formats(args.format)
     if args.draws < 1:

@@ -12,7 +12,6 @@ as good has objective <= objective_at_published.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 from pathlib import Path
 
@@ -115,7 +114,7 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = DEFAULTS["fit"
 
 def run(args: argparse.Namespace) -> int:
     """Run ``sgdstat fit``; returns 0 (an unconverged channel is reported, not an error)."""
-    from sgdstat.fit.mle import to_jsonable
+    from sgdstat.results import to_jsonable, write_json
 
     if args.subsample is not None and args.subsample < 0:
         raise UserError("--subsample must be >= 0")
@@ -124,6 +123,6 @@ def run(args: argparse.Namespace) -> int:
         subsample=args.subsample, seed=args.seed, grazing_cut_deg=args.grazing_cut,
         laplace=not args.no_laplace, engine=args.engine)
     out = Path(args.out)
-    out.write_text(json.dumps(to_jsonable(result), indent=2) + "\n")
+    write_json(to_jsonable(result), out)
     _log.info("wrote %s", out)
     return 0

@@ -11,7 +11,6 @@ the workflow's ``posterior`` rule.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 from pathlib import Path
 
@@ -51,17 +50,18 @@ def run(args: argparse.Namespace) -> int:
     from sgdstat.dataset import Material
     from sgdstat.pipeline import sample_channel
     from sgdstat.reference import CHANNELS
+    from sgdstat.results import FitFile, write_diagnostics, write_summary
 
     try:
-        fit = json.loads(Path(args.fit).read_text())
-    except (OSError, json.JSONDecodeError) as err:
+        fit = FitFile.read(args.fit)
+    except (OSError, ValueError) as err:
         raise UserError(f"cannot read the fit {args.fit}: {err}") from err
-    if not isinstance(fit, dict) or "channels" not in fit or "model" not in fit:
+    if "channels" not in fit or "model" not in fit:
         raise UserError(f"{args.fit}: not a fit file of sgdstat fit")
-    names = list(fit["channels"])
+    names = fit.channels
     if args.channels is not None:
         names = [CHANNELS[c] for c in parse_channels(args.channels)]
-        missing = [c for c in names if c not in fit["channels"]]
+        missing = [c for c in names if c not in fit.channels]
         if missing:
             raise UserError(f"{args.fit}: no fit of channel(s) {', '.join(missing)}")
     if args.subsample < 0:
@@ -71,13 +71,13 @@ def run(args: argparse.Namespace) -> int:
     for channel in names:
         folder = Path(args.out) / channel
         folder.mkdir(parents=True, exist_ok=True)
-        _log.info("%s: sampling the %s posterior", channel, fit["model"])
+        _log.info("%s: sampling the %s posterior", channel, fit.model)
         result = sample_channel(material, fit, channel, data=fit.get("data"),
                                 posterior=posterior, seed=args.seed,
                                 backend_path=folder / "chain.h5")
         result.inference_data().to_netcdf(folder / "idata.nc")
-        result.table.to_csv(folder / "summary.csv", index_label="parameter")
-        (folder / "diagnostics.json").write_text(json.dumps(result.report(), indent=1))
+        write_summary(result.table, folder / "summary.csv")
+        write_diagnostics(result.report(), folder / "diagnostics.json")
         diag = result.diagnostics
         state = "converged" if diag.converged else f"NOT converged ({diag.reason})"
         _log.info("%s: %s; exactness %s", channel, state, result.exactness.reason)

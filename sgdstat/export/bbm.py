@@ -173,12 +173,14 @@ def bagher_inputs(fit: Mapping, g1: Mapping[str, Mapping]) -> tuple[list[dict], 
     ValueError
         If the fit is not an SGD fit or a channel is missing.
     """
+    from sgdstat.results import FitFile
+
     if fit.get("model") != "sgd":
         raise ValueError(f"bbm's Bagher model needs an SGD fit, not {fit.get('model')!r}")
     missing = [c for c in CHANNELS if c not in fit.get("channels", {}) or c not in g1]
     if missing:
         raise ValueError(f"channels {missing} are missing from the fit or the G1 files")
-    return ([fit["channels"][c]["params"] for c in CHANNELS],
+    return ([FitFile.of(fit).params(c) for c in CHANNELS],
             [g1[c]["point"] for c in CHANNELS])
 
 

@@ -9,34 +9,14 @@ G1 refits ``results/g1/<material>/<channel>.json``, posterior folders
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from pathlib import Path
 
 from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
+from sgdstat.results import FitFile, read_json
 
-__all__ = ["read_json", "export_bbm", "export_mitsuba", "export_idata"]
-
-
-def read_json(path, *keys: str) -> dict:
-    """A JSON object file that has every key of ``keys``.
-
-    Raises
-    ------
-    ValueError
-        ``"<path>: ..."`` when the file is not a JSON object or lacks a key.
-    """
-    try:
-        value = json.loads(Path(path).read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not a JSON file ({exc})") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"{path}: not a JSON object")
-    missing = [k for k in keys if k not in value]
-    if missing:
-        raise ValueError(f"{path}: no {', '.join(missing)}")
-    return value
+__all__ = ["export_bbm", "export_mitsuba", "export_idata"]
 
 
 def _in(path, call):
@@ -64,7 +44,7 @@ def export_bbm(fit_path, g1_dir, out_path) -> None:
     from sgdstat import __version__
     from sgdstat.export.bbm import bagher_inputs, bagher_line, write_fit_file
 
-    fit = read_json(fit_path, "material", "model", "channels")
+    fit = FitFile.read(fit_path, "material", "model", "channels")
     g1 = {c: read_json(Path(g1_dir) / f"{c}.json", "point") for c in CHANNELS}
     params, points = _in(fit_path, lambda: bagher_inputs(fit, g1))
     line = _in(g1_dir, lambda: bagher_line(fit["material"], params, points))
@@ -77,9 +57,9 @@ def export_mitsuba(fit_path, out_path) -> None:
     """Write the Mitsuba 3 scene file of a Beckmann or GGX fit (:mod:`sgdstat.export.mitsuba`)."""
     from sgdstat.export.mitsuba import mitsuba_xml
 
-    fit = read_json(fit_path, "material", "model", "channels")
-    channels = {c: v["params"] for c, v in fit["channels"].items()}
-    text = _in(fit_path, lambda: mitsuba_xml(fit["material"], fit["model"], channels))
+    fit = FitFile.read(fit_path, "material", "model", "channels")
+    channels = {c: fit.params(c) for c in fit.channels}
+    text = _in(fit_path, lambda: mitsuba_xml(fit.material, fit.model, channels))
     Path(out_path).write_text(text)
 
 

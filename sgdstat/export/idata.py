@@ -48,6 +48,7 @@ import numpy as np
 
 from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
+from sgdstat.results import read_diagnostics
 
 __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data"]
 
@@ -81,7 +82,7 @@ def sampler_subsample(channel_data, channel_dir):
     from sgdstat.dataset import subsample
 
     channel_dir = Path(channel_dir)
-    diagnostics = json.loads((channel_dir / "diagnostics.json").read_text())
+    diagnostics = read_diagnostics(channel_dir / "diagnostics.json")
     if "n_sub" not in diagnostics:
         raise ValueError(f"{channel_dir / 'diagnostics.json'}: no n_sub")
     with h5py.File(channel_dir / "chain.h5", "r") as fh:
@@ -137,7 +138,7 @@ def material_inference_data(material, posterior_dir, data: Mapping | None = None
         path = posterior_dir / channel / "idata.nc"
         post.append((xr.open_dataset(path, group="posterior", engine="h5netcdf").load(),
                      xr.open_dataset(path, group="sample_stats", engine="h5netcdf").load()))
-        reports[channel] = json.loads((posterior_dir / channel / "diagnostics.json").read_text())
+        reports[channel] = read_diagnostics(posterior_dir / channel / "diagnostics.json")
     model, kind = reports[CHANNELS[0]]["model"], reports[CHANNELS[0]]["kind"]
     if any((r["model"], r["kind"]) != (model, kind) for r in reports.values()):
         raise ValueError(f"{posterior_dir}: the channels were sampled with different models")

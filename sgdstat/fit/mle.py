@@ -49,6 +49,7 @@ from sgdstat.config import DEFAULTS
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.transforms import parameter_space
 from sgdstat.models.registry import get_model
+from sgdstat.results.codec import to_jsonable
 
 __all__ = [
     "N_STARTS",
@@ -64,7 +65,6 @@ __all__ = [
     "linear_start",
     "fit_channel",
     "objective_at",
-    "to_jsonable",
 ]
 
 N_STARTS = 4
@@ -191,24 +191,6 @@ class FitResult:
     def to_json(self, **kw) -> str:
         """JSON text of :meth:`to_dict`."""
         return json.dumps(self.to_dict(), **kw)
-
-
-def to_jsonable(v):
-    """``v`` with NumPy scalars/arrays as Python values and non-finite floats as strings."""
-    if isinstance(v, dict):
-        return {str(k): to_jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [to_jsonable(x) for x in v]
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if math.isfinite(f) else str(f)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, np.ndarray):
-        return to_jsonable(v.tolist())
-    return v
 
 
 # ------------------------------------------------------------------------ NLP

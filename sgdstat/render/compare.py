@@ -17,7 +17,6 @@ and every fit rendered with the same lighting, resolution, samples and seed) and
 from __future__ import annotations
 
 import csv
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -259,13 +258,11 @@ def load_fit(path):
     KeyError
         If a channel or parameter is missing.
     """
-    with open(Path(path)) as fh:
-        fit = json.load(fh)
-    model = fit["model"]
-    names = get_distribution(model).param_names
-    return model, [
-        {k: float(fit["channels"][c]["params"][k]) for k in names} for c in CHANNEL_NAMES
-    ]
+    from sgdstat.results import FitFile
+
+    fit = FitFile.read(path)
+    names = get_distribution(fit.model).param_names
+    return fit.model, [fit.params(c, names) for c in CHANNEL_NAMES]
 
 
 def load_posterior_mean(paths: Sequence, model: str):

@@ -21,7 +21,6 @@ How to read it: ``docs/outputs.md``.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,10 +28,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sgdstat.evaluate import METRIC_NAMES, as_float, select_draws
+from sgdstat.evaluate import METRIC_NAMES, select_draws
 from sgdstat.reference import CHANNELS, published_g1, published_params, published_sgd
 from sgdstat.report import figures
 from sgdstat.report.html import escape, figure, image_file, page, paragraph, table
+from sgdstat.results import (
+    FitFile,
+    as_float,
+    ml_vs_posterior,
+    read_diagnostics,
+    read_g1,
+    read_metrics,
+    read_summary,
+)
 
 __all__ = [
     "LOBE_ANGLES_DEG",
@@ -58,8 +66,8 @@ class MaterialInputs:
     Attributes
     ----------
     material : sgdstat.dataset.Material
-    fits : dict of str to dict
-        Model name to fit JSON.
+    fits : dict of str to sgdstat.results.FitFile
+        Model name to fit file.
     summaries : dict of str to pandas.DataFrame
         Channel to posterior ``summary.csv`` (index ``parameter``).
     diagnostics : dict of str to dict
@@ -85,11 +93,6 @@ class MaterialInputs:
     metrics: dict
     render_stats: pd.DataFrame | None = None
     render_images: Path | None = None
-
-
-def _read_json(path):
-    with open(path) as fh:
-        return json.load(fh)
 
 
 def _by_channel(paths, what: str, material: str) -> dict:
@@ -140,8 +143,8 @@ def load_material_inputs(data, *, fits: Iterable, idata: Iterable, summaries: It
     material = Material.from_file(data, name=name)
     fit_map = {}
     for path in fits:
-        fit = _read_json(path)
-        fit_map[fit["model"]] = fit
+        fit = FitFile.read(path)
+        fit_map[fit.model] = fit
     posteriors = {}
     for channel, path in _by_channel(idata, "idata.nc", material.name).items():
         posteriors[channel] = read_posterior(path)
@@ -149,14 +152,14 @@ def load_material_inputs(data, *, fits: Iterable, idata: Iterable, summaries: It
     return MaterialInputs(
         material=material,
         fits=fit_map,
-        summaries={c: pd.read_csv(p, index_col="parameter")
+        summaries={c: read_summary(p)
                    for c, p in _by_channel(summaries, "summary.csv", material.name).items()},
-        diagnostics={c: _read_json(p)
+        diagnostics={c: read_diagnostics(p)
                      for c, p in _by_channel(diagnostics, "diagnostics.json",
                                              material.name).items()},
         posteriors=posteriors,
-        g1={c: _read_json(p) for c, p in _by_channel(g1, "G1 refit", material.name).items()},
-        metrics=_read_json(metrics),
+        g1={c: read_g1(p) for c, p in _by_channel(g1, "G1 refit", material.name).items()},
+        metrics=read_metrics(metrics),
         render_stats=pd.concat([pd.read_csv(p) for p in renders]) if renders else None,
         render_images=None if render_images is None else Path(render_images),
     )
@@ -179,20 +182,6 @@ def _thresholds(diagnostics: Mapping) -> tuple[float, float]:
     crit = ConvergenceCriteria()
     return (as_float(diagnostics.get("rhat_max", crit.rhat_max)),
             as_float(diagnostics.get("ess_min", crit.ess_min)))
-
-
-def _with_derived(params: Mapping, wanted) -> dict:
-    """``params`` plus the ``wanted`` derived quantities (``ModelSpec.derived``) that they
-    determine: those of a model whose lobe parameters are all in ``params``."""
-    from sgdstat.models.registry import MODELS
-
-    out = dict(params)
-    values = {k: as_float(v) for k, v in params.items()}
-    for spec in MODELS.values():
-        if all(n in params for n in spec.lobe_names):
-            out.update({q: float(quantity(values)) for q, quantity in spec.derived.items()
-                        if q in wanted and q not in out})
-    return out
 
 
 def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapping, *,
@@ -226,18 +215,15 @@ def parameter_table(fit_entry: Mapping, summary: pd.DataFrame, diagnostics: Mapp
     scale = diagnostics.get("scale", {})
     n_eff = scale.get("n_eff_params", {})
     pinned = set(scale.get("pinned", []))
-    params = _with_derived(fit_entry["params"], summary.index)
     rows = []
-    for name in summary.index:
-        s = summary.loc[name]
-        ml = as_float(params.get(name))
-        row = {"parameter": name, "ML": ml, "median": s["median"],
-               "2.5%": s["eti95_low"], "97.5%": s["eti95_high"], "sd": s["sd"],
-               "ML in 95%": _inside(ml, s["eti95_low"], s["eti95_high"])}
+    for name, s in ml_vs_posterior(fit_entry["params"], summary).iterrows():
+        row = {"parameter": name, "ML": s["ml"], "median": s["median"], "2.5%": s["lo95"],
+               "97.5%": s["hi95"], "sd": s["sd"], "ML in 95%": _inside(s["ml"], s["lo95"],
+                                                                     s["hi95"])}
         if published is not None:
             value = as_float(published.get(name))
             row["published"] = value
-            row["in 95%"] = _inside(value, s["eti95_low"], s["eti95_high"])
+            row["in 95%"] = _inside(value, s["lo95"], s["hi95"])
         row["n_eff"] = "pinned" if name in pinned else as_float(n_eff.get(name))
         rhat = as_float(d["rhat"].get(name))
         bulk, tail = as_float(d["ess_bulk"].get(name)), as_float(d["ess_tail"].get(name))
@@ -385,8 +371,7 @@ def _lobe_panels(inputs: MaterialInputs, *, kind, angles_deg, n_draws, seed, pos
             }
             for model, fit in inputs.fits.items():
                 if model != posterior_model:
-                    params = get_distribution(model).param_names
-                    p = {k: as_float(fit["channels"][channel]["params"][k]) for k in params}
+                    p = FitFile.of(fit).params(channel, get_distribution(model).param_names)
                     cur[model] = brdf(model, p, th, td, pd_)
             if published:
                 cur["published"] = brdf("sgd", published_params(material.name, channel),
@@ -429,9 +414,8 @@ def _residual_maps(inputs: MaterialInputs, data_config, posterior_model):
     maps = {}
     for channel in CHANNELS:
         cd = inputs.material.channel(channel, **channel_kwargs(data_config or {}))
-        params = inputs.fits[posterior_model]["channels"][channel]["params"]
-        f = brdf(posterior_model, {k: as_float(params[k]) for k in names}, cd.theta_h,
-                 cd.theta_d, cd.phi_d)
+        params = FitFile.of(inputs.fits[posterior_model]).params(channel, names)
+        f = brdf(posterior_model, params, cd.theta_h, cd.theta_d, cd.phi_d)
         maps[channel] = residual_map(cd.i, cd.j, np.cbrt(cd.value) - np.cbrt(f),
                                      cd.dims[:2])
     return maps
@@ -454,7 +438,9 @@ def _warnings(inputs: MaterialInputs) -> list[str]:
             out.append(f"Posterior of channel {channel} NOT CONVERGED: {rep['reason']}. "
                        "Its intervals are not reliable.")
     for model, fit in inputs.fits.items():
-        for channel, entry in fit["channels"].items():
+        fit = FitFile.of(fit)
+        for channel in fit.channels:
+            entry = fit.entry(channel)
             if not entry["success"]:
                 out.append(f"{model} fit of channel {channel} did not converge "
                            f"(IPOPT status {entry['status']}).")
@@ -504,8 +490,8 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     spec, sgd = get_model(posterior_model), get_model("sgd")  # sgd: the published table's
     if posterior_model not in inputs.fits:
         raise ValueError(f"material {material.name!r}: no {posterior_model} fit for the report")
-    fit = inputs.fits[posterior_model]
-    kind = fit["kind"]
+    fit = FitFile.of(inputs.fits[posterior_model])
+    kind = fit.kind
     published = bool(inputs.metrics.get("published", False))
     cuts = channel_kwargs(data_config or {})
     cut = cuts["grazing_cut_deg"]
@@ -548,7 +534,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
         params_parts.append(f"<h3>{escape(channel)} ({escape(status)})</h3>")
         params_parts.append(paragraph(f"Thresholds: R-hat < {rhat_max:.4g}, bulk and tail "
                                       f"ESS > {ess_min:g}."))
-        params_parts.append(table(parameter_table(fit["channels"][channel],
+        params_parts.append(table(parameter_table(fit.entry(channel),
                                                   inputs.summaries[channel], rep,
                                                   published=pub), flag_column="ok"))
     params_parts.append("<h3>Sampler diagnostics</h3>")
@@ -643,7 +629,8 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     names = [n for n in inputs.summaries[CHANNELS[0]].index if n not in spec.derived]
     for c, channel in enumerate(CHANNELS):
         draws = select_draws(inputs.posteriors[channel], names, corner_samples, seed + c)
-        truths = [as_float(fit["channels"][channel]["params"].get(n)) for n in names]
+        ml = fit.params(channel)
+        truths = [ml.get(n, np.nan) for n in names]
         corner_parts.append(figure(
             figures.corner_plot(np.column_stack([draws[n] for n in names]), names,
                                 truths=truths),

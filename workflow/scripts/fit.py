@@ -1,10 +1,9 @@
 """Snakemake script: maximum-likelihood fits of every model to one material (three
 channels each). ``params.models`` gives the models in the order of ``output``."""
 
-import json
-
 from sgdstat.dataset import Material
 from sgdstat.pipeline import fit_material
+from sgdstat.results import write_json
 from sgdstat.workflow_config import log_to_file
 
 log_to_file(snakemake.log[0])  # noqa: F821
@@ -20,5 +19,4 @@ for model, output in zip(snakemake.params.models, snakemake.output, strict=True)
         seed=cfg["seed"],
         engine=cfg["engine"],
     )
-    with open(output, "w") as fh:
-        json.dump(result, fh, indent=1)
+    write_json(result, output)

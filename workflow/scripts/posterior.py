@@ -2,21 +2,20 @@
 summary, diagnostics of each). The outputs are lists in the order of ``params.channels``,
 with one seed per channel in ``params.seeds``."""
 
-import json
 import sys
 import time
 from pathlib import Path
 
 from sgdstat.dataset import Material
 from sgdstat.pipeline import sample_channel
+from sgdstat.results import FitFile, write_diagnostics, write_summary
 from sgdstat.workflow_config import log_to_file
 
 log_to_file(snakemake.log[0])  # noqa: F821
 out = snakemake.output  # noqa: F821
 params = snakemake.params  # noqa: F821
 material = Material.from_file(snakemake.input.data, name=snakemake.wildcards.material)  # noqa: F821
-with open(snakemake.input.fit) as fh:  # noqa: F821
-    fit = json.load(fh)
+fit = FitFile.read(snakemake.input.fit)  # noqa: F821
 name = material.name
 for i, (channel, seed) in enumerate(zip(params.channels, params.seeds, strict=True)):
     print(f"{name} {channel}: sampling the {params.model} posterior", file=sys.stderr, flush=True)
@@ -31,9 +30,8 @@ for i, (channel, seed) in enumerate(zip(params.channels, params.seeds, strict=Tr
         backend_path=Path(out.chain[i]),
     )
     result.inference_data().to_netcdf(out.idata[i])
-    result.table.to_csv(out.summary[i], index_label="parameter")
-    with open(out.diagnostics[i], "w") as fh:
-        json.dump(result.report(), fh, indent=1)
+    write_summary(result.table, out.summary[i])
+    write_diagnostics(result.report(), out.diagnostics[i])
     diag = result.diagnostics
     state = "converged" if diag.converged else f"NOT converged ({diag.reason})"
     print(f"{name} {channel}: {state} after {diag.nsteps} steps, "

@@ -1,8 +1,7 @@
 """Snakemake script: held-out validation of one material (sgdstat.validate)."""
 
-import json
-
 from sgdstat.dataset import Material
+from sgdstat.results import write_json
 from sgdstat.validate import Block, validate_material
 from sgdstat.workflow_config import log_to_file
 
@@ -22,5 +21,4 @@ result = validate_material(
     ndraws=int(cfg["draws"]),
     seed=int(cfg["seed"]),
 )
-with open(snakemake.output[0], "w") as fh:  # noqa: F821
-    json.dump(result, fh, indent=1)
+write_json(result, snakemake.output[0])  # noqa: F821
