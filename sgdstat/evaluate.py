@@ -33,11 +33,11 @@ from collections.abc import Mapping
 import numpy as np
 
 from sgdstat.reference import CHANNELS, SGD_PARAMS, published_materials, published_params
+from sgdstat.results import as_float
 
 __all__ = [
     "METRIC_NAMES",
     "G1_QUANTITIES",
-    "as_float",
     "samples_geometry",
     "model_metrics",
     "fit_metrics",
@@ -53,12 +53,6 @@ METRIC_NAMES = ("cbrt_rms", "cosine_l2", "log_rms")
 
 G1_QUANTITIES = ("lambda", "c", "log10_c", "k", "theta0", "max_err", "rms_err")
 """Quantities of the G1 approximation summarised over the posterior draws."""
-
-
-def as_float(value) -> float:
-    """A float from a JSON value: numbers, ``None`` (NaN) and the strings ``"inf"``,
-    ``"-inf"``, ``"nan"`` that :meth:`sgdstat.fit.FitResult.to_dict` writes."""
-    return math.nan if value is None else float(value)
 
 
 def _where(material: str, channel: str) -> str:
