@@ -37,16 +37,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from sgdstat.dataset import subsample
+from sgdstat.fit.active_set import POLISH_OPTIONS, polish, refine_active
 from sgdstat.fit.cbuild import ENGINES
+from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
-from sgdstat.fit.mle import (
-    _POLISH_OPTIONS,
-    IpoptProblem,
-    fit_channel,
-    polish,
-    refine_active,
-    start_points,
-)
+from sgdstat.fit.mle import fit_channel
+from sgdstat.fit.starts import start_points
 from sgdstat.reference import CHANNELS, published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
 
@@ -110,7 +106,7 @@ def _staged_fit(data, model, start, engine, seed=0):
     prob = IpoptProblem(mid, mid.space.model_names, engine=engine)
     res = refine_active(prob, prob.solve(mid.space.to_box(start)[prob.index]))
     full = Likelihood(data, model)
-    final = polish(IpoptProblem(full, full.space.model_names, ipopt=_POLISH_OPTIONS,
+    final = polish(IpoptProblem(full, full.space.model_names, ipopt=POLISH_OPTIONS,
                                 engine=engine), res)
     return final["objective"], time.process_time() - t
 

@@ -38,7 +38,7 @@ The feature map and the objective loop are built with the tiers of
 (:mod:`sgdstat.fit.cbuild`) by a digest of their source and flags, so each is built once
 per machine and model/likelihood kind. :class:`KernelUnavailable` is raised when no
 compiler works; callers then fall back to the symbolic CasADi objective
-(``engine="symbolic"`` in :mod:`sgdstat.fit.mle`).
+(``engine="symbolic"`` in :mod:`sgdstat.fit.ipopt`).
 """
 
 from __future__ import annotations

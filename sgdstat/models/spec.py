@@ -53,7 +53,7 @@ class ModelSpec:
         Default prior of every lobe parameter (``{"dist": ..., **params}``).
     start_grid : mapping of str to tuple of float
         The fit's deterministic design of lobe shapes (natural units; its product is
-        taken, see :func:`sgdstat.fit.mle.start_points`).
+        taken, see :func:`sgdstat.fit.starts.start_points`).
     from_sgd : callable
         ``(alpha, p) -> dict``: lobe parameters that mimic the SGD lobe ``(alpha, p)``
         (:func:`sgdstat.synth.params_from_sgd`).

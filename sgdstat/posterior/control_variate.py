@@ -65,9 +65,9 @@ def loglike_derivative_fn(likelihood, engine: str = "auto", *, coords: str = "z"
     chained (:func:`~sgdstat.fit.laplace.derivatives_box_to_z`); or CasADi AD of the
     symbolic log-likelihood (``"symbolic"``, or ``"auto"`` without a compiler).
     """
+    from sgdstat.fit.ipopt import compiled_objective
     from sgdstat.fit.laplace import derivatives_box_to_z, nll_box_derivatives
     from sgdstat.fit.likelihood import loglike_from_objective
-    from sgdstat.fit.mle import _compiled_objective
 
     if coords not in ("z", "box"):
         raise ValueError(f"coords must be 'z' or 'box', got {coords!r}")
@@ -78,7 +78,7 @@ def loglike_derivative_fn(likelihood, engine: str = "auto", *, coords: str = "z"
         nat = space.to_natural(x) if coords == "z" else space.box_to_natural(x)
         return {n: float(np.asarray(v).reshape(-1)[0]) for n, v in nat.items()}
 
-    compiled = _compiled_objective(likelihood, engine)
+    compiled = compiled_objective(likelihood, engine)
     if compiled is not None:
         k = len(space.model_names) if likelihood.kind != "student_t_cbrt" else None
 

@@ -20,8 +20,9 @@ import pytest
 from sgdstat.backend import CASADI, NUMPY
 from sgdstat.fit import kernel, simd
 from sgdstat.fit.batch_kernel import BatchLoglike
+from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
-from sgdstat.fit.mle import IpoptProblem, fit_channel
+from sgdstat.fit.mle import fit_channel
 from sgdstat.models.sgd_table import get_table
 from sgdstat.reference import published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize

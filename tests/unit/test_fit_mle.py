@@ -10,12 +10,9 @@ import numpy as np
 import pytest
 
 from sgdstat.fit.likelihood import Likelihood
-from sgdstat.fit.mle import (
-    FitConvergenceWarning,
-    fit_channel,
-    linear_start,
-    objective_at,
-)
+from sgdstat.fit.mle import fit_channel, objective_at
+from sgdstat.fit.result import FitConvergenceWarning
+from sgdstat.fit.starts import linear_start
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.reference import published_params
 from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
@@ -137,21 +134,21 @@ def test_rejected_pins_are_not_retried_on_later_stages(monkeypatch):
     """An SGD alpha of ~3e-4 is within NEAR_ACTIVE of its 1e-6 bound in natural units; the
     pinned re-solve loses by orders of magnitude on the multi-start subsample, so the
     polish stages (which cost most at full resolution) do not repeat it."""
-    from sgdstat.fit import mle
+    from sgdstat.fit import active_set, ipopt
 
     truth = params_from_sgd("sgd", published_params("aventurnine", "red"))
-    assert truth["alpha"] < mle.NEAR_ACTIVE
+    assert truth["alpha"] < active_set.NEAR_ACTIVE
     data = synthesize("sgd", truth, dims=(16, 16, 32),
                       noise=NoiseModel(kind="lognormal", sigma=0.03), seed=3).channel(0)
     calls = []
-    original = mle.IpoptProblem.solve
+    original = ipopt.IpoptProblem.solve
 
     def solve(self, y0, **kw):
         out = original(self, y0, **kw)
         calls.append((self.likelihood.n, tuple(kw.get("pin", ())), out["objective"]))
         return out
 
-    monkeypatch.setattr(mle.IpoptProblem, "solve", solve)
+    monkeypatch.setattr(ipopt.IpoptProblem, "solve", solve)
     res = fit_channel(data, "sgd", subsample=1000, intermediate=3000, laplace=False)
     assert res.success
     sizes = sorted({n for n, _, _ in calls})
@@ -159,5 +156,5 @@ def test_rejected_pins_are_not_retried_on_later_stages(monkeypatch):
     first = [(pin, obj) for n, pin, obj in calls if n == sizes[0] and pin]
     assert first and all("alpha>=lo" in pin for pin, _ in first)
     free = min(obj for n, pin, obj in calls if n == sizes[0] and not pin)
-    assert all(obj > (1 + mle.REJECT_MARGIN) * free for _, obj in first)
+    assert all(obj > (1 + active_set.REJECT_MARGIN) * free for _, obj in first)
     assert not [pin for n, pin, _ in calls if n > sizes[0] and pin]

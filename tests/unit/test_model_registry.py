@@ -83,7 +83,8 @@ def test_one_prior_per_parameter_name(monkeypatch):
 
 def test_the_fit_takes_names_bounds_log_scale_and_starts_from_the_spec(dummy):
     from sgdstat.fit.likelihood import Likelihood
-    from sgdstat.fit.mle import fit_channel, start_points
+    from sgdstat.fit.mle import fit_channel
+    from sgdstat.fit.starts import start_points
     from sgdstat.fit.transforms import NOISE_BOUNDS, parameter_space
     from sgdstat.synth import NoiseModel, synthesize
 
