@@ -1,5 +1,5 @@
 """The maximum-likelihood point next to the posterior summary, written once for the
-result tables (:mod:`sgdstat.tables`) and the report (:mod:`sgdstat.report.material`)."""
+result tables (:mod:`sgdstat.tables`) and the report (:mod:`sgdstat.report.material_tables`)."""
 
 from __future__ import annotations
 

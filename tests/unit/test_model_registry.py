@@ -136,7 +136,7 @@ def test_tables_report_and_figures_follow_the_spec(dummy, monkeypatch):
 
     from sgdstat.export.mitsuba import mitsuba_models
     from sgdstat.report.figures import line_styles
-    from sgdstat.report.material import parameter_table
+    from sgdstat.report.material_tables import parameter_table
     from sgdstat.tables import TableInputs, build_tables, params_table
 
     entry = {"params": {**TRUTH, "sigma": 0.01}, "std_errors": {}, "status": "Solve_Succeeded",

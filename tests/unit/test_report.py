@@ -36,12 +36,9 @@ from sgdstat.reference import CHANNELS, published_params
 from sgdstat.render.compare import save_heatmap, save_image
 from sgdstat.report.html import table
 from sgdstat.report.index import index_page, index_rows
-from sgdstat.report.material import (
-    diagnostics_table,
-    load_material_inputs,
-    material_report,
-    parameter_table,
-)
+from sgdstat.report.inputs import load_material_inputs
+from sgdstat.report.material import material_report
+from sgdstat.report.material_tables import diagnostics_table, parameter_table
 from sgdstat.synth import NoiseModel, synthesize
 from sgdstat.tables import build_tables, load_inputs
 

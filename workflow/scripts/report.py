@@ -7,7 +7,8 @@ renders and render_images, the last two empty without renders). Params: ``data``
 
 from pathlib import Path
 
-from sgdstat.report.material import load_material_inputs, material_report
+from sgdstat.report.inputs import load_material_inputs
+from sgdstat.report.material import material_report
 from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
