@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sgdstat.data.merl_io import INVALID_STORED, MERL_DIMS, read_merl, write_merl
 from sgdstat.dataset import Material, bin_average, subsample
-from sgdstat.merl_io import INVALID_STORED, MERL_DIMS, read_merl, write_merl
 
 __all__ = ["random_merl_file", "run", "main"]
 
@@ -57,7 +57,7 @@ def _median_time(fn, repeat: int) -> float:
 # include the parent's RSS at fork time.
 _RSS_PROBE = """
 import sys
-from sgdstat.merl_io import read_merl
+from sgdstat.data.merl_io import read_merl
 def hwm():
     with open("/proc/self/status") as fh:
         return next(int(x.split()[1]) for x in fh if x.startswith("VmHWM:")) * 1024

@@ -40,8 +40,8 @@ from sgdstat.config import DEFAULTS
 
 
 def synthetic_channel(material: str, grid, seed: int):
+    from sgdstat.data.synth import NoiseModel, synthesize
     from sgdstat.reference import SGD_PARAMS, published_params
-    from sgdstat.synth import NoiseModel, synthesize
 
     truth = published_params(material, "red")
     noise = NoiseModel(kind="lognormal", sigma=0.05)

@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from sgdstat.merl_io import MERL_DIMS, bin_angles, read_merl
+from sgdstat.data.merl_io import MERL_DIMS, bin_angles, read_merl
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.reference import published_params
 from sgdstat.render.lighting import PointLight, SkyEnvironment

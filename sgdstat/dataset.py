@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from sgdstat.config import DEFAULTS
+from sgdstat.data.merl_io import angles_to_bins, bin_angles, bin_edges, read_merl
 from sgdstat.geometry import cos_theta_io
-from sgdstat.merl_io import angles_to_bins, bin_angles, bin_edges, read_merl
 from sgdstat.reference import CHANNELS
 
 __all__ = [
@@ -111,7 +111,7 @@ def bin_solid_angle(dims: tuple[int, int, int]) -> np.ndarray:
     Walter et al. 2007, eq. 14), integrating ``phi_h`` over ``2 pi`` (isotropy) and counting
     both ``phi_d`` and ``phi_d + pi`` (the fold into ``[0, pi)``), bin ``(i, j, k)`` has
     measure ``8 pi dphi_d (cos th_i - cos th_{i+1}) (sin^2 td_{j+1} - sin^2 td_j)`` over its
-    cell edges (:func:`sgdstat.merl_io.bin_edges`). The grid totals ``8 pi^2`` (all pairs
+    cell edges (:func:`sgdstat.data.merl_io.bin_edges`). The grid totals ``8 pi^2`` (all pairs
     whose half vector is in the upper hemisphere, including those below the horizon).
 
     Parameters
@@ -241,7 +241,7 @@ class Material:
 
     @classmethod
     def from_file(cls, path: str | os.PathLike, name: str | None = None) -> Material:
-        """Read a MERL ``.binary`` file (see :func:`sgdstat.merl_io.read_merl`).
+        """Read a MERL ``.binary`` file (see :func:`sgdstat.data.merl_io.read_merl`).
 
         Parameters
         ----------
@@ -281,7 +281,7 @@ class Material:
         Parameters
         ----------
         theta_h, theta_d, phi_d : array_like, broadcastable shapes ``S``, radians
-            See :func:`sgdstat.merl_io.angles_to_bins` (``phi_d`` is folded to
+            See :func:`sgdstat.data.merl_io.angles_to_bins` (``phi_d`` is folded to
             ``[0, pi)``).
 
         Returns

@@ -1,7 +1,7 @@
 """Where sgdstat's messages go: module loggers in the library, handlers in the applications.
 
 Library code logs to its module's logger, ``logging.getLogger(__name__)``
-(``sgdstat.pipeline``, ``sgdstat.synth``, ...), progress lines of long steps at INFO, and
+(``sgdstat.pipeline``, ``sgdstat.data.synth``, ...), progress lines of long steps at INFO, and
 attaches no handler: a program that uses the library routes or silences them like any
 logger's (``logging.getLogger("sgdstat").setLevel(logging.WARNING)``); Python's default
 shows nothing below WARNING. Warnings a caller can act on stay ``warnings.warn``.

@@ -89,7 +89,7 @@ class Block:
 
 def holdout_mask(dims, block: Block) -> np.ndarray:
     """True on the grid cells of ``block``, shape ``dims``."""
-    from sgdstat.merl_io import bin_angles
+    from sgdstat.data.merl_io import bin_angles
 
     angle = np.degrees(bin_angles(tuple(dims))[AXES.index(block.axis)])
     inside = (angle >= block.low) & (angle < block.high)
@@ -106,8 +106,8 @@ def held_out(material, block: Block):
     ValueError
         If the block holds no bin of the material's grid.
     """
+    from sgdstat.data.merl_io import INVALID_STORED
     from sgdstat.dataset import Material
-    from sgdstat.merl_io import INVALID_STORED
 
     mask = holdout_mask(material.dims, block)
     if not mask.any():

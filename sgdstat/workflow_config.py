@@ -6,13 +6,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from sgdstat.synth import NoiseModel
+from sgdstat.data.synth import NoiseModel
 
 __all__ = ["noise_model", "log_to_file"]
 
 
 def noise_model(synthetic: Mapping) -> NoiseModel:
-    """The :class:`~sgdstat.synth.NoiseModel` of a ``synthetic`` config section (validated
+    """The :class:`~sgdstat.data.synth.NoiseModel` of a ``synthetic`` config section (validated
     against the schema, which supplies every default)."""
     corr = float(synthetic["corr_length"])
     kind = synthetic["noise"]

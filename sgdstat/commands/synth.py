@@ -1,8 +1,8 @@
 """Write a synthetic MERL .binary file from a published material's parameters.
 
 The model (SGD, or Beckmann/GGX with a lobe width matched to the published SGD fit, see
-sgdstat.synth.params_from_sgd) is evaluated on the MERL grid, observed with noise
-(sgdstat.synth.NoiseModel: of the cube root, cbrt(obs) = cbrt(model) + eps, or
+sgdstat.data.synth.params_from_sgd) is evaluated on the MERL grid, observed with noise
+(sgdstat.data.synth.NoiseModel: of the cube root, cbrt(obs) = cbrt(model) + eps, or
 multiplicative, obs = model * exp(eps + g)) and written in the standard MERL format. The
 same seed gives the same bytes.
 """
@@ -25,9 +25,9 @@ _log = logging.getLogger(__name__)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat synth``."""
     from sgdstat.config import DEFAULTS
-    from sgdstat.merl_io import MERL_DIMS
+    from sgdstat.data.merl_io import MERL_DIMS
+    from sgdstat.data.synth import NOISE_KINDS
     from sgdstat.models.registry import names
-    from sgdstat.synth import NOISE_KINDS
 
     synthetic = DEFAULTS["synthetic"]
 
@@ -78,9 +78,9 @@ def run(args: argparse.Namespace) -> int:
     """Synthesize and write the file."""
     from pathlib import Path
 
-    from sgdstat.merl_io import write_merl
+    from sgdstat.data.merl_io import write_merl
+    from sgdstat.data.synth import NoiseModel, synthesize
     from sgdstat.reference import published_materials
-    from sgdstat.synth import NoiseModel, synthesize
 
     if args.material not in published_materials():
         raise UserError(

@@ -1,7 +1,7 @@
 """Synthetic MERL-format data: a Cook-Torrance model on a MERL grid, with known noise.
 
 The noise-free table is :func:`sgdstat.models.cook_torrance.brdf` at the bin angles of
-:func:`sgdstat.merl_io.bin_angles`. Observed values (:meth:`NoiseModel.perturb`) are
+:func:`sgdstat.data.merl_io.bin_angles`. Observed values (:meth:`NoiseModel.perturb`) are
 
     cbrt(obs) = cbrt(model) + eps + g     ("gaussian-cbrt": the default likelihood's noise)
     obs = model * exp(eps + g)            ("lognormal", "student-t": multiplicative noise)
@@ -37,9 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sgdstat.config import DEFAULTS
+from sgdstat.data.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
 from sgdstat.dataset import HORIZON_EPS, Material
 from sgdstat.geometry import cos_theta_io
-from sgdstat.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.registry import get_model
 from sgdstat.reference import CHANNELS, published_params
@@ -269,7 +269,7 @@ def synthesize(
     -------
     Material
         ``values`` in 1/sr, shape ``(3, *dims)``, invalid samples ``INVALID_STORED``;
-        ``path`` None. Write it with ``sgdstat.merl_io.write_merl(path, m.values)``.
+        ``path`` None. Write it with ``sgdstat.data.merl_io.write_merl(path, m.values)``.
 
     Raises
     ------

@@ -56,7 +56,7 @@ class ModelSpec:
         taken, see :func:`sgdstat.fit.starts.start_points`).
     from_sgd : callable
         ``(alpha, p) -> dict``: lobe parameters that mimic the SGD lobe ``(alpha, p)``
-        (:func:`sgdstat.synth.params_from_sgd`).
+        (:func:`sgdstat.data.synth.params_from_sgd`).
     style : mapping
         Matplotlib line style of the model in figures.
     derived : mapping of str to callable, optional

@@ -14,7 +14,7 @@ rank values (``nbins`` must divide ``L + 1``); coverage is compared with the
 The BRDF replication (:func:`brdf_replication`) draws SGD/Beckmann/GGX and noise
 parameters from a :class:`~sgdstat.posterior.priors.Prior`, evaluates the noise-free
 model on a reduced MERL grid with the synthetic generator
-(:func:`sgdstat.synth.synthesize`, ``NoiseModel(kind="none")``), adds the likelihood's own
+(:func:`sgdstat.data.synth.synthesize`, ``NoiseModel(kind="none")``), adds the likelihood's own
 noise in its transformed space (``T(y) = T(f) + sigma * eps``, ``eps ~ N(0, 1)``) and
 optionally a structured misfit (a field of the law of :mod:`sgdstat.posterior.misfit`,
 proportional to ``T(f)``), fits the maximum likelihood and samples the posterior with
@@ -320,7 +320,7 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
     """One simulated channel and the pseudo-true noise scale.
 
     ``T(y) = T(f) + sigma * eps + a * u``, with ``eps`` iid normal
-    (:meth:`sgdstat.synth.NoiseModel.perturb` for the cube-root kind), ``u`` a standardised
+    (:meth:`sgdstat.data.synth.NoiseModel.perturb` for the cube-root kind), ``u`` a standardised
     misfit field (:func:`sgdstat.posterior.misfit.simulate_field`) and ``a`` the
     ``misfit`` fraction of the root mean square of ``T(f)``.
 
@@ -331,9 +331,9 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
         The root mean square of ``misfit * T(f) * u + sigma * eps`` over the samples'
         expectation: what the iid likelihood's ``sigma`` estimates.
     """
+    from sgdstat.data.synth import NoiseModel, synthesize
     from sgdstat.fit.likelihood import transform
     from sgdstat.posterior.misfit import simulate_field
-    from sgdstat.synth import NoiseModel, synthesize
 
     if sim.kind not in ("gaussian_cbrt", "gaussian_log"):
         raise ValueError(f"SBC simulates Gaussian kinds only, got {sim.kind!r}")

@@ -353,7 +353,7 @@ def render_comparison(
     Parameters
     ----------
     measured : ndarray, shape (3, n_theta_h, n_theta_d, n_phi_d)
-        MERL-format BRDF in 1/sr, negative = invalid (:func:`sgdstat.merl_io.read_merl`).
+        MERL-format BRDF in 1/sr, negative = invalid (:func:`sgdstat.data.merl_io.read_merl`).
     fits : mapping of str to (model, params)
         Label to model name and the three channels' parameter dictionaries, e.g.
         ``{"sgd": load_fit(...), "sgd_posterior_mean": ("sgd", [...]), ...}``.

@@ -1,9 +1,9 @@
 """Measured-BRDF lookup for rendering: trilinear interpolation on the MERL grid.
 
-The table is what :func:`sgdstat.merl_io.read_merl` returns: shape
+The table is what :func:`sgdstat.data.merl_io.read_merl` returns: shape
 ``(3, n_theta_h, n_theta_d, n_phi_d)``, BRDF in 1/sr, negative entries invalid. Bin
 ``(i, j, k)`` is sampled at ``theta_h = (i / n_h)**2 pi/2``, ``theta_d = j pi / (2 n_d)``,
-``phi_d = k pi / n_phi`` (see :mod:`sgdstat.merl_io`), so the continuous *bin
+``phi_d = k pi / n_phi`` (see :mod:`sgdstat.data.merl_io`), so the continuous *bin
 coordinates* of an angle triple are the standard MERL index maps before their floor::
 
     x_h = sqrt(theta_h / (pi/2)) n_h
@@ -15,7 +15,7 @@ weighted by the products of ``1 - frac`` / ``frac``. ``x_h`` and ``x_d`` are cla
 ``[0, n - 1]`` (no extrapolation past the last bins); ``x_phi`` is periodic with period
 ``n_phi`` because ``phi_d`` and ``phi_d + pi`` are the same configuration (reciprocity),
 so bin ``n_phi - 1`` interpolates with bin 0. At bin positions the lookup returns the
-stored values, and its floor matches :func:`sgdstat.merl_io.angles_to_bins`.
+stored values, and its floor matches :func:`sgdstat.data.merl_io.angles_to_bins`.
 
 Invalid bins (negative values) get weight 0 and the remaining weights are renormalised
 (per channel). Where all eight neighbours of a channel are invalid the value is 0 and the
@@ -63,7 +63,7 @@ class MerlTable:
     Parameters
     ----------
     values : array_like, shape (3, n_theta_h, n_theta_d, n_phi_d)
-        BRDF in 1/sr (as returned by :func:`sgdstat.merl_io.read_merl`), negative = invalid.
+        BRDF in 1/sr (as returned by :func:`sgdstat.data.merl_io.read_merl`), negative = invalid.
 
     Attributes
     ----------

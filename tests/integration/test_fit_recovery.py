@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 import pytest
 
+from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
 from sgdstat.dataset import Material
 from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
@@ -22,7 +23,6 @@ from sgdstat.fit.mle import fit_channel, objective_at
 from sgdstat.fit.result import FitConvergenceWarning
 from sgdstat.models.cook_torrance import brdf, specular
 from sgdstat.reference import CHANNELS, published_params, published_sgd
-from sgdstat.synth import NoiseModel, params_from_sgd, synthesize
 
 pytestmark = pytest.mark.slow
 

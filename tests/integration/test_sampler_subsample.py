@@ -14,10 +14,10 @@ and the posterior holds it there).
 import numpy as np
 import pytest
 
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.ensemble import SamplerConfig
 from sgdstat.posterior.sampler import sample_posterior
-from sgdstat.synth import NoiseModel, synthesize
 
 
 @pytest.fixture(scope="module")

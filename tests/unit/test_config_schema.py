@@ -40,13 +40,13 @@ def test_model_enums_are_the_registry():
 
 
 def test_other_enums_are_the_library_names():
+    from sgdstat.data.synth import NOISE_KINDS
     from sgdstat.dataset import WEIGHTS
     from sgdstat.fit.cbuild import ENGINES
     from sgdstat.fit.likelihood import KINDS
     from sgdstat.posterior.moves import MOVES
     from sgdstat.posterior.sbc import VARIANTS
     from sgdstat.posterior.scale import METHODS
-    from sgdstat.synth import NOISE_KINDS
     from sgdstat.validate import AXES
 
     fit, post, sbc = (PROPS[s]["properties"] for s in ("fit", "posterior", "sbc"))
@@ -101,8 +101,8 @@ def test_config_yaml_lists_every_default():
      "tau_factor"),
     ("sgdstat.posterior.diagnostics:ConvergenceCriteria", "ess_min", "posterior", "ess_min"),
     ("sgdstat.posterior.diagnostics:ConvergenceCriteria", "rhat_max", "posterior", "rhat_max"),
-    ("sgdstat.synth:NoiseModel", "kind", "synthetic", "noise"),
-    ("sgdstat.synth:NoiseModel", "sigma", "synthetic", "sigma"),
+    ("sgdstat.data.synth:NoiseModel", "kind", "synthetic", "noise"),
+    ("sgdstat.data.synth:NoiseModel", "sigma", "synthetic", "sigma"),
     ("sgdstat.render.compare:render_comparison", "resolution", "render", "size"),
     ("sgdstat.render.compare:render_comparison", "spp", "render", "spp"),
     ("sgdstat.validate:validate_material", "level", "validate", "level"),

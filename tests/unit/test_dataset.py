@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sgdstat.data.merl_io import INVALID_STORED, MerlFormatError, angles_to_bins, bin_angles
 from sgdstat.dataset import (
     HORIZON_EPS,
     ChannelData,
@@ -16,7 +17,6 @@ from sgdstat.dataset import (
     subsample,
 )
 from sgdstat.geometry import dirs_from_half_diff, half_diff_from_dirs
-from sgdstat.merl_io import INVALID_STORED, MerlFormatError, angles_to_bins, bin_angles
 
 DIMS = (16, 12, 24)
 

@@ -10,8 +10,8 @@ import pytest
 from sgdstat.cli import main
 from sgdstat.commands import UserError
 from sgdstat.commands.fit import parse_channels
-from sgdstat.merl_io import write_merl
-from sgdstat.synth import NoiseModel, material_params, synthesize
+from sgdstat.data.merl_io import write_merl
+from sgdstat.data.synth import NoiseModel, material_params, synthesize
 
 DIMS = (10, 10, 20)
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.laplace import laplace_approximation, nll_box_derivatives, nll_hessian
 from sgdstat.fit.likelihood import Likelihood
-from sgdstat.synth import NoiseModel, synthesize
 
 TRUTH = {"rho_d": 0.15, "rho_s": 0.4, "alpha": 0.2, "F0": 0.1, "F1": 0.05}
 

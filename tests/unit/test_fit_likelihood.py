@@ -8,10 +8,10 @@ import pytest
 from scipy import special, stats
 
 from sgdstat.backend import CASADI
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.dataset import subsample
 from sgdstat.fit.likelihood import FitDataError, Likelihood, lgamma, sample_weights
 from sgdstat.models.cook_torrance import brdf
-from sgdstat.synth import NoiseModel, synthesize
 
 DIMS = (12, 12, 24)
 BECK = {"rho_d": 0.12, "rho_s": 0.6, "m": 0.25, "F0": 0.08, "F1": 0.02}

@@ -7,9 +7,9 @@ import sys
 import pytest
 
 from sgdstat.cli import main
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.log import configure
 from sgdstat.pipeline import fit_material
-from sgdstat.synth import NoiseModel, synthesize
 from sgdstat.workflow_config import log_to_file
 
 DIMS = (8, 8, 16)
@@ -38,7 +38,7 @@ def test_progress_lines_are_log_records_of_the_module_loggers(caplog):
     with caplog.at_level(logging.INFO, logger="sgdstat"):
         fit_material(tiny(), "ggx", subsample=0, channels=["red"], laplace=False)
     names = {r.name for r in caplog.records}
-    assert names == {"sgdstat.synth", "sgdstat.pipeline"}, names
+    assert names == {"sgdstat.data.synth", "sgdstat.pipeline"}, names
     assert "tiny red: fitting ggx to" in caplog.text
     assert all(r.levelno == logging.INFO for r in caplog.records)
 
@@ -55,7 +55,7 @@ def test_the_workflow_log_gets_the_progress_lines(workflow_log):
     fit_material(tiny("gp"), "ggx", subsample=0, channels=["red"], laplace=False)
     print("the script's own line", file=handle)
     lines = path.read_text().splitlines()
-    assert any(" INFO sgdstat.synth: gp red: evaluating ggx on a 8x8x16 grid" in x
+    assert any(" INFO sgdstat.data.synth: gp red: evaluating ggx on a 8x8x16 grid" in x
                for x in lines), lines
     fit = [x for x in lines if " INFO sgdstat.pipeline: gp red: " in x]
     assert len(fit) == 2 and "fitting ggx to" in fit[0] and "objective" in fit[1], lines

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sgdstat.cli import main
-from sgdstat.merl_io import (
+from sgdstat.data.merl_io import (
     HEADER_BYTES,
     INVALID_STORED,
     MERL_DIMS,

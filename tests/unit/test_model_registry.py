@@ -82,11 +82,11 @@ def test_one_prior_per_parameter_name(monkeypatch):
 
 
 def test_the_fit_takes_names_bounds_log_scale_and_starts_from_the_spec(dummy):
+    from sgdstat.data.synth import NoiseModel, synthesize
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.fit.mle import fit_channel
     from sgdstat.fit.starts import start_points
     from sgdstat.fit.transforms import NOISE_BOUNDS, parameter_space
-    from sgdstat.synth import NoiseModel, synthesize
 
     space = parameter_space("dummy")
     assert space.names == ("rho_d", "rho_s", "q", "F0", "F1", "sigma")
@@ -107,9 +107,9 @@ def test_the_fit_takes_names_bounds_log_scale_and_starts_from_the_spec(dummy):
 
 
 def test_priors_synthetic_data_and_derived_quantities_follow_the_spec(dummy):
+    from sgdstat.data.synth import params_from_sgd
     from sgdstat.posterior.priors import LogUniform, Prior, default_priors
     from sgdstat.posterior.summary import add_derived
-    from sgdstat.synth import params_from_sgd
 
     assert default_priors()["q"] == DUMMY.priors["q"]
     prior = Prior(("rho_d", "rho_s", "q", "F0", "F1", "sigma"))

@@ -11,6 +11,7 @@ with a larger subsample.
 import numpy as np
 import pytest
 
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.control_variate import quadratic_correction
@@ -20,7 +21,6 @@ from sgdstat.posterior.exactness import check_exactness
 from sgdstat.posterior.priors import Prior
 from sgdstat.posterior.sampler import sample_posterior
 from sgdstat.posterior.scale import honest_scale
-from sgdstat.synth import NoiseModel, synthesize
 
 
 @pytest.fixture(scope="module")

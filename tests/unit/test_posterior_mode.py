@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.density import Coordinates, LogPosterior
 from sgdstat.posterior.mode import posterior_mode
 from sgdstat.posterior.priors import Prior
 from sgdstat.posterior.sampler import start_inside
-from sgdstat.synth import NoiseModel, synthesize
 
 TEMPER = 0.9
 

@@ -9,6 +9,7 @@ the posterior to the sandwich covariance, exactly in every direction.
 import numpy as np
 import pytest
 
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.control_variate import loglike_derivatives
@@ -20,7 +21,6 @@ from sgdstat.posterior.scale import (
     residuals_and_gradients,
     score_residuals,
 )
-from sgdstat.synth import NoiseModel, synthesize
 
 DIMS = (18, 18, 36)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from matplotlib import image as mpimg
 
-from sgdstat.merl_io import bin_angles
+from sgdstat.data.merl_io import bin_angles
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.render.compare import (
     DATA_LABEL,

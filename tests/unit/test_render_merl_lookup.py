@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from sgdstat.data.merl_io import angles_to_bins, bin_angles, read_merl, write_merl
 from sgdstat.geometry import dirs_from_half_diff
-from sgdstat.merl_io import angles_to_bins, bin_angles, read_merl, write_merl
 from sgdstat.render.merl_lookup import MerlTable, bin_coordinates
 
 DIMS = (6, 5, 8)

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from sgdstat.merl_io import bin_angles, write_merl
+from sgdstat.data.merl_io import bin_angles, write_merl
 from sgdstat.models.cook_torrance import brdf
 
 SCRIPT = Path(__file__).resolve().parents[2] / "workflow" / "scripts" / "render.py"

@@ -21,11 +21,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sgdstat.data.merl_io import write_merl
+from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.dataset import Material
 from sgdstat.evaluate import evaluate_material, g1_band_theta, g1_posterior_refit
 from sgdstat.fit import FitResult, Likelihood
 from sgdstat.g1fit import theta_grid
-from sgdstat.merl_io import write_merl
 from sgdstat.models.sgd import sgd_K
 from sgdstat.pipeline import fit_material
 from sgdstat.posterior.density import Coordinates
@@ -39,7 +40,6 @@ from sgdstat.report.index import index_page, index_rows
 from sgdstat.report.inputs import load_material_inputs
 from sgdstat.report.material import material_report
 from sgdstat.report.material_tables import diagnostics_table, parameter_table
-from sgdstat.synth import NoiseModel, synthesize
 from sgdstat.tables import build_tables, load_inputs
 
 NAME = "green-plastic"

@@ -6,21 +6,21 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sgdstat.geometry import dirs_from_half_diff
-from sgdstat.merl_io import INVALID_STORED, bin_angles, read_merl, write_merl
-from sgdstat.models.beckmann import beckmann_D
-from sgdstat.models.cook_torrance import brdf
-from sgdstat.models.ggx import ggx_D
-from sgdstat.models.sgd import sgd_D, sgd_P22
-from sgdstat.models.specs.sgd import half_max_slope2
-from sgdstat.reference import published_params, published_sgd
-from sgdstat.synth import (
+from sgdstat.data.merl_io import INVALID_STORED, bin_angles, read_merl, write_merl
+from sgdstat.data.synth import (
     NoiseModel,
     gaussian_random_field,
     material_params,
     params_from_sgd,
     synthesize,
 )
+from sgdstat.geometry import dirs_from_half_diff
+from sgdstat.models.beckmann import beckmann_D
+from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.ggx import ggx_D
+from sgdstat.models.sgd import sgd_D, sgd_P22
+from sgdstat.models.specs.sgd import half_max_slope2
+from sgdstat.reference import published_params, published_sgd
 
 SMALL = (30, 24, 40)
 MEDIUM = (45, 45, 90)

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sgdstat.merl_io import write_merl
-from sgdstat.synth import NoiseModel, synthesize
+from sgdstat.data.merl_io import write_merl
+from sgdstat.data.synth import NoiseModel, synthesize
 
 REPO = Path(__file__).resolve().parents[2]
 SNAKEMAKE = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile")]

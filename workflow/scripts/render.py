@@ -36,7 +36,7 @@ Log: ``log[0]`` receives stderr (progress and warnings).
 
 import sys
 
-from sgdstat.merl_io import read_merl
+from sgdstat.data.merl_io import read_merl
 from sgdstat.render.compare import (
     load_fit,
     load_posterior_mean,

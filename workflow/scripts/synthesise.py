@@ -1,7 +1,7 @@
 """Snakemake script: synthesise one material's MERL-format file from the published table."""
 
-from sgdstat.merl_io import write_merl
-from sgdstat.synth import synthesize
+from sgdstat.data.merl_io import write_merl
+from sgdstat.data.synth import synthesize
 from sgdstat.workflow_config import log_to_file, noise_model
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
