@@ -82,10 +82,11 @@ def test_one_prior_per_parameter_name(monkeypatch):
 
 
 def test_the_fit_takes_names_bounds_log_scale_and_starts_from_the_spec(dummy):
+    from sgdstat.data.synth import NoiseModel, synthesize
     from sgdstat.fit.likelihood import Likelihood
-    from sgdstat.fit.mle import fit_channel, start_points
+    from sgdstat.fit.mle import fit_channel
+    from sgdstat.fit.starts import start_points
     from sgdstat.fit.transforms import NOISE_BOUNDS, parameter_space
-    from sgdstat.synth import NoiseModel, synthesize
 
     space = parameter_space("dummy")
     assert space.names == ("rho_d", "rho_s", "q", "F0", "F1", "sigma")
@@ -106,9 +107,9 @@ def test_the_fit_takes_names_bounds_log_scale_and_starts_from_the_spec(dummy):
 
 
 def test_priors_synthetic_data_and_derived_quantities_follow_the_spec(dummy):
+    from sgdstat.data.synth import params_from_sgd
     from sgdstat.posterior.priors import LogUniform, Prior, default_priors
     from sgdstat.posterior.summary import add_derived
-    from sgdstat.synth import params_from_sgd
 
     assert default_priors()["q"] == DUMMY.priors["q"]
     prior = Prior(("rho_d", "rho_s", "q", "F0", "F1", "sigma"))
@@ -135,7 +136,7 @@ def test_tables_report_and_figures_follow_the_spec(dummy, monkeypatch):
 
     from sgdstat.export.mitsuba import mitsuba_models
     from sgdstat.report.figures import line_styles
-    from sgdstat.report.material import parameter_table
+    from sgdstat.report.material_tables import parameter_table
     from sgdstat.tables import TableInputs, build_tables, params_table
 
     entry = {"params": {**TRUTH, "sigma": 0.01}, "std_errors": {}, "status": "Solve_Succeeded",
