@@ -153,15 +153,13 @@ def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
         Predictive quantiles, 1/sr (may be negative for the cube-root kinds, whose
         Gaussian noise is unbounded).
     """
+    from sgdstat.fit.likelihood import inverse_transform
     from sgdstat.geometry import cos_theta_io
 
     t = predictive_draws(model, kind, draws, theta_h, theta_d, phi_d, seed=seed)
-    if kind == "gaussian_log":
-        cos_i = cos_theta_io(np.asarray(theta_h, float), np.asarray(theta_d, float),
-                             np.asarray(phi_d, float))[0]
-        values = np.expm1(t) / np.where(cos_i > 0, cos_i, np.nan)
-    else:
-        values = t**3
+    cos_i = cos_theta_io(np.asarray(theta_h, float), np.asarray(theta_d, float),
+                         np.asarray(phi_d, float))[0]
+    values = inverse_transform(kind, t, np.where(cos_i > 0, cos_i, np.nan))
     return np.quantile(values, q, axis=0)
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "KINDS",
     "FitDataError",
     "Likelihood",
+    "inverse_transform",
     "lgamma",
     "loglike_from_objective",
     "sample_objective",
@@ -111,6 +112,14 @@ def transform(kind: str, v, cos_i, xp=NUMPY):
     if kind == "gaussian_log":
         return xp.log1p(v * cos_i)
     return xp.cbrt(v)
+
+
+def inverse_transform(kind: str, t, cos_i):
+    """BRDF values (1/sr) of transformed values ``t``: the inverse of :func:`transform`.
+
+    ``expm1(t) / cos_i`` for ``"gaussian_log"``, else ``t^3`` (NumPy).
+    """
+    return np.expm1(t) / cos_i if kind == "gaussian_log" else np.asarray(t) ** 3
 
 
 def sample_objective(kind: str, r, noise: dict, xp=NUMPY):

@@ -8,7 +8,8 @@ coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diag
 :mod:`~sgdstat.posterior.control_variate` (subsample likelihood corrected to all samples),
 :mod:`~sgdstat.posterior.summary` (tables, InferenceData), :mod:`~sgdstat.posterior.scale`
 (the honest scale: the sandwich adjustment or the temper of the likelihood) and
-:mod:`~sgdstat.posterior.sbc` (simulation-based calibration). See ``docs/posterior.md``.
+:mod:`~sgdstat.posterior.sbc` (simulation-based calibration) with its BRDF replication
+(:mod:`~sgdstat.posterior.sbc_brdf`). See ``docs/posterior.md``.
 """
 
 from sgdstat.posterior.density import LogPosterior

@@ -17,7 +17,7 @@ import pytest
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.ensemble import SamplerConfig
 from sgdstat.posterior.sampler import sample_posterior
-from sgdstat.posterior.sbc import SBC_PRIORS, BRDFSimulation, _simulate_channel
+from sgdstat.posterior.sbc_brdf import SBC_PRIORS, BRDFSimulation, _simulate_channel
 
 
 @pytest.mark.slow

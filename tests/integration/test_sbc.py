@@ -14,7 +14,7 @@ central 99.8% range of Binomial(R, 0.9) (R = 40: 30..40 of 40); with 6 parameter
 family-wise false-alarm probability of a correct sampler is below 2 * 6 * 0.001 ~ 1%.
 Seeds are fixed, so each outcome is deterministic.
 
-Structured misfit (:data:`sgdstat.posterior.sbc.VARIANTS`: a correlated field of 3% of
+Structured misfit (:data:`sgdstat.posterior.sbc_brdf.VARIANTS`: a correlated field of 3% of
 the cube-root signal on top of the iid noise): the iid likelihood must under-cover
 clearly (mean coverage of the model parameters at least 0.15 below the sandwich
 posterior's). The sandwich posterior itself still under-covers there (its misfit law is
@@ -28,7 +28,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
-from sgdstat.posterior.sbc import binomial_band, run_variant
+from sgdstat.posterior.sbc import binomial_band
+from sgdstat.posterior.sbc_brdf import run_variant
 
 NREPS = 40
 MODEL_PARAMS = ["rho_d", "rho_s", "alpha", "F0", "F1"]

@@ -45,7 +45,7 @@ def test_other_enums_are_the_library_names():
     from sgdstat.fit.cbuild import ENGINES
     from sgdstat.fit.likelihood import KINDS
     from sgdstat.posterior.moves import MOVES
-    from sgdstat.posterior.sbc import VARIANTS
+    from sgdstat.posterior.sbc_brdf import VARIANTS
     from sgdstat.posterior.scale import METHODS
     from sgdstat.validate import AXES
 
@@ -107,7 +107,7 @@ def test_config_yaml_lists_every_default():
     ("sgdstat.render.compare:render_comparison", "spp", "render", "spp"),
     ("sgdstat.validate:validate_material", "level", "validate", "level"),
     ("sgdstat.export.idata:material_inference_data", "draws", "export", "draws"),
-    ("sgdstat.posterior.sbc:run_variant", "model", "sbc", "model"),
+    ("sgdstat.posterior.sbc_brdf:run_variant", "model", "sbc", "model"),
 ])
 def test_library_defaults_are_the_schema_defaults(function, argument, section, key):
     import importlib

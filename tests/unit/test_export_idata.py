@@ -11,7 +11,7 @@ from sgdstat.export.idata import sampler_subsample
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.ensemble import SamplerConfig
 from sgdstat.posterior.sampler import sample_posterior
-from sgdstat.posterior.sbc import BRDFSimulation, _simulate_channel
+from sgdstat.posterior.sbc_brdf import BRDFSimulation, _simulate_channel
 
 
 def test_reconstructed_subsample_is_the_one_the_sampler_used(tmp_path, monkeypatch):

@@ -10,7 +10,14 @@ from scipy import special, stats
 from sgdstat.backend import CASADI
 from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.dataset import subsample
-from sgdstat.fit.likelihood import FitDataError, Likelihood, lgamma, sample_weights
+from sgdstat.fit.likelihood import (
+    FitDataError,
+    Likelihood,
+    inverse_transform,
+    lgamma,
+    sample_weights,
+    transform,
+)
 from sgdstat.models.cook_torrance import brdf
 
 DIMS = (12, 12, 24)
@@ -132,3 +139,12 @@ def test_bad_input_names_material_and_channel(channel):
         Likelihood(channel.take(np.arange(len(channel)), value=bad), "ggx")
     with pytest.raises(ValueError, match="unknown likelihood kind"):
         Likelihood(channel, "ggx", "laplace")
+
+
+@pytest.mark.parametrize("kind", ["gaussian_cbrt", "gaussian_log"])
+def test_inverse_transform_undoes_the_transform(kind):
+    rng = np.random.default_rng(3)
+    v = 10.0 ** rng.uniform(-4, 3, 200)
+    cos_i = rng.uniform(0.05, 1.0, 200)
+    np.testing.assert_allclose(inverse_transform(kind, transform(kind, v, cos_i), cos_i), v,
+                               rtol=1e-12)

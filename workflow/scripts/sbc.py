@@ -2,7 +2,8 @@
 
 from pathlib import Path
 
-from sgdstat.posterior.sbc import run_variant, write_report
+from sgdstat.posterior.sbc import write_report
+from sgdstat.posterior.sbc_brdf import run_variant
 from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821
