@@ -2,7 +2,7 @@
 
 Used by the compiled kernels (:mod:`sgdstat.fit.kernel`, :mod:`sgdstat.fit.simd`). The C
 compiler is ``$CC`` (default ``gcc``, else ``cc``); libraries are cached under
-``<cache_dir>/kernels/`` (:func:`sgdstat.models.sgd_table.cache_dir`).
+``<cache_dir>/kernels/`` (:func:`sgdstat.cache.cache_dir`).
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ def compile_source(source: str, stem: str, flags=FLAGS, *, libs=("-lm",),
     KernelUnavailable
         No C compiler, or the compile failed (the message holds the compiler's errors).
     """
-    from sgdstat.models.sgd_table import cache_dir
+    from sgdstat.cache import cache_dir
 
     cc = compiler()
     if cc is None:
@@ -114,11 +114,11 @@ def _private_dir() -> Path:
 def _build(path: Path, source: str, cc: str, command: tuple, stem: str) -> str:
     """Compile ``source`` to ``path`` unless it exists (atomic rename, advisory lock);
     ``command`` is the flags, ``"|"`` and the libraries."""
-    from sgdstat.models.sgd_table import _build_lock
+    from sgdstat.cache import build_lock
 
     if path.exists():
         return str(path)
-    with _build_lock(path):
+    with build_lock(path):
         if path.exists():
             return str(path)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -62,8 +62,8 @@ against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_tab
 Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core: 8-11 s of CPU
 time measured with 8-11 jobs sharing 2 cores (30-32 s wall), 24 s CPU (88 s wall) with 14.
 
-The table is cached on disk (:func:`cache_dir`: ``$SGDSTAT_CACHE_DIR``, else the user cache
-folder, ``$XDG_CACHE_HOME/sgdstat/`` or ``~/.cache/sgdstat/`` on Linux) as
+The table is cached on disk (:func:`sgdstat.cache.cache_dir`: ``$SGDSTAT_CACHE_DIR``, else
+the user cache folder, ``$XDG_CACHE_HOME/sgdstat/`` or ``~/.cache/sgdstat/`` on Linux) as
 an ``.npz`` file whose version key holds :data:`TABLE_FORMAT_VERSION`, the build
 parameters and a digest of the exact G1 source. A missing, stale or unreadable file is
 rebuilt; writes go to a temporary file renamed into place, under an advisory lock so that
@@ -88,11 +88,11 @@ from typing import Callable
 
 import casadi as ca
 import numpy as np
-import platformdirs
 from scipy import sparse
 from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
 from sgdstat.backend import CASADI, NUMPY
+from sgdstat.cache import build_lock, cache_dir
 from sgdstat.models.specs.sgd import SPEC as _SGD
 
 __all__ = [
@@ -103,7 +103,6 @@ __all__ = [
     "G1Table",
     "build_table",
     "load_or_build",
-    "cache_dir",
     "get_table",
     "sgd_G1_smooth",
 ]
@@ -727,17 +726,6 @@ def build_table(spec: TableSpec = DEFAULT_SPEC, exact: Callable | None = None) -
     return G1Table(knots, coef, _version_key(spec, exact))
 
 
-def cache_dir() -> Path:
-    """Directory of sgdstat's on-disk caches (G1 tables, compiled kernels).
-
-    ``$SGDSTAT_CACHE_DIR`` when set, else the platform's user cache folder
-    (``platformdirs.user_cache_path``): on Linux ``$XDG_CACHE_HOME/sgdstat``, default
-    ``~/.cache/sgdstat``.
-    """
-    env = os.environ.get("SGDSTAT_CACHE_DIR")
-    return Path(env) if env else platformdirs.user_cache_path("sgdstat", appauthor=False)
-
-
 def _cache_path(key: str) -> Path:
     """Cache file of a version key: named by format, spec and exact-G1 *name*.
 
@@ -789,30 +777,6 @@ def _save(table: G1Table, path: Path) -> None:
         raise
 
 
-@contextlib.contextmanager
-def _build_lock(path: Path):
-    """Advisory inter-process lock on ``<path>.lock`` (``fcntl.flock``).
-
-    Where the lock cannot be taken (no ``fcntl``, unwritable directory, a file system
-    without locks) it does nothing: the atomic rename in :func:`_save` keeps concurrent
-    builders correct, they only duplicate work.
-    """
-    try:
-        import fcntl
-
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(path.with_name(path.name + ".lock"), "a")
-    except (ImportError, OSError):
-        yield
-        return
-    try:
-        with contextlib.suppress(OSError):
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        yield
-    finally:
-        fh.close()  # closing releases the lock
-
-
 def load_or_build(spec: TableSpec = DEFAULT_SPEC, exact: Callable | None = None) -> G1Table:
     """Load the cached table for ``(spec, exact)``, building and caching it if needed.
 
@@ -831,7 +795,7 @@ def load_or_build(spec: TableSpec = DEFAULT_SPEC, exact: Callable | None = None)
     table = _load(path, key)
     if table is not None:
         return table
-    with _build_lock(path):
+    with build_lock(path):
         table = _load(path, key)  # another process may have built it meanwhile
         if table is None:
             table = build_table(spec, exact)

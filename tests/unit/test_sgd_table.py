@@ -8,7 +8,6 @@ on the same knots and coefficients, and finite differences for CasADi derivative
 import importlib.util
 import math
 import pickle
-import sys
 import threading
 
 import casadi as ca
@@ -325,22 +324,6 @@ def cache(tmp_path, monkeypatch):
 def _n_builds(counter):
     """Exact calls per build of TINY: one per log-alpha site."""
     return counter.calls // TINY.log_alpha.sites().size
-
-
-def test_cache_dir_env_wins(cache, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(cache / "xdg"))
-    assert st.cache_dir() == cache
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="the XDG base directories are Linux's")
-def test_cache_dir_default_follows_the_xdg_base_directory_spec(tmp_path, monkeypatch):
-    # XDG Base Directory Specification: $XDG_CACHE_HOME, default $HOME/.cache
-    monkeypatch.delenv("SGDSTAT_CACHE_DIR", raising=False)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert st.cache_dir() == tmp_path / "xdg" / "sgdstat"
-    monkeypatch.delenv("XDG_CACHE_HOME")
-    monkeypatch.setenv("HOME", str(tmp_path / "home"))
-    assert st.cache_dir() == tmp_path / "home" / ".cache" / "sgdstat"
 
 
 def test_cache_reuses_good_file(cache):
