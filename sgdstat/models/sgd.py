@@ -69,7 +69,7 @@ _ATAN_SERIES = np.array([(-1) ** k / (2 * k + 3) for k in range(8)])
 _HYPERU_RTOL = 1.0e-10
 #: Relative tolerance of the adaptive (scipy.integrate.quad) fallbacks.
 _QUAD_RTOL = 1.0e-13
-#: Points per block in the vectorised Lambda quadrature (keeps blocks in cache).
+#: Points per block in the NumPy Lambda quadrature (keeps blocks in cache).
 _BLOCK = 4096
 
 
@@ -292,69 +292,74 @@ def sgd_P2(r, alpha, p):
     return u * np.exp(-z) / (np.sqrt(np.pi * alpha) * _upper_gamma_1mp(alpha, p, NUMPY))
 
 
-def _q_minus_arctan_q(q):
+def _q_minus_arctan_q(q, xp):
     """``q - arctan(q)`` for ``q >= 0`` without cancellation at small ``q``.
 
     Below ``_Q_SERIES`` the Taylor series ``sum_k (-1)**k q**(2k+3) / (2k+3)`` is summed to
-    ``k = 7`` (truncation ~q**14 relative, < 1e-14).
+    ``k = 7`` (truncation ~q**14 relative, < 1e-14), by Horner's rule in ``q**2``.
     """
-    out = q - np.arctan(q)
-    small = q < _Q_SERIES
-    if small.any():  # the series only where it is used (most nodes have q >= _Q_SERIES)
-        qs = q[small]
-        q2 = qs * qs
-        out[small] = qs * q2 * np.polynomial.polynomial.polyval(q2, _ATAN_SERIES)
-    return out
+    q2 = q * q
+    series = 0.0
+    for coefficient in _ATAN_SERIES[::-1]:
+        series = series * q2 + float(coefficient)
+    return xp.where(q < _Q_SERIES, q * q2 * series, q - xp.arctan(q))
 
 
-def _lambda_block(a, alpha, p, log_k):
-    """Exact Lambda / tan(theta) for 1-D blocks of ``a = cot theta > 0``, ``t0 <= _T0_ZERO``.
+def _lambda_over_tan(a, alpha, p, log_k, xp=NUMPY):
+    """Exact Lambda / tan(theta) at ``a = cot theta > 0`` with ``t0 <= _T0_ZERO``.
 
     ``Lambda / tan = (alpha/pi) K int_{t0}^inf exp(-t) t**-p h dt`` with ``t = t0 cosh(v)**2``,
     ``h = sqrt(eps) - a arctan(sqrt(eps)/a)``, ``eps = (a**2 + alpha**2) sinh(v)**2``. The
-    factor ``K exp(-t0) t0**-p`` is taken out in logs so tiny values keep full precision.
+    factor ``K exp(-t0) t0**-p`` is taken out in logs so tiny values keep full precision
+    (``log_k = ln K``).
 
     ``h`` has branch points at ``v = +-i delta``, ``delta = arctan(a/alpha)``, close to the
     real axis near the horizon (``a << alpha``). The first panel ``[0, v1]`` therefore uses
     ``v = delta sinh(s)`` (``delta`` clipped to ``[_DELTA_MIN, v1]``), which moves them to
     ``s = +-i pi/2``; the second panel ``[v1, vmax]`` is linear.
+
+    Element-wise in ``a, alpha, p, log_k`` (1-D arrays or CasADi scalars, ``xp``); the
+    compiled kernel (:mod:`sgdstat.models.sgd_kernel`) is this function traced.
     """
-    a = a[:, None]
-    alpha = alpha[:, None]
-    p = p[:, None]
     t0 = alpha + a * a / alpha
-    r = np.sqrt(_TAU_MAX / t0)
-    vmax = np.log(r + np.sqrt(1.0 + r * r))
-    v1 = np.minimum(vmax, _V_SPLIT)
-    delta = np.clip(np.arctan(a / alpha), _DELTA_MIN, v1)
+    r = xp.sqrt(_TAU_MAX / t0)
+    vmax = xp.log(r + xp.sqrt(1.0 + r * r))
+    v1 = xp.minimum(vmax, _V_SPLIT)
+    delta = xp.maximum(xp.arctan(a / alpha), _DELTA_MIN)
+    delta = xp.where(delta > v1, v1, delta)  # a selection: vectorises where fmin may not
     ratio = v1 / delta
-    smax = np.log(ratio + np.sqrt(1.0 + ratio * ratio))
-    es = np.exp(smax * _NODES_NEAR)
-    v_near = 0.5 * delta * (es - 1.0 / es)
-    jac_near = 0.5 * delta * (es + 1.0 / es) * smax
-    q_per_sinh = np.sqrt(1.0 + (alpha / a) ** 2)
-    near = (_lambda_kernel(v_near, q_per_sinh, t0, p) * jac_near) @ _WEIGHTS_NEAR
-    far = _lambda_kernel(v1 + (vmax - v1) * _NODES_FAR, q_per_sinh, t0, p) @ _WEIGHTS_FAR
-    integral = near + (vmax - v1)[:, 0] * far
-    pref = np.exp(log_k - t0[:, 0] + (1.0 - p[:, 0]) * np.log(t0[:, 0])) * alpha[:, 0] * a[:, 0]
-    return pref * integral / np.pi
+    smax = xp.log(ratio + xp.sqrt(1.0 + ratio * ratio))
+    q_per_sinh = xp.sqrt(1.0 + (alpha / a) ** 2)
+
+    def near(s):
+        es = xp.exp(smax * s)
+        v = 0.5 * delta * (es - 1.0 / es)
+        return _lambda_kernel(v, q_per_sinh, t0, p, xp) * (0.5 * delta * (es + 1.0 / es) * smax)
+
+    def far(s):
+        return _lambda_kernel(v1 + (vmax - v1) * s, q_per_sinh, t0, p, xp)
+
+    integral = (xp.node_sum(_NODES_NEAR, _WEIGHTS_NEAR, near, a)
+                + (vmax - v1) * xp.node_sum(_NODES_FAR, _WEIGHTS_FAR, far, a))
+    pref = xp.exp(log_k - t0 + (1.0 - p) * xp.log(t0)) * alpha * a
+    return pref * integral / xp.pi
 
 
-def _lambda_kernel(v, q_per_sinh, t0, p):
-    """Integrand of :func:`_lambda_block` in ``v`` divided by ``a``, shape of ``v``."""
-    e = np.exp(v)
+def _lambda_kernel(v, q_per_sinh, t0, p, xp):
+    """Integrand of :func:`_lambda_over_tan` in ``v`` divided by ``a``, shape of ``v``."""
+    e = xp.exp(v)
     ei = 1.0 / e
     ch = 0.5 * (e + ei)
     sh = 0.5 * (e - ei)
     return (
-        np.exp(-t0 * sh * sh - 2.0 * p * np.log(ch))
-        * _q_minus_arctan_q(q_per_sinh * sh)
+        xp.exp(-t0 * sh * sh - 2.0 * p * xp.log(ch))
+        * _q_minus_arctan_q(q_per_sinh * sh, xp)
         * (2.0 * ch * sh)
     )
 
 
 def sgd_lambda(theta, alpha, p):
-    """Exact Smith Lambda(theta) of the SGD, by fixed quadrature (NumPy only).
+    """Exact Smith Lambda(theta) of the SGD, by fixed quadrature (NumPy arrays).
 
     Parameters
     ----------
@@ -375,7 +380,9 @@ def sgd_lambda(theta, alpha, p):
     Supplemental material of Bagher et al. (2012), definition of ``Lambda``, rewritten
     over ``P22`` (module docstring) and integrated with 32 + 48 Gauss-Legendre nodes on an
     alpha-scaled ``cosh`` substitution: relative error of ``Lambda`` ~1e-12 (absolute
-    error of ``G1`` ~1e-14), a few 1e5 points per second on one core. ``K`` is evaluated
+    error of ``G1`` ~1e-14). The quadrature runs in the compiled kernel of
+    :mod:`sgdstat.models.sgd_kernel` (about 1e6 points per second on one core), or in
+    NumPy without a C compiler (a few 1e5 points per second). ``K`` is evaluated
     on the broadcast of ``alpha`` and ``p`` only, so tables over a ``theta`` axis pay for
     it once per parameter pair.
     """
@@ -393,9 +400,14 @@ def sgd_lambda(theta, alpha, p):
     compute = ok & visible & (s > 0) & (a <= np.sqrt(_T0_ZERO * alpha_f))
     out = np.where(ok & ~np.isnan(theta), np.where(visible, 0.0, np.inf), np.nan)
     idx = np.flatnonzero(compute)
-    for start in range(0, idx.size, _BLOCK):
+    from sgdstat.models.sgd_kernel import compiled_lambda
+
+    kernel = compiled_lambda() if idx.size else None
+    if kernel is not None:
+        out[idx] = kernel(a[idx], alpha_f[idx], p_f[idx], log_k[idx]) / a[idx]
+    for start in range(0, idx.size if kernel is None else 0, _BLOCK):
         sel = idx[start : start + _BLOCK]
-        out[sel] = _lambda_block(a[sel], alpha_f[sel], p_f[sel], log_k[sel]) / a[sel]
+        out[sel] = _lambda_over_tan(a[sel], alpha_f[sel], p_f[sel], log_k[sel]) / a[sel]
     return out.reshape(shape)
 
 

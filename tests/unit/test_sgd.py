@@ -334,3 +334,28 @@ def test_p0_is_beckmann(alpha):
     assert keep.sum() > 390
     np.testing.assert_allclose(lam[keep], lam_beck[keep], rtol=1e-10, atol=0)
     np.testing.assert_allclose(1.0 / (1.0 + lam), 1.0 / (1.0 + lam_beck), rtol=0, atol=1e-14)
+
+
+def test_lambda_compiled_kernel_equals_the_numpy_quadrature(monkeypatch):
+    """The compiled quadrature (sgdstat.models.sgd_kernel) and the NumPy route of the same
+    formula agree to rounding, from the horizon down to the smallest normal doubles (the
+    kernel flushes subnormal values to zero)."""
+    from sgdstat.models import sgd_kernel
+
+    if sgd_kernel.compiled_lambda() is None:
+        pytest.skip("no C compiler")
+    rng = np.random.default_rng(31)
+    n = 3000
+    alpha = np.exp(rng.uniform(np.log(1.6e-5), np.log(0.9), n))
+    p = np.concatenate([rng.uniform(0.0, 1.3, n - 2), [1e-12, 0.0]])
+    theta = np.concatenate([rng.uniform(0.0, np.pi / 2, n - 500),
+                            np.pi / 2 - np.exp(rng.uniform(np.log(1e-9), -2, 500))])
+    compiled = sgd_lambda(theta, alpha, p)
+    monkeypatch.setattr(sgd_kernel, "compiled_lambda", lambda: None)
+    reference = sgd_lambda(theta, alpha, p)
+    assert np.array_equal(np.isfinite(compiled), np.isfinite(reference))
+    finite = np.isfinite(reference) & (reference > 0)
+    assert finite.sum() > n // 2
+    np.testing.assert_allclose(compiled[finite], reference[finite], rtol=1e-12,
+                               atol=np.finfo(float).tiny)
+    np.testing.assert_array_equal(compiled[~finite], reference[~finite])
