@@ -4,12 +4,10 @@ Modules: :mod:`~sgdstat.fit.transforms` (:class:`ParameterSpace`),
 :mod:`~sgdstat.fit.likelihood` (:class:`Likelihood`), :mod:`~sgdstat.fit.mle`
 (:func:`fit_channel`, :class:`FitResult`), :mod:`~sgdstat.fit.laplace`. The likelihood is
 documented in ``docs/likelihood.md``.
-"""
 
-from sgdstat.fit.laplace import LaplaceApproximation, laplace_approximation
-from sgdstat.fit.likelihood import KINDS, FitDataError, Likelihood
-from sgdstat.fit.mle import FitConvergenceWarning, FitResult, fit_channel, objective_at
-from sgdstat.fit.transforms import DEFAULT_BOUNDS, ParameterSpace, parameter_space
+The names below are imported on first access, so importing one submodule (the C
+emitter :mod:`~sgdstat.fit.simd`, say) does not import IPOPT's fitting stack.
+"""
 
 __all__ = [
     "KINDS",
@@ -25,3 +23,27 @@ __all__ = [
     "objective_at",
     "parameter_space",
 ]
+
+_LAZY = {
+    "KINDS": "likelihood",
+    "DEFAULT_BOUNDS": "transforms",
+    "FitDataError": "likelihood",
+    "FitConvergenceWarning": "mle",
+    "FitResult": "mle",
+    "LaplaceApproximation": "laplace",
+    "Likelihood": "likelihood",
+    "ParameterSpace": "transforms",
+    "fit_channel": "mle",
+    "laplace_approximation": "laplace",
+    "objective_at": "mle",
+    "parameter_space": "transforms",
+}
+
+
+def __getattr__(name):
+    """Import the re-exported names from their submodules on first access."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"sgdstat.fit.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'sgdstat.fit' has no attribute {name!r}")
