@@ -87,6 +87,7 @@ __all__ = [
     "theta_grid",
     "fit_g1_curve",
     "fit_g1",
+    "fit_g1_curves",
     "exact_g1_draws",
     "propagate",
     "compare_with_published",
@@ -129,6 +130,19 @@ _MAX_ROUNDS = 8
 _PEAK_FRACTION = 0.3
 #: Grid neighbours on each side of an extremum that enter the active set with it.
 _PEAK_HALO = 3
+#: Reference points of the Remez exchange: one more than the three parameters.
+_REMEZ_POINTS = 4
+#: Newton steps (each followed by an exchange) of the batched Remez fits.
+_REMEZ_ITERATIONS = 30
+#: A batched fit is certified when the grid's max error is within this fraction of the
+#: smallest error on its alternation points (the minimax polish's own tolerance).
+_REMEZ_RTOL = 1e-6
+#: Largest Newton step in z of the batched Remez fits (a longer one is shortened).
+_REMEZ_MAX_STEP = 1.0
+#: Neighbours whose fits start a row's refit in the sweeps of :func:`fit_g1_curves`.
+_NEIGHBOURS = 4
+#: Most sweeps of those refits.
+_SWEEPS = 3
 
 
 @dataclass(frozen=True)
@@ -335,8 +349,10 @@ def _l2_batch(w, y, z):
 
     Parameters
     ----------
-    w, y : ndarray, shape (n,)
-        Distance to grazing ``pi/2 - theta`` and target.
+    w : ndarray, shape (n,)
+        Distance to grazing ``pi/2 - theta``.
+    y : ndarray, shape (n,) or (m, n)
+        Target: one for every start, or one per start.
     z : ndarray, shape (m, 3)
         Starts in ``(ln lambda, ln b, ln k)``.
 
@@ -454,6 +470,109 @@ def _minimax(w, y, z0):
     return best[0], float(best[1]), status
 
 
+def _alternation(r):
+    """Remez references: four alternating extrema of each row of ``r``, shape (m, n).
+
+    A row's extrema are the largest ``|r|`` of each run of one sign (values at or below
+    ``_EXACT`` take the sign before them, so rounding noise on flat parts makes no runs).
+    Of the windows of four consecutive extrema that hold the largest, the one with the
+    largest smallest ``|r|`` is returned: grid indices ``(m, 4)``, ascending, and a mask
+    of the rows that have four extrema.
+    """
+    m, n = r.shape
+    a = np.abs(r)
+    sig = a > _EXACT
+    first = np.argmax(sig, axis=1)[:, None]
+    src = np.maximum.accumulate(np.where(sig, np.arange(n), -1), axis=1)
+    sign = np.sign(np.take_along_axis(r, np.where(src < 0, first, src), axis=1))
+    a = np.where(sig, a, 0.0).ravel()
+    new_run = np.ones((m, n), dtype=bool)
+    new_run[:, 1:] = sign[:, 1:] != sign[:, :-1]
+    starts = np.flatnonzero(new_run)
+    run_max = np.maximum.reduceat(a, starts)
+    label = np.cumsum(new_run.ravel()) - 1
+    hits = np.flatnonzero(a == run_max[label])
+    run_arg = hits[np.unique(label[hits], return_index=True)[1]] % n
+    count = np.bincount(starts // n, minlength=m)
+    offset = np.cumsum(count) - count
+    top = np.lexsort((-run_max, starts // n))[offset] - offset
+    best, first_run = np.full(m, -1.0), np.zeros(m, dtype=int)
+    window = np.arange(_REMEZ_POINTS)
+    for shift in range(_REMEZ_POINTS):
+        lo = top - shift
+        ok = (lo >= 0) & (lo + _REMEZ_POINTS <= count)
+        lo = np.where(ok, lo, 0)
+        idx = np.minimum(offset[:, None] + lo[:, None] + window, run_max.size - 1)
+        low = np.where(ok, run_max[idx].min(axis=1), -1.0)
+        better = low > best
+        best, first_run = np.where(better, low, best), np.where(better, lo, first_run)
+    idx = np.minimum(offset[:, None] + first_run[:, None] + window, run_max.size - 1)
+    return run_arg[idx], best > 0
+
+
+def _remez_batch(w, y, z0):
+    """Minimax fits of many targets at once by the Remez exchange (vectorised over rows).
+
+    Each row solves ``r(x_i; z) = s_i E`` on its four alternating reference points by
+    Newton's method (a step in z at most ``_REMEZ_MAX_STEP``), with an exchange of the
+    references (:func:`_alternation`) after every step. A row is certified when the max
+    error over the grid is within ``_REMEZ_RTOL`` of its smallest reference error, so
+    by de la Vallee Poussin's bound it is that close to the minimax error of its local
+    linearisation (the same criterion as the SLSQP polish, :func:`_minimax`), inside
+    the bounds and the ``|log10 c|`` constraint.
+
+    Parameters
+    ----------
+    w : ndarray, shape (n,)
+        ``pi/2 - theta`` of the grid.
+    y : ndarray, shape (m, n)
+        Targets.
+    z0 : ndarray, shape (m, 3)
+        Starts in ``(ln lambda, ln b, ln k)``, e.g. L2 fits (the residual of a start
+        must have four sign runs).
+
+    Returns
+    -------
+    z : ndarray, shape (m, 3)
+    ok : ndarray of bool, shape (m,)
+        Rows certified as above; the others are left to the SLSQP polish.
+    """
+    m = y.shape[0]
+    z = np.clip(np.asarray(z0, dtype=float), _LO, _HI)
+    ok = np.zeros(m, dtype=bool)
+    live = np.arange(m)
+    for _ in range(_REMEZ_ITERATIONS + 1):
+        zl = z[live]
+        r = _shape(w[None, :], zl.T[:, :, None], jac=False) - y[live]
+        ref, alternates = _alternation(r)
+        r_ref = np.take_along_axis(r, ref, axis=1)
+        level = np.abs(r_ref).min(axis=1)
+        lam, b, k = np.exp(zl.T)
+        log_c = np.log(np.log1p(1.0 / lam)) - k * (zl[:, 2] - zl[:, 1])
+        inside = (np.all((zl > _LO) & (zl < _HI), axis=1)
+                  & (np.abs(log_c) <= LOG10_C_MAX * _LN10))
+        done = alternates & inside & (np.abs(r).max(axis=1) <= (1.0 + _REMEZ_RTOL) * level)
+        ok[live[done]] = True
+        keep = alternates & ~done
+        live, zl, ref, r_ref = live[keep], zl[keep], ref[keep], r_ref[keep]
+        if live.size == 0:
+            break
+        s = np.sign(r_ref)
+        jac = _shape(w[ref], zl.T[:, :, None])[1]
+        e = np.abs(r_ref).mean(axis=1, keepdims=True)
+        a = np.concatenate([jac, -s[..., None]], axis=-1)
+        rhs = -(r_ref - s * e)[..., None]
+        solvable = np.abs(np.linalg.det(a)) > 0.0
+        step = np.zeros((live.size, 3))
+        if solvable.any():
+            step[solvable] = np.linalg.solve(a[solvable], rhs[solvable])[:, :3, 0]
+        longest = np.abs(step).max(axis=1, keepdims=True)
+        step *= np.minimum(1.0, _REMEZ_MAX_STEP / np.maximum(longest, 1e-300))
+        z[live] = np.clip(zl + step, _LO, _HI)
+        live = live[solvable & np.all(np.isfinite(step), axis=1)]
+    return z, ok
+
+
 def _result(theta, y, z, n_starts, status):
     lam, b, k = np.exp(z)
     theta0 = _HALF_PI - k / b
@@ -502,21 +621,123 @@ def fit_g1_curve(theta, target, *, n_polish: int = 3, start: G1Fit | None = None
     theta, y = _check_curve(theta, target)
     w = _HALF_PI - theta
     if start is not None:
-        starts = [_z_from_params(start.lam, start.k, start.theta0)]
-        n_fitted = 1
+        polished, n_fitted = [_minimax(w, y, _z_from_params(start.lam, start.k, start.theta0))], 1
     elif n_polish < 1:
         raise ValueError("n_polish must be >= 1")
     else:
-        design = _design(w, y)
-        stride = max(1, w.size // _L2_POINTS)
-        starts = _select(_l2_batch(w[::stride], y[::stride], design), w, y, n_polish)
-        n_fitted = len(design)
+        polished, n_fitted = _multistart(w, y, n_polish)
+    z, _, status = _best(polished)
+    return _result(theta, y, z, n_fitted, status)
+
+
+def _multistart(w, y, n_polish):
+    """The design, its batched L2 fits and the minimax polish of the ``n_polish`` best:
+    the polished ``(z, max_err, status)`` and the design size."""
+    design = _design(w, y)
+    stride = max(1, w.size // _L2_POINTS)
+    starts = _select(_l2_batch(w[::stride], y[::stride], design), w, y, n_polish)
+    return [_minimax(w, y, z0) for z0 in starts], len(design)
+
+
+def _best(polished):
+    """The ``(z, max_err, status)`` of least error (NaN errors lose)."""
     best = None
-    for z0 in starts:
-        z, err, status = _minimax(w, y, z0)
-        if best is None or err < best[1] or np.isnan(best[1]):
-            best = (z, err, status)
-    return _result(theta, y, best[0], n_fitted, best[2])
+    for result in polished:
+        if best is None or result[1] < best[1] or np.isnan(best[1]):
+            best = result
+    return best
+
+
+def fit_g1_curves(theta, targets, *, starts, coords=None, n_polish: int = 3) -> list[G1Fit]:
+    """Minimax fits of many curves, started from fits of curves like them.
+
+    1. Every row from every start: a batched L2 fit (:func:`_l2_batch`), then the batched
+       Remez exchange (:func:`_remez_batch`); a row keeps its best certified fit.
+    2. Rows without one, in turn: the multi-start fit of :func:`fit_g1_curve` (design
+       and SLSQP polish) of the first, whose polished results start batched fits of the
+       rows still without one (a posterior's draws off the starts' basin share another).
+       The first keeps its multi-start fit unless a batched fit is better.
+    3. With ``coords``: every row is refitted from the fits of its
+       :data:`_NEIGHBOURS` nearest rows that have a lower error and lie in another basin
+       (farther than :data:`_MIN_START_DISTANCE` in z), until no row improves (at most
+       :data:`_SWEEPS` sweeps). This carries the better basins of a wide posterior to
+       the draws around them.
+
+    Parameters
+    ----------
+    theta : array_like, shape (n,)
+        Grid, radians (as in :func:`fit_g1_curve`).
+    targets : array_like, shape (m, n)
+        Curves on ``theta``.
+    starts : sequence of G1Fit
+        Fits of curves like them (e.g. the polished multi-start results at the posterior
+        median).
+    coords : array_like, shape (m, d), optional
+        Coordinates of the rows for step 3 (e.g. the draws' scaled ``(ln alpha, p)``).
+    n_polish : int
+        Minimax polishes of a multi-start fit.
+
+    Returns
+    -------
+    list of G1Fit, length m
+        ``n_starts`` is 1 for a batched fit, the design size for a multi-start fit.
+
+    Raises
+    ------
+    ValueError
+        If the arrays are malformed.
+    """
+    targets = np.asarray(targets, dtype=float)
+    if targets.ndim != 2:
+        raise ValueError("targets must have shape (m, theta.size)")
+    theta, _ = _check_curve(theta, targets[0])
+    if targets.shape[1] != theta.size or not np.all(np.isfinite(targets)):
+        raise ValueError("targets must be finite, with one value per angle of theta")
+    w = _HALF_PI - theta
+    m = len(targets)
+    stride = max(1, w.size // _L2_POINTS)
+    z = np.zeros((m, 3))
+    err = np.full(m, np.inf)
+    own: dict[int, G1Fit] = {}  # multi-start fits, kept unless a batched fit is better
+
+    def batched(rows, z0, l2=True):
+        if l2:
+            z0 = _l2_batch(w[::stride], targets[rows, ::stride], z0)
+        zr, ok = _remez_batch(w, targets[rows], z0)
+        e = np.abs(_shape(w[None, :], zr.T[:, :, None], jac=False) - targets[rows]).max(axis=1)
+        better = ok & (e < err[rows] * (1.0 - 1e-9))
+        z[rows[better]], err[rows[better]] = zr[better], e[better]
+        for i in rows[better]:
+            own.pop(int(i), None)
+        return better.any()
+
+    everyone = np.arange(m)
+    for fit in starts:
+        batched(everyone, np.tile(_z_from_params(fit.lam, fit.k, fit.theta0), (m, 1)))
+    while np.isinf(err).any():
+        rows = np.flatnonzero(np.isinf(err))
+        polished, n_design = _multistart(w, targets[rows[0]], n_polish)
+        zb, _, status = _best(polished)
+        own[int(rows[0])] = _result(theta, targets[rows[0]], zb, n_design, status)
+        z[rows[0]], err[rows[0]] = zb, own[int(rows[0])].max_err
+        for zp, _, _ in polished:
+            batched(rows, np.tile(zp, (rows.size, 1)))
+    if coords is not None and m > 1:
+        coords = np.asarray(coords, dtype=float).reshape(m, -1)
+        dist = np.linalg.norm(coords[:, None, :] - coords[None, :, :], axis=-1)
+        np.fill_diagonal(dist, np.inf)
+        nearest = np.argsort(dist, axis=1)[:, :_NEIGHBOURS]
+        for _ in range(_SWEEPS):
+            improved = False
+            for src in nearest.T:
+                rows = np.flatnonzero((err[src] < err) & (
+                    np.linalg.norm(z[src] - z, axis=1) >= _MIN_START_DISTANCE))
+                if rows.size:
+                    improved |= batched(rows, z[src[rows]], l2=False)
+            if not improved:
+                break
+    return [own[i] if i in own else _result(theta, targets[i], z[i], 1, "converged")
+            for i in range(m)]
 
 
 def _check_sgd(alpha, p):
@@ -532,13 +753,20 @@ def _exact_g1(theta, alpha, p):
     return sgd_G1(theta, alpha, p)
 
 
-_INTERP_NODES = 7
-"""Chebyshev-Lobatto nodes per axis of the interpolated exact G1 of many draws."""
+_INTERP_NODES = (7, 13)
+"""Chebyshev-Lobatto nodes per axis of the interpolated exact G1 of many draws, tried in
+turn; the nodes are nested (every other node of 13 is one of 7), so the finer grid
+reuses the coarser grid's curves."""
 _INTERP_CHECKS = 8
 """Draws at which the interpolated exact G1 is checked against the quadrature."""
 _INTERP_TOL = 1e-10
 """Largest accepted ``|G1|`` error of the interpolation at the checked draws (the exact
 G1's own error is about 1e-14; fitted approximations miss it by 1e-4 to 1e-2)."""
+_INTERP_REFINE = 1e-5
+"""The finer grid is tried only when the coarser one missed the checks by at most this:
+on posterior-sized boxes its error then falls below :data:`_INTERP_TOL` (alum-bronze
+stand-in, full grid: 1.4e-7 with 7 nodes, 4.7e-13 with 13); further off, the
+quadrature of every draw costs less. It decides the cost only, never the accuracy."""
 
 
 def _lobatto(lo: float, hi: float, n: int):
@@ -568,8 +796,9 @@ def exact_g1_draws(theta, alpha, p) -> np.ndarray:
     is interpolated (tensor Chebyshev-Lobatto, :data:`_INTERP_NODES` per axis, one node
     on an axis of zero width) from exact curves at the nodes. The interpolation is
     checked against the quadrature at :data:`_INTERP_CHECKS` draws spread over the box;
-    if it misses any by more than :data:`_INTERP_TOL` every draw is computed exactly. The
-    checked draws keep their exact curves.
+    if it misses any by more than :data:`_INTERP_TOL` the finer grid is tried (see
+    :data:`_INTERP_REFINE`), and after that every draw is computed exactly. The checked
+    draws keep their exact curves.
 
     Parameters
     ----------
@@ -585,30 +814,40 @@ def exact_g1_draws(theta, alpha, p) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     alpha, p = np.asarray(alpha, dtype=float), np.asarray(p, dtype=float)
     x = np.stack([np.log(alpha), p])
-    axes = []
-    for v in x:
-        lo, hi = float(v.min()), float(v.max())
-        axes.append(_lobatto(lo, hi, _INTERP_NODES) if hi > lo else (np.array([lo]), None))
-    n_grid = axes[0][0].size * axes[1][0].size
-    if alpha.size <= n_grid + _INTERP_CHECKS:
-        return _exact_g1(theta[None, :], alpha[:, None], p[:, None])
-    la, pp = np.meshgrid(axes[0][0], axes[1][0], indexing="ij")
-    grid = _exact_g1(theta[None, :], np.exp(la).reshape(-1, 1), pp.reshape(-1, 1))
-    grid = grid.reshape(la.shape + (theta.size,))
-    bases = [np.ones((alpha.size, 1)) if w is None else _barycentric(v, nodes, w)
-             for v, (nodes, w) in zip(x, axes, strict=True)]
-    out = np.einsum("ia,ib,abt->it", bases[0], bases[1], grid)
+    spans = [(float(v.min()), float(v.max())) for v in x]
     # checks: the draws at the extremes of each coordinate, then spread by rank
     order = np.argsort(x[0] + 1e-3 * x[1])
     picks = np.unique(np.concatenate([
         [np.argmin(x[0]), np.argmax(x[0]), np.argmin(x[1]), np.argmax(x[1])],
         order[np.linspace(0, alpha.size - 1, _INTERP_CHECKS - 4).astype(int)],
     ]))
-    exact = _exact_g1(theta[None, :], alpha[picks, None], p[picks, None])
-    if not np.max(np.abs(out[picks] - exact)) <= _INTERP_TOL:
-        return _exact_g1(theta[None, :], alpha[:, None], p[:, None])
-    out[picks] = exact
-    return out
+    exact, coarser = None, None
+    for n_nodes in _INTERP_NODES:
+        axes = [_lobatto(lo, hi, n_nodes) if hi > lo else (np.array([lo]), None)
+                for lo, hi in spans]
+        shape = (axes[0][0].size, axes[1][0].size)
+        if alpha.size <= shape[0] * shape[1] + _INTERP_CHECKS:
+            break
+        la, pp = np.meshgrid(axes[0][0], axes[1][0], indexing="ij")
+        grid = np.empty(shape + (theta.size,))
+        new = np.ones(shape, dtype=bool)
+        if coarser is not None:
+            nested = tuple(slice(None) if w is None else slice(None, None, 2) for _, w in axes)
+            grid[nested], new[nested] = coarser, False
+        grid[new] = _exact_g1(theta[None, :], np.exp(la[new])[:, None], pp[new][:, None])
+        bases = [np.ones((alpha.size, 1)) if w is None else _barycentric(v, nodes, w)
+                 for v, (nodes, w) in zip(x, axes, strict=True)]
+        out = np.einsum("ia,ib,abt->it", bases[0], bases[1], grid)
+        if exact is None:
+            exact = _exact_g1(theta[None, :], alpha[picks, None], p[picks, None])
+        miss = np.max(np.abs(out[picks] - exact))
+        if miss <= _INTERP_TOL:
+            out[picks] = exact
+            return out
+        if not miss <= _INTERP_REFINE:
+            break
+        coarser = grid
+    return _exact_g1(theta[None, :], alpha[:, None], p[:, None])
 
 
 def fit_g1(alpha: float, p: float, *, theta=None, n_polish: int = 3,
@@ -642,11 +881,11 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
               n_polish: int = 3) -> G1Propagation:
     """Fit the G1 approximation for each posterior draw of ``(alpha, p)``.
 
-    The draw nearest the posterior median (in ``(ln alpha, p)`` scaled by their spreads)
-    is fitted after a multi-start fit at the median itself; every other draw, in order of
-    distance from the median, is warm-started from the nearest draw already fitted. A
-    draw whose max error exceeds 1.25 times that of its warm start is refitted from the
-    full design and the better result kept. The exact curves come from
+    The polished results of a multi-start fit at the posterior median of ``(alpha, p)``
+    (the best is ``reference``) start the batched fits of all draws
+    (:func:`fit_g1_curves`: L2, then the Remez exchange; draws it does not certify get
+    multi-start fits, and every draw is refitted from better fits of its neighbours in
+    ``(ln alpha, p)`` scaled by their spreads). The exact curves come from
     :func:`exact_g1_draws` (interpolated over the draws' box when that is checked to
     1e-10).
 
@@ -685,27 +924,15 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
     theta = _default_theta() if theta is None else np.asarray(theta, dtype=float)
     band_theta = theta if band_theta is None else np.asarray(band_theta, dtype=float)
 
-    reference = fit_g1(float(np.median(alpha)), float(np.median(p)), theta=theta,
-                       n_polish=n_polish)
-    targets = exact_g1_draws(theta, alpha, p)
+    y_median = _exact_g1(theta, float(np.median(alpha)), float(np.median(p)))
+    w = _HALF_PI - theta
+    polished, n_design = _multistart(w, y_median, n_polish)
+    starts = [_result(theta, y_median, z, n_design, status) for z, _, status in polished]
+    reference = min(starts, key=lambda f: (np.isnan(f.max_err), f.max_err))
     x = np.stack([np.log(alpha), p], axis=-1)
     spread = x.std(axis=0)
-    x = (x - np.median(x, axis=0)) / np.where(spread > 0, spread, 1.0)
-    order = np.argsort(np.linalg.norm(x, axis=1))
-    fits: list[G1Fit | None] = [None] * alpha.size
-    done: list[int] = []
-    for i in order:
-        if done:
-            j = done[int(np.argmin(np.linalg.norm(x[done] - x[i], axis=1)))]
-            donor = fits[j]
-        else:
-            donor = reference
-        fit = fit_g1_curve(theta, targets[i], start=donor)
-        if fit.max_err > 1.25 * donor.max_err:
-            cold = fit_g1_curve(theta, targets[i], n_polish=n_polish)
-            fit = cold if cold.max_err < fit.max_err else fit
-        fits[i] = fit
-        done.append(i)
+    fits = fit_g1_curves(theta, exact_g1_draws(theta, alpha, p), starts=starts,
+                         coords=x / np.where(spread > 0, spread, 1.0), n_polish=n_polish)
 
     draws = pd.DataFrame([f.to_dict() for f in fits]).drop(columns="n_starts")
     draws.insert(0, "p", p)

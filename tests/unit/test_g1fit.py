@@ -272,6 +272,49 @@ def test_interpolated_exact_g1_falls_back_to_the_quadrature_over_a_wide_box():
     np.testing.assert_array_equal(g1fit.exact_g1_draws(theta, alpha, p), exact)
 
 
+@pytest.mark.parametrize("width", ["tight", "wide"])
+def test_batched_fits_are_as_good_as_per_draw_multistart_fits(width):
+    """fit_g1_curves (L2 + batched Remez exchange from the median's fits, neighbour
+    sweeps) reaches, draw by draw, at least the minimax error of the independent
+    per-draw multi-start fit (design + SLSQP polish) of fit_g1_curve."""
+    rng = np.random.default_rng(2026)
+    scale = {"tight": (0.01, 0.005), "wide": (0.3, 0.08)}[width]
+    alpha = 0.02 * np.exp(scale[0] * rng.standard_normal(24))
+    p = np.abs(0.5 + scale[1] * rng.standard_normal(24))
+    theta = g1fit.theta_grid(257, 256)
+    targets = sgdstat.sgd_G1(theta[None, :], alpha[:, None], p[:, None])
+    median = g1fit.fit_g1(float(np.median(alpha)), float(np.median(p)), theta=theta)
+    x = np.stack([np.log(alpha), p], axis=-1)
+    batched = g1fit.fit_g1_curves(theta, targets, starts=[median], coords=x / x.std(axis=0))
+    for fit, y in zip(batched, targets, strict=True):
+        single = g1fit.fit_g1_curve(theta, y)
+        approx = sgdstat.g1_approx(theta, fit.lam, _c_from(fit.lam, fit.k, fit.theta0), fit.k)
+        err = np.abs(approx - y).max()
+        np.testing.assert_allclose(err, fit.max_err, rtol=1e-9)
+        assert err <= single.max_err * (1 + 1e-6) + 1e-12
+
+
+def test_remez_batch_certifies_equioscillating_minimax_fits(grid):
+    """From the three best L2 starts of each curve, some row is certified, and a certified
+    row's error equioscillates: four alternating extrema of equal size within the
+    certificate's tolerance, and no larger error on the grid (de la Vallee Poussin)."""
+    w = np.pi / 2 - grid
+    for alpha, p in [(0.01, 0.3), (0.2, 0.9), (0.05, 0.0)]:
+        y = sgdstat.sgd_G1(grid, alpha, p)
+        starts = g1fit._select(g1fit._l2_batch(w, y, g1fit._design(w, y)), w, y, 3)
+        z, ok = g1fit._remez_batch(w, np.tile(y, (len(starts), 1)), starts)
+        assert ok.any()
+        for zi in z[ok]:
+            lam, b, k = np.exp(zi)
+            theta0 = np.pi / 2 - k / b
+            r = sgdstat.g1_approx(grid, lam, _c_from(lam, k, theta0), k) - y
+            ref, alternates = g1fit._alternation(r[None, :])
+            extrema = r[ref[0]]
+            assert alternates[0]
+            assert np.all(np.sign(extrema[1:]) == -np.sign(extrema[:-1]))
+            assert np.abs(r).max() <= (1 + 1e-6) * np.abs(extrema).min()
+
+
 def test_propagation_rejects_bad_draws():
     with pytest.raises(ValueError, match="same length"):
         g1fit.propagate([0.01, 0.02], [0.4])
