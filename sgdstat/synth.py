@@ -35,19 +35,18 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
+from sgdstat.config import DEFAULTS
 from sgdstat.dataset import HORIZON_EPS, Material
 from sgdstat.geometry import cos_theta_io
 from sgdstat.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
 from sgdstat.models.cook_torrance import brdf
+from sgdstat.models.registry import get_model
 from sgdstat.reference import CHANNELS, published_params
 
 __all__ = [
-    "MODELS",
     "NOISE_KINDS",
     "NoiseModel",
-    "sgd_half_max_slope2",
     "params_from_sgd",
     "material_params",
     "gaussian_random_field",
@@ -56,7 +55,6 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-MODELS = ("sgd", "beckmann", "ggx")
 NOISE_KINDS = ("gaussian-cbrt", "lognormal", "student-t", "none")
 
 
@@ -66,28 +64,32 @@ class NoiseModel:
 
     Attributes
     ----------
-    kind : {"gaussian-cbrt", "lognormal", "student-t", "none"}, default "lognormal"
+    kind : {"gaussian-cbrt", "lognormal", "student-t", "none"}
         Distribution of the independent residual ``eps`` (of the cube root for
         ``"gaussian-cbrt"``, of the log for the others).
-    sigma : float, default 0.05
+    sigma : float
         Standard deviation (``"gaussian-cbrt"``, ``"lognormal"``) or scale
-        (``"student-t"``) of ``eps``; about a 5 % multiplicative scatter by default.
+        (``"student-t"``) of ``eps``.
     dof : float or None, default None
         Degrees of freedom of ``"student-t"`` (required there, > 0).
     corr_length : float or None, default None
         Correlation length ``L`` of the correlated component, in bins; None: no component.
-    corr_sigma : float, default 0
+    corr_sigma : float
         Standard deviation of the correlated component.
-    dropout : float, default 0
+    dropout : float
         Probability that a sample above the horizon is stored invalid, in ``[0, 1)``.
+
+    The defaults of ``kind``, ``sigma``, ``corr_sigma`` and ``dropout`` are the schema's
+    ``synthetic`` section (:data:`sgdstat.config.DEFAULTS`: cube-root Gaussian noise,
+    ``sigma = 0.01``).
     """
 
-    kind: str = "lognormal"
-    sigma: float = 0.05
+    kind: str = DEFAULTS["synthetic"]["noise"]
+    sigma: float = DEFAULTS["synthetic"]["sigma"]
     dof: float | None = None
     corr_length: float | None = None
-    corr_sigma: float = 0.0
-    dropout: float = 0.0
+    corr_sigma: float = DEFAULTS["synthetic"]["corr_sigma"]
+    dropout: float = DEFAULTS["synthetic"]["dropout"]
 
     def __post_init__(self):
         if self.kind not in NOISE_KINDS:
@@ -135,53 +137,22 @@ class NoiseModel:
         return f * np.exp(eps)
 
 
-def sgd_half_max_slope2(alpha: float, p: float) -> float:
-    """Squared slope ``x = tan^2 theta_m`` where the SGD ``P22`` falls to half its peak.
-
-    ``P22(x) / P22(0) = exp(-x / alpha) (1 + x / alpha^2)^-p`` (Bagher et al. 2012,
-    supplemental), so ``x`` solves ``x / alpha + p log(1 + x / alpha^2) = ln 2``; it lies
-    in ``(0, alpha ln 2]`` (equality for ``p = 0``).
-
-    Parameters
-    ----------
-    alpha : float
-        SGD ``alpha > 0``.
-    p : float
-        SGD ``p >= 0``.
-
-    Returns
-    -------
-    float
-        The half-maximum squared slope.
-    """
-    ln2 = np.log(2.0)
-    top = alpha * ln2
-    if p == 0:
-        return top
-
-    def excess(x):
-        return x / alpha + p * np.log1p(x / alpha**2) - ln2
-
-    return brentq(excess, 0.0, top, xtol=1e-15 * top, rtol=4 * np.finfo(float).eps)
-
-
 def params_from_sgd(model: str, sgd_params: Mapping[str, float]) -> dict[str, float]:
     """Parameters of ``model`` that mimic an SGD parameter set.
 
-    ``rho_d, rho_s, F0, F1`` are copied. The lobe width is matched at half maximum of the
-    squared-slope density: with ``x_half`` from :func:`sgd_half_max_slope2`,
-
-    * Beckmann, ``P22 ~ exp(-x / m^2)``: ``m = sqrt(x_half / ln 2)``, exactly the SGD
-      lobe when ``p = 0`` (SGD with ``p = 0`` is Beckmann with ``m^2 = alpha``);
-    * GGX, ``P22 ~ (1 + x / alpha^2)^-2``: ``alpha = sqrt(x_half / (sqrt 2 - 1))``.
-
-    Matching the half width rather than the slope variance keeps the specular highlight
-    the same size and works for GGX (whose slope variance is infinite) and for the
-    heavy-tailed SGD fits with large ``p``.
+    ``rho_d, rho_s, F0, F1`` are copied; the lobe comes from the model's ``from_sgd``
+    (:class:`~sgdstat.models.spec.ModelSpec`). Beckmann and GGX match the lobe width at
+    half maximum of the squared-slope density
+    (:func:`sgdstat.models.specs.sgd.half_max_slope2`): Beckmann ``m = sqrt(x_half /
+    ln 2)``, exactly the SGD lobe when ``p = 0``; GGX ``alpha = sqrt(x_half / (sqrt 2 -
+    1))``. Matching the half width rather than the slope variance keeps the specular
+    highlight the same size and works for GGX (whose slope variance is infinite) and for
+    the heavy-tailed SGD fits with large ``p``.
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     sgd_params : mapping
         ``rho_d, rho_s, alpha, p, F0, F1``.
 
@@ -190,15 +161,9 @@ def params_from_sgd(model: str, sgd_params: Mapping[str, float]) -> dict[str, fl
     dict
         The parameter names of ``model`` (a copy of the SGD set for ``"sgd"``).
     """
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    spec = get_model(model)
     base = {k: float(sgd_params[k]) for k in ("rho_d", "rho_s", "F0", "F1")}
-    if model == "sgd":
-        return {**base, "alpha": float(sgd_params["alpha"]), "p": float(sgd_params["p"])}
-    x_half = sgd_half_max_slope2(float(sgd_params["alpha"]), float(sgd_params["p"]))
-    if model == "beckmann":
-        return {**base, "m": float(np.sqrt(x_half / np.log(2.0)))}
-    return {**base, "alpha": float(np.sqrt(x_half / (np.sqrt(2.0) - 1.0)))}
+    return {**base, **spec.from_sgd(sgd_params["alpha"], sgd_params["p"])}
 
 
 def material_params(model: str, material: str) -> list[dict[str, float]]:
@@ -206,7 +171,8 @@ def material_params(model: str, material: str) -> list[dict[str, float]]:
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     material : str
         MERL material name in :func:`sgdstat.reference.published_materials`.
 
@@ -285,13 +251,15 @@ def synthesize(
 
     Parameters
     ----------
-    model : {"sgd", "beckmann", "ggx"}
+    model : str
+        A registered model (:mod:`sgdstat.models.registry`).
     params : mapping, sequence of three mappings, or str
         One parameter set for all channels, one per channel (red, green, blue), or a
         material name of the published table (:func:`material_params`).
     dims : tuple of int, default (90, 90, 180)
         ``(n_theta_h, n_theta_d, n_phi_d)``.
-    noise : NoiseModel, default ``NoiseModel()`` (log-normal, sigma 0.05)
+    noise : NoiseModel, default ``NoiseModel()`` (the schema's: cube-root Gaussian, sigma
+        0.01)
     seed : int, default 0
         Seed; channel ``c`` uses the ``c``-th child of ``numpy.random.SeedSequence(seed)``.
     name : str, default "synthetic"
@@ -310,8 +278,7 @@ def synthesize(
     KeyError
         Unknown material name.
     """
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    get_model(model)  # an unknown model fails here, before any work
     per_channel = (
         material_params(model, params) if isinstance(params, str) else _per_channel(params)
     )

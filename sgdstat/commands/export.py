@@ -17,9 +17,10 @@ results/posterior/<material>/ and the measurement (results/data/<material>.binar
 from __future__ import annotations
 
 import argparse
+import logging
 from pathlib import Path
 
-from sgdstat.commands import UserError, progress
+from sgdstat.commands import UserError
 
 __all__ = ["NAME", "HELP", "FORMATS", "add_arguments", "run"]
 
@@ -27,9 +28,13 @@ NAME = "export"
 HELP = "write fits as bbm .fit lines, Mitsuba 3 BSDFs and one ArviZ InferenceData per material"
 FORMATS = ("bbm", "mitsuba", "idata")
 
+_log = logging.getLogger(__name__)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``sgdstat export``."""
+    from sgdstat.config import DEFAULTS
+
     parser.add_argument("--format", default="bbm,mitsuba,idata",
                         help="comma-separated formats among bbm, mitsuba, idata (default all)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
@@ -44,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="CONFIG.yaml",
                         help="workflow config whose posterior priors were used (idata; "
                              "default: the default priors)")
-    parser.add_argument("--draws", type=int, default=10, metavar="N",
-                        help="posterior draws per chain kept in the idata file (default 10)")
+    parser.add_argument("--draws", type=int, default=DEFAULTS["export"]["draws"], metavar="N",
+                        help="posterior draws per chain kept in the idata file "
+                             "(default %(default)s)")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the prior and posterior-predictive draws (default 0)")
 
@@ -78,7 +84,7 @@ def _prior_config(path) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Write the chosen formats; returns 0."""
     from sgdstat.export.files import export_bbm, export_idata, export_mitsuba, read_json
-    from sgdstat.export.mitsuba import MODELS
+    from sgdstat.export.mitsuba import mitsuba_models
 
     formats = _formats(args.format)
     if args.draws < 1:
@@ -96,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             written.append(out / f"{read_json(fits['sgd'])['material']}.fit")
             export_bbm(fits["sgd"], args.g1, written[-1])
         if "mitsuba" in formats:
-            models = [m for m in MODELS if m in fits]
+            models = [m for m in mitsuba_models() if m in fits]
             if not models:
                 raise UserError("--format mitsuba needs a Beckmann or GGX --fit")
             for model in models:
@@ -115,5 +121,5 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
     for path in written:
-        progress(NAME, f"wrote {path}")
+        _log.info("wrote %s", path)
     return 0

@@ -23,8 +23,9 @@ yet with 1.x):
     observation (:meth:`~sgdstat.fit.likelihood.Likelihood.pointwise_loglike`):
     untempered, each observation once (not weighted by ``count``), without the
     transform's Jacobian and without the sampler's control variate. The draws come from
-    the power posterior (likelihood to the power ``temper``, in the attributes), so
-    ``arviz.loo`` estimates the subsample's predictive accuracy under that approximation.
+    the honest-scale posterior (its ``scale``, ``temper`` and ``n_eff`` in the
+    attributes), so ``arviz.loo`` estimates the subsample's predictive accuracy under
+    that approximation.
 ``posterior_predictive``
     ``y`` ``(chain, draw, obs)``: one new measurement per draw and observation in the
     same scale (:func:`sgdstat.predictive.predictive_draws`).
@@ -34,7 +35,7 @@ yet with 1.x):
 
 The two ``(chain, draw, obs)`` groups are float32 (about ``8 * chains * draws * n_obs``
 bytes together). Attributes of ``posterior``: ``material``, ``model``, ``kind`` and
-``sgdstat`` (JSON: per channel ``temper``, ``n_sub``, ``converged``, ``reason``).
+``sgdstat`` (JSON: per channel ``temper``, ``n_eff``, ``n_sub``, ``converged``, ``reason``).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.reference import CHANNELS
 
 __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data"]
@@ -94,8 +96,8 @@ def _evenly_spaced(n: int, k: int) -> np.ndarray:
 
 
 def material_inference_data(material, posterior_dir, data: Mapping | None = None, *,
-                            prior_config: Mapping | None = None, draws: int = 10,
-                            seed: int = 0) -> dict:
+                            prior_config: Mapping | None = None,
+                            draws: int = DEFAULTS["export"]["draws"], seed: int = 0) -> dict:
     """The groups of a material's InferenceData (see the module docstring).
 
     Parameters
@@ -151,7 +153,8 @@ def material_inference_data(material, posterior_dir, data: Mapping | None = None
 
     posterior = stack([p for p, _ in post])
     posterior.attrs.update(material=material.name, model=model, kind=kind, sgdstat=json.dumps({
-        c: {"temper": r["scale"]["temper"], "n_sub": r["n_sub"], "converged": r["converged"],
+        c: {"temper": r["scale"]["temper"], "n_eff": r["scale"]["n_eff"], "n_sub": r["n_sub"],
+            "converged": r["converged"],
             "reason": r["reason"]} for c, r in reports.items()}))
     space = parameter_space(model, kind)
     rng = np.random.default_rng(seed)

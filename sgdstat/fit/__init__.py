@@ -11,7 +11,6 @@ emitter :mod:`~sgdstat.fit.simd`, say) does not import IPOPT's fitting stack.
 
 __all__ = [
     "KINDS",
-    "DEFAULT_BOUNDS",
     "FitDataError",
     "FitConvergenceWarning",
     "FitResult",
@@ -21,12 +20,13 @@ __all__ = [
     "fit_channel",
     "laplace_approximation",
     "objective_at",
+    "default_bounds",
     "parameter_space",
 ]
 
 _LAZY = {
     "KINDS": "likelihood",
-    "DEFAULT_BOUNDS": "transforms",
+    "default_bounds": "transforms",
     "FitDataError": "likelihood",
     "FitConvergenceWarning": "mle",
     "FitResult": "mle",
