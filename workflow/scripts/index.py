@@ -23,7 +23,7 @@ index = Path(out.index)
 reports = dict(zip(params.materials, inp.reports, strict=True))
 images = dict(zip(params.materials, inp.images, strict=True)) if inp.images else {}
 thumbnails = write_thumbnails(images, params.thumbnails, out.thumbnails)
-vs_published = pd.read_csv(inp.vs_published) if inp.get("vs_published") else None
+vs_published = pd.read_csv(inp.vs_published[0]) if inp.get("vs_published") else None
 html = index_page(pd.read_csv(inp.sgd), pd.read_csv(inp.comparison), reports, params.models,
                   base=index.parent, thumbnails=thumbnails, vs_published=vs_published)
 index.write_text(html, encoding="utf-8")
