@@ -9,6 +9,8 @@ The names below are imported on first access, so importing one submodule (the C
 emitter :mod:`~sgdstat.fit.simd`, say) does not import IPOPT's fitting stack.
 """
 
+from sgdstat._lazy import lazy_exports
+
 __all__ = [
     "KINDS",
     "FitDataError",
@@ -24,7 +26,7 @@ __all__ = [
     "parameter_space",
 ]
 
-_LAZY = {
+__getattr__ = lazy_exports(__name__, {
     "KINDS": "likelihood",
     "default_bounds": "transforms",
     "FitDataError": "likelihood",
@@ -37,13 +39,4 @@ _LAZY = {
     "laplace_approximation": "laplace",
     "objective_at": "mle",
     "parameter_space": "transforms",
-}
-
-
-def __getattr__(name):
-    """Import the re-exported names from their submodules on first access."""
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(f"sgdstat.fit.{_LAZY[name]}"), name)
-    raise AttributeError(f"module 'sgdstat.fit' has no attribute {name!r}")
+})

@@ -9,16 +9,12 @@ coordinates, chunked emcee runs with HDF5 resume), :mod:`~sgdstat.posterior.diag
 :mod:`~sgdstat.posterior.summary` (tables, InferenceData), :mod:`~sgdstat.posterior.scale`
 (the honest scale: the sandwich adjustment or the temper of the likelihood) and
 :mod:`~sgdstat.posterior.sbc` (simulation-based calibration). See ``docs/posterior.md``.
+
+The names below are imported on first access, so reading a posterior
+(:mod:`~sgdstat.posterior.summary`) does not import emcee and SciPy's statistics.
 """
 
-from sgdstat.posterior.density import LogPosterior
-from sgdstat.posterior.diagnostics import ConvergenceCriteria, Diagnostics, diagnose
-from sgdstat.posterior.ensemble import EnsembleResult, SamplerConfig, laplace_walkers, run_ensemble
-from sgdstat.posterior.mode import PosteriorMode, posterior_mode
-from sgdstat.posterior.priors import Prior, default_priors
-from sgdstat.posterior.sampler import PosteriorResult, sample_posterior, settings_from_config
-from sgdstat.posterior.scale import HonestScale, honest_scale
-from sgdstat.posterior.summary import add_derived, natural_draws, posterior_table, to_inference_data
+from sgdstat._lazy import lazy_exports
 
 __all__ = [
     "ConvergenceCriteria",
@@ -43,3 +39,27 @@ __all__ = [
     "posterior_table",
     "to_inference_data",
 ]
+
+__getattr__ = lazy_exports(__name__, {
+    "LogPosterior": "density",
+    "ConvergenceCriteria": "diagnostics",
+    "Diagnostics": "diagnostics",
+    "diagnose": "diagnostics",
+    "EnsembleResult": "ensemble",
+    "SamplerConfig": "ensemble",
+    "laplace_walkers": "ensemble",
+    "run_ensemble": "ensemble",
+    "PosteriorMode": "mode",
+    "posterior_mode": "mode",
+    "Prior": "priors",
+    "default_priors": "priors",
+    "PosteriorResult": "sampler",
+    "sample_posterior": "sampler",
+    "settings_from_config": "sampler",
+    "HonestScale": "scale",
+    "honest_scale": "scale",
+    "add_derived": "summary",
+    "natural_draws": "summary",
+    "posterior_table": "summary",
+    "to_inference_data": "summary",
+})
