@@ -139,6 +139,12 @@ _REMEZ_ITERATIONS = 30
 _REMEZ_RTOL = 1e-6
 #: Largest Newton step in z of the batched Remez fits (a longer one is shortened).
 _REMEZ_MAX_STEP = 1.0
+#: A batched Remez row that ends this many steps in a row on a bound is given up (a row
+#: on a bound is never certified; it is left to the other starts and the SLSQP polish).
+_REMEZ_BOUND_STEPS = 3
+#: Starts of :func:`fit_g1_curves` closer than this in z are one start (polishes from
+#: different designs often converge to the same point).
+_SAME_START = 1e-9
 #: Neighbours whose fits start a row's refit in the sweeps of :func:`fit_g1_curves`.
 _NEIGHBOURS = 4
 #: Most sweeps of those refits.
@@ -519,7 +525,8 @@ def _remez_batch(w, y, z0):
     error over the grid is within ``_REMEZ_RTOL`` of its smallest reference error, so
     by de la Vallee Poussin's bound it is that close to the minimax error of its local
     linearisation (the same criterion as the SLSQP polish, :func:`_minimax`), inside
-    the bounds and the ``|log10 c|`` constraint.
+    the bounds and the ``|log10 c|`` constraint. A row that ends
+    :data:`_REMEZ_BOUND_STEPS` steps in a row on a bound is given up (uncertified).
 
     Parameters
     ----------
@@ -540,6 +547,7 @@ def _remez_batch(w, y, z0):
     m = y.shape[0]
     z = np.clip(np.asarray(z0, dtype=float), _LO, _HI)
     ok = np.zeros(m, dtype=bool)
+    on_bound = np.zeros(m, dtype=int)
     live = np.arange(m)
     for _ in range(_REMEZ_ITERATIONS + 1):
         zl = z[live]
@@ -569,7 +577,10 @@ def _remez_batch(w, y, z0):
         longest = np.abs(step).max(axis=1, keepdims=True)
         step *= np.minimum(1.0, _REMEZ_MAX_STEP / np.maximum(longest, 1e-300))
         z[live] = np.clip(zl + step, _LO, _HI)
-        live = live[solvable & np.all(np.isfinite(step), axis=1)]
+        bound = np.any((z[live] <= _LO) | (z[live] >= _HI), axis=1)
+        on_bound[live] = np.where(bound, on_bound[live] + 1, 0)
+        live = live[solvable & np.all(np.isfinite(step), axis=1)
+                    & (on_bound[live] < _REMEZ_BOUND_STEPS)]
     return z, ok
 
 
@@ -648,6 +659,16 @@ def _best(polished):
     return best
 
 
+def _distinct(points):
+    """``points`` (each shape (3,)) without those within :data:`_SAME_START` of an earlier
+    one: the same start gives the same batched fits."""
+    kept: list = []
+    for z in points:
+        if all(np.linalg.norm(z - other) > _SAME_START for other in kept):
+            kept.append(z)
+    return kept
+
+
 def fit_g1_curves(theta, targets, *, starts, coords=None, n_polish: int = 3) -> list[G1Fit]:
     """Minimax fits of many curves, started from fits of curves like them.
 
@@ -712,15 +733,15 @@ def fit_g1_curves(theta, targets, *, starts, coords=None, n_polish: int = 3) -> 
         return better.any()
 
     everyone = np.arange(m)
-    for fit in starts:
-        batched(everyone, np.tile(_z_from_params(fit.lam, fit.k, fit.theta0), (m, 1)))
+    for z_start in _distinct([_z_from_params(f.lam, f.k, f.theta0) for f in starts]):
+        batched(everyone, np.tile(z_start, (m, 1)))
     while np.isinf(err).any():
         rows = np.flatnonzero(np.isinf(err))
         polished, n_design = _multistart(w, targets[rows[0]], n_polish)
         zb, _, status = _best(polished)
         own[int(rows[0])] = _result(theta, targets[rows[0]], zb, n_design, status)
         z[rows[0]], err[rows[0]] = zb, own[int(rows[0])].max_err
-        for zp, _, _ in polished:
+        for zp in _distinct([zp for zp, _, _ in polished]):
             batched(rows, np.tile(zp, (rows.size, 1)))
     if coords is not None and m > 1:
         coords = np.asarray(coords, dtype=float).reshape(m, -1)
