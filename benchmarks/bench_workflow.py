@@ -3,8 +3,9 @@
 Each commit is unpacked into its own temporary folder (``git archive``; the current code
 is the working tree's tracked and untracked, not ignored files) and every run of a
 commit imports that folder's code: ``PYTHONPATH`` points at it, which Python searches
-before the editable install of the venv (the script checks ``sgdstat.__file__`` of each
-folder before it runs). The runs use this venv's Python, Snakemake and dependencies,
+before the editable install of the venv (every process starts in its run folder, so the
+current directory cannot shadow it; the script checks ``sgdstat.__file__`` of each folder
+before it runs). The runs use this venv's Python, Snakemake and dependencies,
 ``snakemake -s <folder>/Snakefile --directory <run folder>``, each into a fresh results
 folder, with the same overrides (materials, grid, source: a ``--configfile``; ``--config``
 extras) on top of each commit's own ``config/config.yaml``; each commit's default
@@ -96,7 +97,8 @@ def _env(tree: Path, cache: Path) -> dict:
 
 def _check_import(tree: Path, env: dict) -> None:
     found = subprocess.run([sys.executable, "-c", "import sgdstat; print(sgdstat.__file__)"],
-                           env=env, check=True, capture_output=True, text=True).stdout.strip()
+                           env=env, cwd=tree, check=True, capture_output=True,
+                           text=True).stdout.strip()
     if not Path(found).resolve().is_relative_to(tree.resolve()):
         raise RuntimeError(f"{tree}: sgdstat is imported from {found}, not from this folder")
 
@@ -126,7 +128,8 @@ def run_workflow(tree: Path, rundir: Path, cache: Path, config: list[str], *, co
         cmd += ["--config", *config]
     start = time.perf_counter()
     with open(log, "w") as fh:
-        done = subprocess.run(cmd, env=_env(tree, cache), stdout=fh, stderr=subprocess.STDOUT)
+        done = subprocess.run(cmd, env=_env(tree, cache), cwd=rundir, stdout=fh,
+                              stderr=subprocess.STDOUT)
     wall = time.perf_counter() - start
     failed = sorted(set(re.findall(r"^Error in rule (\w+):", log.read_text(), re.M)))
     if done.returncode != 0 and not failed:
