@@ -4,12 +4,12 @@ Modules: :mod:`~sgdstat.fit.transforms` (:class:`ParameterSpace`),
 :mod:`~sgdstat.fit.likelihood` (:class:`Likelihood`), :mod:`~sgdstat.fit.mle`
 (:func:`fit_channel`, :class:`FitResult`), :mod:`~sgdstat.fit.laplace`. The likelihood is
 documented in ``docs/likelihood.md``.
+
+The names below are imported on first access, so importing one submodule (the C
+emitter :mod:`~sgdstat.fit.simd`, say) does not import IPOPT's fitting stack.
 """
 
-from sgdstat.fit.laplace import LaplaceApproximation, laplace_approximation
-from sgdstat.fit.likelihood import KINDS, FitDataError, Likelihood
-from sgdstat.fit.mle import FitConvergenceWarning, FitResult, fit_channel, objective_at
-from sgdstat.fit.transforms import ParameterSpace, default_bounds, parameter_space
+from sgdstat._lazy import lazy_exports
 
 __all__ = [
     "KINDS",
@@ -25,3 +25,18 @@ __all__ = [
     "default_bounds",
     "parameter_space",
 ]
+
+__getattr__ = lazy_exports(__name__, {
+    "KINDS": "likelihood",
+    "default_bounds": "transforms",
+    "FitDataError": "likelihood",
+    "FitConvergenceWarning": "mle",
+    "FitResult": "mle",
+    "LaplaceApproximation": "laplace",
+    "Likelihood": "likelihood",
+    "ParameterSpace": "transforms",
+    "fit_channel": "mle",
+    "laplace_approximation": "laplace",
+    "objective_at": "mle",
+    "parameter_space": "transforms",
+})
