@@ -36,15 +36,15 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
+from sgdstat.data.dataset import subsample
+from sgdstat.data.reference import CHANNELS, published_params
 from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
-from sgdstat.dataset import subsample
 from sgdstat.fit.active_set import POLISH_OPTIONS, polish, refine_active
 from sgdstat.fit.cbuild import ENGINES
 from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.fit.starts import start_points
-from sgdstat.reference import CHANNELS, published_params
 
 MATERIAL = "alum-bronze"
 

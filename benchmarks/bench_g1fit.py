@@ -38,7 +38,7 @@ from scipy.optimize import least_squares  # noqa: E402
 
 import sgdstat  # noqa: E402
 from sgdstat import g1fit  # noqa: E402
-from sgdstat.reference import published_g1, published_sgd  # noqa: E402
+from sgdstat.data.reference import published_g1, published_sgd  # noqa: E402
 
 __all__ = ["baseline_fit", "main"]
 

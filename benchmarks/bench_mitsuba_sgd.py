@@ -39,9 +39,9 @@ def run(material="alum-bronze", pairs=1 << 20, size=128, spp=32, repeat=5) -> di
     import mitsuba as mi
 
     mi.set_variant("llvm_ad_rgb")
+    from sgdstat.data.reference import CHANNELS, published_g1, published_params
     from sgdstat.export.mitsuba import mitsuba_xml
     from sgdstat.export.mitsuba_sgd import register, sgd_bsdf_dict
-    from sgdstat.reference import CHANNELS, published_g1, published_params
 
     register()
     g1 = published_g1()

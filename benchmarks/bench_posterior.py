@@ -40,8 +40,8 @@ from sgdstat.config import DEFAULTS
 
 
 def synthetic_channel(material: str, grid, seed: int):
+    from sgdstat.data.reference import SGD_PARAMS, published_params
     from sgdstat.data.synth import NoiseModel, synthesize
-    from sgdstat.reference import SGD_PARAMS, published_params
 
     truth = published_params(material, "red")
     noise = NoiseModel(kind="lognormal", sigma=0.05)
@@ -54,7 +54,7 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
     """Walker evaluations per second of the three log posteriors; each is timed in
     ``rounds`` rounds of ``repeats`` calls, the rounds interleaved, and its best round is
     kept (the usual estimate of the cost on a machine shared with other jobs)."""
-    from sgdstat.dataset import subsample
+    from sgdstat.data.dataset import subsample
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.posterior.density import LogPosterior, batched_loglike
     from sgdstat.posterior.priors import Prior

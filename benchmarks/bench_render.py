@@ -16,7 +16,7 @@ Usage::
         [--spp 64] [--material alum-bronze] [--repeat 1] [--json]
 
 Without ``--merl`` the data are the published SGD fit of ``--material`` (Bagher et al.
-2012, ``sgdstat.reference``) tabulated on the standard 90 x 90 x 180 MERL grid, with the
+2012, ``sgdstat.data.reference``) tabulated on the standard 90 x 90 x 180 MERL grid, with the
 bins at ``theta_d >= 88 deg`` marked invalid (not timed). The fitted models are that SGD
 fit and Beckmann / GGX lobes with roughness ``sqrt(2) alpha`` and the same ``rho`` and
 Fresnel values (their values do not matter for the timing). Times are medians over
@@ -33,8 +33,8 @@ import time
 import numpy as np
 
 from sgdstat.data.merl_io import MERL_DIMS, bin_angles, read_merl
+from sgdstat.data.reference import published_params
 from sgdstat.models.cook_torrance import brdf
-from sgdstat.reference import published_params
 from sgdstat.render.lighting import PointLight, SkyEnvironment
 from sgdstat.render.merl_lookup import MerlTable
 from sgdstat.render.sphere import (

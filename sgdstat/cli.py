@@ -57,8 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
+    from sgdstat.data.dataset import DatasetError
     from sgdstat.data.merl_io import MerlFormatError
-    from sgdstat.dataset import DatasetError
 
     return (UserError, MerlFormatError, DatasetError, OSError)
 

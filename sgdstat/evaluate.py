@@ -2,7 +2,7 @@
 the SGD posterior.
 
 Metrics (:mod:`sgdstat.metrics`) are computed on the *fitted samples*: the samples of
-:meth:`sgdstat.dataset.Material.channel` under the ``data`` config section (grazing and
+:meth:`sgdstat.data.dataset.Material.channel` under the ``data`` config section (grazing and
 ``theta_d`` cuts, weights), the same samples the maximum-likelihood fit used (checked
 against the fit's ``n_samples``). Each sample is weighted by ``count * weight``
 (:func:`sgdstat.fit.likelihood.sample_weights`), as in the likelihood.
@@ -32,7 +32,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from sgdstat.reference import CHANNELS, SGD_PARAMS, published_materials, published_params
+from sgdstat.data.reference import CHANNELS, SGD_PARAMS, published_materials, published_params
 from sgdstat.results import as_float
 
 __all__ = [
@@ -73,7 +73,7 @@ def model_metrics(channel_data, model: str, params: Mapping, *, geometry=None) -
 
     Parameters
     ----------
-    channel_data : sgdstat.dataset.ChannelData
+    channel_data : sgdstat.data.dataset.ChannelData
         The fitted samples.
     model : str
         A registered model (:mod:`sgdstat.models.registry`).
@@ -106,7 +106,7 @@ def fit_metrics(channel_data, fit_entry: Mapping, model: str, *, geometry=None) 
 
     Parameters
     ----------
-    channel_data : sgdstat.dataset.ChannelData
+    channel_data : sgdstat.data.dataset.ChannelData
         The fitted samples (same cuts as the fit).
     fit_entry : mapping
         One channel of a fit JSON (:meth:`sgdstat.fit.FitResult.to_dict`).
@@ -158,7 +158,7 @@ def published_metrics(channel_data, kind: str, *, geometry=None) -> dict:
 
     Parameters
     ----------
-    channel_data : sgdstat.dataset.ChannelData
+    channel_data : sgdstat.data.dataset.ChannelData
         Samples of a material of the published table.
     kind : str
         Likelihood kind of the fits.
@@ -172,9 +172,9 @@ def published_metrics(channel_data, kind: str, *, geometry=None) -> dict:
         ``n_params``, ``n_samples``, ``bic``, and the paper's ``K`` and
         ``paper_error`` (its ``error`` column, computed on the paper's data).
     """
+    from sgdstat.data.reference import published_sgd
     from sgdstat.fit import Likelihood, objective_at
     from sgdstat.metrics import bic
-    from sgdstat.reference import published_sgd
 
     cd = channel_data
     params = published_params(cd.material, cd.channel_name)
@@ -204,7 +204,7 @@ def evaluate_material(material, fits: Mapping[str, Mapping], *, data: Mapping | 
 
     Parameters
     ----------
-    material : sgdstat.dataset.Material
+    material : sgdstat.data.dataset.Material
     fits : mapping of str to mapping
         Model name to fit JSON (:func:`sgdstat.pipeline.fit_material`).
     data : mapping, optional
@@ -223,7 +223,7 @@ def evaluate_material(material, fits: Mapping[str, Mapping], *, data: Mapping | 
     ValueError
         If the fits belong to another material, mix likelihood kinds or lack a channel.
     """
-    from sgdstat.dataset import channel_kwargs
+    from sgdstat.data.dataset import channel_kwargs
 
     if not fits:
         raise ValueError(f"material {material.name!r}: no fit to evaluate")

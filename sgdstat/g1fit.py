@@ -984,9 +984,9 @@ def propagate(alpha_draws, p_draws, *, theta=None, band_theta=None, level: float
 def compare_with_published(*, rows=None, theta=None, n_polish: int = 3) -> pd.DataFrame:
     """Refit the approximation for the published ``(alpha, p)`` and compare errors.
 
-    For each row of :func:`sgdstat.reference.published_sgd` the exact ``G1`` is
+    For each row of :func:`sgdstat.data.reference.published_sgd` the exact ``G1`` is
     evaluated on ``theta``; our minimax fit and the published ``(lambda, c, k)`` of
-    :func:`sgdstat.reference.published_g1` are measured against it on the same grid.
+    :func:`sgdstat.data.reference.published_g1` are measured against it on the same grid.
 
     Parameters
     ----------
@@ -1004,8 +1004,8 @@ def compare_with_published(*, rows=None, theta=None, n_polish: int = 3) -> pd.Da
         published_max_err, published_rms_err``, one row per compared row, in table
         order (index = row position).
     """
+    from sgdstat.data.reference import published_g1, published_sgd
     from sgdstat.models.g1_approx import g1_approx
-    from sgdstat.reference import published_g1, published_sgd
 
     sgd, g1 = published_sgd(), published_g1()
     if not (sgd[["material", "channel"]].equals(g1[["material", "channel"]])):

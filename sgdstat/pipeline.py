@@ -1,6 +1,6 @@
 """Per-material steps shared by the workflow scripts and the command line.
 
-Each function takes a :class:`~sgdstat.dataset.Material` (or a path) and plain settings
+Each function takes a :class:`~sgdstat.data.dataset.Material` (or a path) and plain settings
 (the sections of ``config/config.yaml``), calls the library and returns plain
 JSON-friendly results, so a Snakemake script only reads inputs and writes outputs.
 """
@@ -12,8 +12,8 @@ import warnings
 from collections.abc import Iterable, Mapping
 
 from sgdstat.config import DEFAULTS
-from sgdstat.dataset import Material, channel_kwargs
-from sgdstat.reference import CHANNELS, published_materials, published_params
+from sgdstat.data.dataset import Material, channel_kwargs
+from sgdstat.data.reference import CHANNELS, published_materials, published_params
 
 __all__ = ["fit_material", "sample_channel"]
 

@@ -30,8 +30,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from sgdstat.data.reference import CHANNELS, SGD_PARAMS
 from sgdstat.evaluate import METRIC_NAMES
-from sgdstat.reference import CHANNELS, SGD_PARAMS
 from sgdstat.results import (
     FitFile,
     as_float,

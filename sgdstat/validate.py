@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sgdstat.config import DEFAULTS
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 
 if TYPE_CHECKING:
     import pandas
@@ -106,8 +106,8 @@ def held_out(material, block: Block):
     ValueError
         If the block holds no bin of the material's grid.
     """
+    from sgdstat.data.dataset import Material
     from sgdstat.data.merl_io import INVALID_STORED
-    from sgdstat.dataset import Material
 
     mask = holdout_mask(material.dims, block)
     if not mask.any():
@@ -126,7 +126,7 @@ def channel_coverage(data, model: str, kind: str, draws: Mapping, fit_params: Ma
 
     Parameters
     ----------
-    data : sgdstat.dataset.ChannelData
+    data : sgdstat.data.dataset.ChannelData
         The held-out samples.
     model, kind : str
     draws : mapping of str to array
@@ -189,7 +189,7 @@ def validate_material(material, blocks: Sequence[Block], *,
 
     Parameters
     ----------
-    material : sgdstat.dataset.Material
+    material : sgdstat.data.dataset.Material
     blocks : sequence of Block
     model : str
         The posterior's model.
@@ -210,7 +210,7 @@ def validate_material(material, blocks: Sequence[Block], *,
         ``{"material", "model", "level", "blocks": [{"block", "axis", "deg",
         "channels": {channel: {..., "converged", "exact", "n_fitted", "rms_fitted"}}}]}``.
     """
-    from sgdstat.dataset import channel_kwargs
+    from sgdstat.data.dataset import channel_kwargs
     from sgdstat.pipeline import fit_material, sample_channel
     from sgdstat.results import FitFile
 

@@ -14,7 +14,7 @@ heavy dependencies inside ``run`` so that ``sgdstat --help`` stays fast.
 
 For user mistakes (a bad file, an unknown material, inconsistent options) ``run`` raises
 :class:`UserError` (or lets :class:`~sgdstat.data.merl_io.MerlFormatError`,
-:class:`~sgdstat.dataset.DatasetError` or an ``OSError`` about a file through); the
+:class:`~sgdstat.data.dataset.DatasetError` or an ``OSError`` about a file through); the
 console script prints them as one line on stderr and exits with status 1. Anything else
 is a bug and keeps its traceback. Progress on long steps is logged at INFO to the
 module's logger (``logging.getLogger(__name__)``), which :func:`sgdstat.cli.main` prints

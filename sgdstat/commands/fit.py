@@ -90,7 +90,7 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = DEFAULTS["fit"
         Model and likelihood kind.
     channels : sequence of int
     subsample, seed, grazing_cut_deg, laplace, engine
-        As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.dataset.Material.channel`
+        As for :func:`sgdstat.fit.fit_channel` and :meth:`sgdstat.data.dataset.Material.channel`
         (defaults: the schema's, :data:`sgdstat.config.DEFAULTS`).
 
     Returns
@@ -100,9 +100,9 @@ def fit_file(path, model: str, *, channels=(0, 1, 2), kind: str = DEFAULTS["fit"
         ``kind``, ``data`` (the cuts), ``channels``: {name: FitResult.to_dict() +
         objective_at_published (when published)}.
     """
-    from sgdstat.dataset import Material
+    from sgdstat.data.dataset import Material
+    from sgdstat.data.reference import CHANNELS
     from sgdstat.pipeline import fit_material
-    from sgdstat.reference import CHANNELS
 
     result = fit_material(
         Material.from_file(path), model, data={"grazing_cut_deg": grazing_cut_deg},

@@ -48,7 +48,7 @@ def incidence_plane(material, theta_i_deg=THETA_I_DEG, n_out: int = 361):
     Directions ``i = (sin theta_i, 0, cos theta_i)`` and ``o = (-sin theta_o, 0,
     cos theta_o)`` with signed ``theta_o`` in ``(-90, 90)`` degrees (``theta_o = theta_i``
     is the mirror direction), converted with :func:`sgdstat.predictive.incidence_plane`
-    and looked up with :meth:`sgdstat.dataset.Material.lookup`.
+    and looked up with :meth:`sgdstat.data.dataset.Material.lookup`.
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def incidence_plane(material, theta_i_deg=THETA_I_DEG, n_out: int = 361):
 
 
 def format_summary(summary: dict) -> str:
-    """Plain-text table of :meth:`sgdstat.dataset.Material.summary`."""
+    """Plain-text table of :meth:`sgdstat.data.dataset.Material.summary`."""
     nth, ntd, npd = summary["dims"]
     lines = [
         f"file: {summary['path']}",
@@ -117,7 +117,7 @@ def plot_incidence_plane(path, theta_o_deg, values, theta_i_deg=THETA_I_DEG, tit
 
 def run(args: argparse.Namespace) -> int:
     """Print the summary; write the plot if asked."""
-    from sgdstat.dataset import Material
+    from sgdstat.data.dataset import Material
 
     material = Material.from_file(args.file)
     summary = material.summary()

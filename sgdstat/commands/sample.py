@@ -47,9 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``sgdstat sample``; returns 0 (an unconverged channel is reported, not an error)."""
     from sgdstat.commands.fit import parse_channels
-    from sgdstat.dataset import Material
+    from sgdstat.data.dataset import Material
+    from sgdstat.data.reference import CHANNELS
     from sgdstat.pipeline import sample_channel
-    from sgdstat.reference import CHANNELS
     from sgdstat.results import FitFile, write_diagnostics, write_summary
 
     try:

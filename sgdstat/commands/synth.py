@@ -79,8 +79,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from sgdstat.data.merl_io import write_merl
+    from sgdstat.data.reference import published_materials
     from sgdstat.data.synth import NoiseModel, synthesize
-    from sgdstat.reference import published_materials
 
     if args.material not in published_materials():
         raise UserError(

@@ -1,4 +1,5 @@
-"""Measurements: the MERL binary format (:mod:`.merl_io`) and synthetic materials drawn
-from a model with a noise model (:mod:`.synth`). The dataset layer (``sgdstat.dataset``)
-and the published tables (``sgdstat.reference``) join this folder once their importers
-in the G1 refit have landed."""
+"""Measurements and their tables: the MERL binary format (:mod:`.merl_io`), a material's
+valid samples per channel with their angles, weights and subsamples (:mod:`.dataset`),
+synthetic materials drawn from a model with a noise model (:mod:`.synth`) and the
+published tables of Bagher et al. 2012 (:mod:`.reference`, package data in
+``sgdstat/published/``)."""

@@ -22,7 +22,7 @@ the multiplicative kinds are heteroscedastic in cube root, a misspecified noise 
 for that likelihood.
 
 Bins where ``cos theta_i`` or ``cos theta_o`` is at or below the horizon
-(``<= sgdstat.dataset.HORIZON_EPS``) are stored invalid (negative) as in MERL files, and a
+(``<= sgdstat.data.dataset.HORIZON_EPS``) are stored invalid (negative) as in MERL files, and a
 ``dropout`` fraction of the other samples, drawn at random, too. Everything is drawn from
 ``numpy.random.default_rng`` seeded per channel from one seed, so the same seed gives the
 same bytes.
@@ -37,12 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sgdstat.config import DEFAULTS
+from sgdstat.data.dataset import HORIZON_EPS, Material
 from sgdstat.data.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
-from sgdstat.dataset import HORIZON_EPS, Material
+from sgdstat.data.reference import CHANNELS, published_params
 from sgdstat.geometry import cos_theta_io
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.registry import get_model
-from sgdstat.reference import CHANNELS, published_params
 
 __all__ = [
     "NOISE_KINDS",
@@ -174,7 +174,7 @@ def material_params(model: str, material: str) -> list[dict[str, float]]:
     model : str
         A registered model (:mod:`sgdstat.models.registry`).
     material : str
-        MERL material name in :func:`sgdstat.reference.published_materials`.
+        MERL material name in :func:`sgdstat.data.reference.published_materials`.
 
     Returns
     -------

@@ -42,7 +42,7 @@ import ast
 import re
 from collections.abc import Mapping, Sequence
 
-from sgdstat.reference import CHANNELS, SGD_PARAMS
+from sgdstat.data.reference import CHANNELS, SGD_PARAMS
 
 __all__ = ["G1_PARAMS", "bagher_line", "parse_bagher_line", "bagher_inputs", "write_fit_file"]
 

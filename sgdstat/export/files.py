@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from sgdstat.config import DEFAULTS
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 from sgdstat.results import FitFile, read_json
 
 __all__ = ["export_bbm", "export_mitsuba", "export_idata"]
@@ -80,7 +80,7 @@ def export_idata(data_path, fit_path, posterior_dir, out_path, *,
     prior_config, draws, seed
         As for :func:`sgdstat.export.idata.material_inference_data`.
     """
-    from sgdstat.dataset import Material
+    from sgdstat.data.dataset import Material
     from sgdstat.export.idata import material_inference_data, write_inference_data
 
     fit = read_json(fit_path, "material", "model", "data")

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from sgdstat.config import DEFAULTS
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 from sgdstat.results import read_diagnostics
 
 __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data"]
@@ -56,21 +56,21 @@ __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data
 def sampler_subsample(channel_data, channel_dir):
     """The samples the posterior sampler's likelihood evaluated for one channel.
 
-    Reconstructed, not stored: :func:`sgdstat.dataset.subsample` of the channel's fitted
+    Reconstructed, not stored: :func:`sgdstat.data.dataset.subsample` of the channel's fitted
     samples with the size ``n_sub`` of ``diagnostics.json`` and the sampler's seed, which
     the chain file records (``chain.h5``, attribute ``sgdstat_seed`` of group ``mcmc``),
     exactly as :func:`sgdstat.posterior.sampler.sample_posterior` draws it.
 
     Parameters
     ----------
-    channel_data : sgdstat.dataset.ChannelData
+    channel_data : sgdstat.data.dataset.ChannelData
         All fitted samples of the channel (the cuts of the posterior run).
     channel_dir : path-like
         ``results/posterior/<material>/<channel>``.
 
     Returns
     -------
-    sgdstat.dataset.ChannelData
+    sgdstat.data.dataset.ChannelData
 
     Raises
     ------
@@ -79,7 +79,7 @@ def sampler_subsample(channel_data, channel_dir):
     """
     import h5py
 
-    from sgdstat.dataset import subsample
+    from sgdstat.data.dataset import subsample
 
     channel_dir = Path(channel_dir)
     diagnostics = read_diagnostics(channel_dir / "diagnostics.json")
@@ -103,12 +103,12 @@ def material_inference_data(material, posterior_dir, data: Mapping | None = None
 
     Parameters
     ----------
-    material : sgdstat.dataset.Material
+    material : sgdstat.data.dataset.Material
         The measurement the posterior was sampled on.
     posterior_dir : path-like
         ``results/posterior/<material>``, with one folder per channel.
     data : mapping, optional
-        Keyword arguments of :meth:`~sgdstat.dataset.Material.channel` (the ``data`` of
+        Keyword arguments of :meth:`~sgdstat.data.dataset.Material.channel` (the ``data`` of
         the posterior model's fit file).
     prior_config : mapping, optional
         Prior overrides of the posterior run (``prior_config`` of

@@ -36,7 +36,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 
 __all__ = ["mitsuba_models", "average_fresnel", "mitsuba_params", "mitsuba_xml"]
 

@@ -29,8 +29,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
+from sgdstat.data.reference import CHANNELS, SGD_PARAMS
 from sgdstat.export.bbm import G1_PARAMS
-from sgdstat.reference import CHANNELS, SGD_PARAMS
 
 __all__ = ["PARAMS", "drjit_namespace", "sgd_bsdf_dict", "register"]
 

@@ -47,7 +47,7 @@ import numpy as np
 
 from sgdstat.backend import NUMPY
 from sgdstat.config import DEFAULTS
-from sgdstat.dataset import DatasetError
+from sgdstat.data.dataset import DatasetError
 from sgdstat.fit.transforms import NOISE_PARAMS, ParameterSpace, parameter_space
 from sgdstat.geometry import cos_theta_io
 
@@ -73,7 +73,7 @@ class FitDataError(DatasetError):
     """A channel cannot be fitted (no sample in the cut, all zero, non-finite values).
 
     The message names the material and the channel. A subclass of
-    :class:`sgdstat.dataset.DatasetError`, so the console script reports it as one line.
+    :class:`sgdstat.data.dataset.DatasetError`, so the console script reports it as one line.
     """
 
 
@@ -162,7 +162,7 @@ def _label(channel_data) -> str:
 def sample_weights(channel_data) -> np.ndarray:
     """The per-sample weights ``w_i = count_i * weight_i`` the likelihood uses, shape (n,).
 
-    Follows :mod:`sgdstat.dataset`: ``count`` is the number of raw samples a sample stands
+    Follows :mod:`sgdstat.data.dataset`: ``count`` is the number of raw samples a sample stands
     for and ``weight`` the weight of each of them, so ``sum_i w_i term_i`` estimates the sum
     over the raw data. A missing column counts as ones.
     """
@@ -181,7 +181,7 @@ class Likelihood:
     Parameters
     ----------
     channel_data : object
-        One channel's samples (``sgdstat.dataset.ChannelData``): 1-D arrays ``theta_h``,
+        One channel's samples (``sgdstat.data.dataset.ChannelData``): 1-D arrays ``theta_h``,
         ``theta_d``, ``phi_d`` (radians), ``value`` (1/sr), optional ``cos_i`` (computed
         from the angles when absent) and ``weight``, ``count`` (see
         :func:`sample_weights`); optional ``material`` and ``channel`` labels for messages.

@@ -40,7 +40,7 @@ class BRDFSimulation:
     dims : tuple of int
         Reduced MERL grid ``(n_theta_h, n_theta_d, n_phi_d)``.
     grazing_cut_deg : float
-        Cut of :meth:`sgdstat.dataset.Material.channel`.
+        Cut of :meth:`sgdstat.data.dataset.Material.channel`.
     misfit : float
         Structured misfit (0: none): a field of the misfit law of
         :mod:`sgdstat.posterior.misfit` with a sd of ``misfit`` times the root mean square
@@ -89,7 +89,7 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
 
     Returns
     -------
-    data : sgdstat.dataset.ChannelData
+    data : sgdstat.data.dataset.ChannelData
     sigma_ref : float
         The root mean square of ``misfit * T(f) * u + sigma * eps`` over the samples'
         expectation: what the iid likelihood's ``sigma`` estimates.

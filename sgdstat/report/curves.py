@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sgdstat.data.reference import CHANNELS, published_g1, published_params
 from sgdstat.evaluate import select_draws
-from sgdstat.reference import CHANNELS, published_g1, published_params
 from sgdstat.report.inputs import MaterialInputs
 from sgdstat.results import FitFile
 
@@ -87,7 +87,7 @@ def g1_curves(inputs: MaterialInputs):
 
 
 def residual_maps(inputs: MaterialInputs, data_config, posterior_model):
-    from sgdstat.dataset import channel_kwargs
+    from sgdstat.data.dataset import channel_kwargs
     from sgdstat.models.cook_torrance import brdf
     from sgdstat.models.distributions import get_distribution
     from sgdstat.predictive import residual_map

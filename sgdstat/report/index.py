@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 from sgdstat.render.compare import save_image
 from sgdstat.report import figures
 from sgdstat.report.html import escape, figure, page, paragraph, table

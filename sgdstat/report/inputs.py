@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 from sgdstat.results import FitFile, read_diagnostics, read_g1, read_metrics, read_summary
 
 __all__ = ["MaterialInputs", "load_material_inputs"]
@@ -20,7 +20,7 @@ class MaterialInputs:
 
     Attributes
     ----------
-    material : sgdstat.dataset.Material
+    material : sgdstat.data.dataset.Material
     fits : dict of str to sgdstat.results.FitFile
         Model name to fit file.
     summaries : dict of str to pandas.DataFrame
@@ -92,7 +92,7 @@ def load_material_inputs(data, *, fits: Iterable, idata: Iterable, summaries: It
     -------
     MaterialInputs
     """
-    from sgdstat.dataset import Material
+    from sgdstat.data.dataset import Material
     from sgdstat.posterior.summary import read_posterior
 
     material = Material.from_file(data, name=name)

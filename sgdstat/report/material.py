@@ -27,8 +27,8 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
+from sgdstat.data.reference import CHANNELS, published_sgd
 from sgdstat.evaluate import select_draws
-from sgdstat.reference import CHANNELS, published_sgd
 from sgdstat.report import figures
 from sgdstat.report.curves import fresnel_bands, g1_curves, lobe_panels, residual_maps
 from sgdstat.report.html import escape, figure, image_file, page, paragraph, table
@@ -102,7 +102,7 @@ def material_report(inputs: MaterialInputs, *, data_config: Mapping | None = Non
     str
         A complete HTML document.
     """
-    from sgdstat.dataset import channel_kwargs
+    from sgdstat.data.dataset import channel_kwargs
     from sgdstat.models.registry import get_model
 
     material = inputs.material

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 from sgdstat.results.codec import as_float, read_json, write_json
 
 __all__ = [

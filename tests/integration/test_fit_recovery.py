@@ -15,14 +15,14 @@ import warnings
 import numpy as np
 import pytest
 
+from sgdstat.data.dataset import Material
+from sgdstat.data.reference import CHANNELS, published_params, published_sgd
 from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
-from sgdstat.dataset import Material
 from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel, objective_at
 from sgdstat.fit.result import FitConvergenceWarning
 from sgdstat.models.cook_torrance import brdf, specular
-from sgdstat.reference import CHANNELS, published_params, published_sgd
 
 pytestmark = pytest.mark.slow
 

@@ -12,7 +12,7 @@ cube-root RMS (the workflow's real-data criteria, here on a reduced grid).
 import numpy as np
 import pytest
 
-from sgdstat.dataset import Material
+from sgdstat.data.dataset import Material
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.ensemble import SamplerConfig

@@ -16,12 +16,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sgdstat.data.reference import published_params
 from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
 from sgdstat.fit import batch_kernel, kernel, simd
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.posterior.density import batched_loglike
 from sgdstat.posterior.priors import Prior
-from sgdstat.reference import published_params
 
 pytestmark = pytest.mark.skipif(kernel.compiler() is None, reason="needs a C compiler")
 

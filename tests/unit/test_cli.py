@@ -11,9 +11,9 @@ import pytest
 
 from sgdstat.cli import command_modules, main
 from sgdstat.commands.inspect import incidence_plane
+from sgdstat.data.dataset import Material
 from sgdstat.data.merl_io import read_merl, write_merl
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.dataset import Material
 
 GRID = ["--grid", "12", "10", "16"]
 

@@ -40,8 +40,8 @@ def test_model_enums_are_the_registry():
 
 
 def test_other_enums_are_the_library_names():
+    from sgdstat.data.dataset import WEIGHTS
     from sgdstat.data.synth import NOISE_KINDS
-    from sgdstat.dataset import WEIGHTS
     from sgdstat.fit.cbuild import ENGINES
     from sgdstat.fit.likelihood import KINDS
     from sgdstat.posterior.moves import MOVES
@@ -85,7 +85,7 @@ def test_config_yaml_lists_every_default():
 
 
 @pytest.mark.parametrize("function, argument, section, key", [
-    ("sgdstat.dataset:Material.channel", "weights", "data", "weights"),
+    ("sgdstat.data.dataset:Material.channel", "weights", "data", "weights"),
     ("sgdstat.fit.mle:fit_channel", "kind", "fit", "likelihood"),
     ("sgdstat.fit.mle:fit_channel", "subsample", "fit", "subsample"),
     ("sgdstat.fit.mle:fit_channel", "engine", "fit", "engine"),

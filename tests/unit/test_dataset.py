@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sgdstat.data.merl_io import INVALID_STORED, MerlFormatError, angles_to_bins, bin_angles
-from sgdstat.dataset import (
+from sgdstat.data.dataset import (
     HORIZON_EPS,
     ChannelData,
     DatasetError,
@@ -16,6 +15,7 @@ from sgdstat.dataset import (
     channel_index,
     subsample,
 )
+from sgdstat.data.merl_io import INVALID_STORED, MerlFormatError, angles_to_bins, bin_angles
 from sgdstat.geometry import dirs_from_half_diff, half_diff_from_dirs
 
 DIMS = (16, 12, 24)

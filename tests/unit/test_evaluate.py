@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from sgdstat.data.dataset import Material
+from sgdstat.data.reference import CHANNELS, published_params, published_sgd
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.dataset import Material
 from sgdstat.evaluate import evaluate_material, g1_band_theta, g1_posterior_refit, select_draws
 from sgdstat.fit import FitResult, Likelihood
 from sgdstat.g1fit import theta_grid
@@ -17,7 +18,6 @@ from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.g1_approx import g1_approx
 from sgdstat.models.sgd import sgd_G1
 from sgdstat.pipeline import fit_material
-from sgdstat.reference import CHANNELS, published_params, published_sgd
 
 DIMS = (8, 8, 16)
 DATA = {"grazing_cut_deg": 80.0}

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
+from sgdstat.data.reference import CHANNELS, published_g1, published_params
 from sgdstat.export.bbm import bagher_inputs, bagher_line, parse_bagher_line, write_fit_file
 from sgdstat.models.cook_torrance import brdf_dirs
 from sgdstat.models.distributions import SGD_G1_APPROX
 from sgdstat.models.g1_approx import g1_theta0
 from sgdstat.models.sgd import sgd_K
-from sgdstat.reference import CHANNELS, published_g1, published_params
 
 # The alum-bronze line of bbm's published SGD fits: fits/bagher_sgd.fit of
 # https://github.com/bsdfbenchmark/bbm (commit 9807fb3), a public file (the paper's numbers).

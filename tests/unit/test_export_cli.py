@@ -5,9 +5,9 @@ import json
 import pytest
 
 from sgdstat.cli import main
+from sgdstat.data.reference import CHANNELS, published_g1, published_params
 from sgdstat.export.bbm import bagher_line
 from sgdstat.export.mitsuba import mitsuba_xml
-from sgdstat.reference import CHANNELS, published_g1, published_params
 
 MATERIAL = "alum-bronze"
 

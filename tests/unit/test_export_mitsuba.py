@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from scipy import integrate
 
+from sgdstat.data.reference import CHANNELS
 from sgdstat.export.mitsuba import average_fresnel, mitsuba_params, mitsuba_xml
 from sgdstat.geometry import half_diff_from_dirs
 from sgdstat.models.cook_torrance import specular
 from sgdstat.models.fresnel import fresnel
-from sgdstat.reference import CHANNELS
 
 FITS = {
     "ggx": {

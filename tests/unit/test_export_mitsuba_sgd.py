@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
+from sgdstat.data.reference import CHANNELS, published_g1, published_params
 from sgdstat.models.cook_torrance import brdf_dirs
 from sgdstat.models.distributions import SGD_G1_APPROX
-from sgdstat.reference import CHANNELS, published_g1, published_params
 
 
 @pytest.fixture(scope="module")

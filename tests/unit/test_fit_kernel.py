@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from sgdstat.backend import CASADI, NUMPY
+from sgdstat.data.reference import published_params
 from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
 from sgdstat.fit import kernel, simd
 from sgdstat.fit.batch_kernel import BatchLoglike
@@ -25,7 +26,6 @@ from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.models.sgd_table import get_table
-from sgdstat.reference import published_params
 
 pytestmark = pytest.mark.skipif(kernel.compiler() is None, reason="needs a C compiler")
 

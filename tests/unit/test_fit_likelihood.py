@@ -8,8 +8,8 @@ import pytest
 from scipy import special, stats
 
 from sgdstat.backend import CASADI
+from sgdstat.data.dataset import subsample
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.dataset import subsample
 from sgdstat.fit.likelihood import (
     FitDataError,
     Likelihood,

@@ -9,13 +9,13 @@ import warnings
 import numpy as np
 import pytest
 
+from sgdstat.data.reference import published_params
 from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel, objective_at
 from sgdstat.fit.result import FitConvergenceWarning
 from sgdstat.fit.starts import linear_start
 from sgdstat.models.cook_torrance import brdf
-from sgdstat.reference import published_params
 
 DIMS = (12, 12, 24)
 ROWS = [("alum-bronze", "green"), ("blue-rubber", "blue"), ("alum-bronze", "red")]

@@ -6,8 +6,8 @@ import pytest
 
 import sgdstat
 from sgdstat.backend import CASADI
+from sgdstat.data.reference import published_g1
 from sgdstat.models.g1_approx import g1_approx, g1_theta0
-from sgdstat.reference import published_g1
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ import pytest
 import sgdstat
 from sgdstat import g1fit
 from sgdstat.cli import main
-from sgdstat.reference import published_g1, published_sgd
+from sgdstat.data.reference import published_g1, published_sgd
 
 FAST_ROWS = [int(i) for i in np.linspace(0, 299, 20)]
 """20 rows spread evenly over the table (all three channels occur)."""

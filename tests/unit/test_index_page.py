@@ -20,7 +20,7 @@ import pandas as pd
 import pytest
 from matplotlib import image as mpimg
 
-from sgdstat.reference import CHANNELS
+from sgdstat.data.reference import CHANNELS
 from sgdstat.render.compare import save_image
 from sgdstat.report.index import (
     THUMBNAIL_SIZE,

@@ -176,7 +176,7 @@ def test_the_sgd_table_spans_the_sgd_box():
 
 
 def test_published_columns_are_the_sgd_parameters():
-    from sgdstat.reference import SGD_PARAMS, published_sgd
+    from sgdstat.data.reference import SGD_PARAMS, published_sgd
 
     assert SGD_PARAMS == registry.MODELS["sgd"].param_names
     assert set(SGD_PARAMS) <= set(published_sgd().columns)

@@ -7,8 +7,8 @@ Gaussian approximation around the fit, the region the sandwich-adjusted sampler 
 import numpy as np
 import pytest
 
+from sgdstat.data.dataset import subsample
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.dataset import subsample
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.control_variate import loglike_derivatives, quadratic_correction
@@ -114,9 +114,9 @@ def test_no_spurious_mode_outside_the_bulk(setting):
 def test_compiled_derivatives_match_symbolic_ad(model, kind):
     """The compiled route (box derivatives of the fit kernel chained to z) against CasADi
     AD of the symbolic log-likelihood in z."""
+    from sgdstat.data.reference import published_params
     from sgdstat.data.synth import params_from_sgd
     from sgdstat.fit.kernel import compiler
-    from sgdstat.reference import published_params
 
     if compiler() is None:
         pytest.skip("needs a C compiler")

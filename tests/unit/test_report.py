@@ -21,9 +21,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sgdstat.data.dataset import Material
 from sgdstat.data.merl_io import write_merl
+from sgdstat.data.reference import CHANNELS, published_params
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.dataset import Material
 from sgdstat.evaluate import evaluate_material, g1_band_theta, g1_posterior_refit
 from sgdstat.fit import FitResult, Likelihood
 from sgdstat.g1fit import theta_grid
@@ -33,7 +34,6 @@ from sgdstat.posterior.density import Coordinates
 from sgdstat.posterior.diagnostics import ConvergenceCriteria, diagnose
 from sgdstat.posterior.scale import honest_scale
 from sgdstat.posterior.summary import add_derived, posterior_table, to_inference_data
-from sgdstat.reference import CHANNELS, published_params
 from sgdstat.render.compare import save_heatmap, save_image
 from sgdstat.report.html import table
 from sgdstat.report.index import index_page, index_rows

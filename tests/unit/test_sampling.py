@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
+from sgdstat.data.reference import published_sgd
 from sgdstat.geometry import half_diff_from_dirs
 from sgdstat.models.cook_torrance import specular
 from sgdstat.models.distributions import get_distribution
@@ -17,7 +18,6 @@ from sgdstat.models.sampling import (
     sample_directions,
     sample_ggx_normals,
 )
-from sgdstat.reference import published_sgd
 
 HAVE_SGD = all(
     importlib.util.find_spec(m) is not None

@@ -14,6 +14,7 @@ import pytest
 from scipy import integrate, special
 
 from sgdstat.backend import CASADI
+from sgdstat.data.reference import published_g1, published_sgd
 from sgdstat.models import sgd as sgd_module
 from sgdstat.models.sgd import (
     sgd_D,
@@ -24,7 +25,6 @@ from sgdstat.models.sgd import (
     sgd_P2,
     sgd_P22,
 )
-from sgdstat.reference import published_g1, published_sgd
 
 ALPHAS = (1e-5, 1e-3, 0.05, 0.3, 1.0, 2.0)
 PS = (0.0, 1e-12, 0.5, 1.0, 1.25, 2.5)

@@ -7,6 +7,7 @@ import pytest
 from scipy import stats
 
 from sgdstat.data.merl_io import INVALID_STORED, bin_angles, read_merl, write_merl
+from sgdstat.data.reference import published_params, published_sgd
 from sgdstat.data.synth import (
     NoiseModel,
     gaussian_random_field,
@@ -20,7 +21,6 @@ from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.ggx import ggx_D
 from sgdstat.models.sgd import sgd_D, sgd_P22
 from sgdstat.models.specs.sgd import half_max_slope2
-from sgdstat.reference import published_params, published_sgd
 
 SMALL = (30, 24, 40)
 MEDIUM = (45, 45, 90)

@@ -14,9 +14,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from sgdstat.data.reference import CHANNELS, SGD_PARAMS, published_params, published_sgd
 from sgdstat.models.sgd import sgd_K
 from sgdstat.posterior.summary import TABLE_COLUMNS
-from sgdstat.reference import CHANNELS, SGD_PARAMS, published_params, published_sgd
 from sgdstat.tables import VS_PUBLISHED_COLUMNS, build_tables, load_inputs, write_table
 
 PUBLISHED = "green-plastic"  # in the published table

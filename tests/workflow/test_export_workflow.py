@@ -13,8 +13,8 @@ from scipy import stats
 from test_workflow import run  # pytest puts this folder on sys.path
 
 from sgdstat.cli import main
+from sgdstat.data.reference import CHANNELS
 from sgdstat.export.bbm import parse_bagher_line
-from sgdstat.reference import CHANNELS
 
 MATERIAL = "green-plastic"
 CONFIG = {

@@ -17,7 +17,7 @@ def published_materials():
     """Material names of the published table (read lazily: sgdstat must be installed)."""
     global PUBLISHED_MATERIALS
     if PUBLISHED_MATERIALS is None:
-        from sgdstat.reference import published_materials as _pm
+        from sgdstat.data.reference import published_materials as _pm
 
         PUBLISHED_MATERIALS = _pm()
     return PUBLISHED_MATERIALS

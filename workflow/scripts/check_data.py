@@ -2,8 +2,8 @@
 
 import json
 
-from sgdstat.dataset import Material, channel_kwargs
-from sgdstat.reference import CHANNELS
+from sgdstat.data.dataset import Material, channel_kwargs
+from sgdstat.data.reference import CHANNELS
 from sgdstat.workflow_config import log_to_file
 
 log = log_to_file(snakemake.log[0])  # noqa: F821

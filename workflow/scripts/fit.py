@@ -1,7 +1,7 @@
 """Snakemake script: maximum-likelihood fits of every model to one material (three
 channels each). ``params.models`` gives the models in the order of ``output``."""
 
-from sgdstat.dataset import Material
+from sgdstat.data.dataset import Material
 from sgdstat.pipeline import fit_material
 from sgdstat.results import write_json
 from sgdstat.workflow_config import log_to_file

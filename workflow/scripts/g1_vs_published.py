@@ -2,7 +2,7 @@
 
 Expected by the ``g1_vs_published`` rule (``workflow/rules/g1.smk``); see
 ``docs/g1fit.md``. Reads nothing: the published ``(alpha, p)`` and ``(lambda, c, k)``
-are package data (:mod:`sgdstat.reference`).
+are package data (:mod:`sgdstat.data.reference`).
 
 Outputs
 -------

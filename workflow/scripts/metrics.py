@@ -5,7 +5,7 @@ Inputs: ``input.data`` (MERL file), ``input.fits`` (fit JSON per model). Params:
 (:func:`sgdstat.evaluate.evaluate_material`; columns in ``docs/outputs.md``).
 """
 
-from sgdstat.dataset import Material
+from sgdstat.data.dataset import Material
 from sgdstat.evaluate import evaluate_material
 from sgdstat.results import FitFile, write_json
 from sgdstat.workflow_config import log_to_file

@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-from sgdstat.dataset import Material
+from sgdstat.data.dataset import Material
 from sgdstat.pipeline import sample_channel
 from sgdstat.results import FitFile, write_diagnostics, write_summary
 from sgdstat.workflow_config import log_to_file

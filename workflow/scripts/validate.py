@@ -1,6 +1,6 @@
 """Snakemake script: held-out validation of one material (sgdstat.validate)."""
 
-from sgdstat.dataset import Material
+from sgdstat.data.dataset import Material
 from sgdstat.results import write_json
 from sgdstat.validate import Block, validate_material
 from sgdstat.workflow_config import log_to_file

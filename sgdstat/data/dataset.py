@@ -26,8 +26,8 @@ import numpy as np
 
 from sgdstat.config import DEFAULTS
 from sgdstat.data.merl_io import angles_to_bins, bin_angles, bin_edges, read_merl
+from sgdstat.data.reference import CHANNELS
 from sgdstat.geometry import cos_theta_io
-from sgdstat.reference import CHANNELS
 
 __all__ = [
     "HORIZON_EPS",
