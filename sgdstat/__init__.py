@@ -5,6 +5,7 @@ Top-level re-exports: :func:`g1_approx`, :func:`g1_theta0` (seed G1 approximatio
 :mod:`sgdstat.models.sgd` (imported on first access).
 """
 
+from sgdstat._lazy import lazy_exports
 from sgdstat.models.g1_approx import g1_approx, g1_theta0
 
 __version__ = "0.1.0"
@@ -19,19 +20,10 @@ __all__ = [
     "get_distribution",
 ]
 
-_LAZY = {
-    "sgd_K": "sgdstat.models.sgd",
-    "sgd_G1": "sgdstat.models.sgd",
-    "brdf": "sgdstat.models.cook_torrance",
-    "brdf_dirs": "sgdstat.models.cook_torrance",
-    "get_distribution": "sgdstat.models.distributions",
-}
-
-
-def __getattr__(name):
-    """Import the re-exported names of heavier modules on first access."""
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'sgdstat' has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, {
+    "sgd_K": "models.sgd",
+    "sgd_G1": "models.sgd",
+    "brdf": "models.cook_torrance",
+    "brdf_dirs": "models.cook_torrance",
+    "get_distribution": "models.distributions",
+})
