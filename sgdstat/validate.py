@@ -194,7 +194,8 @@ def validate_material(material, blocks: Sequence[Block], *,
     model : str
         The posterior's model.
     data, fit, posterior : mapping, optional
-        The config sections (cuts; fit settings; posterior settings).
+        The config sections (cuts; fit settings, missing keys from the schema's ``fit``
+        defaults; posterior settings).
     seeds : sequence of int
         Posterior seed per channel (the workflow's).
     level, ndraws, seed
@@ -214,16 +215,15 @@ def validate_material(material, blocks: Sequence[Block], *,
     from sgdstat.pipeline import fit_material, sample_channel
     from sgdstat.results import FitFile
 
-    fit = dict(fit or {})
+    fit = {**DEFAULTS["fit"], **(fit or {})}
     cuts = channel_kwargs(data or {})
     out = {"material": material.name, "model": model, "level": level, "blocks": []}
     for block in blocks:
         rest = held_out(material, block)
         _log.info("%s: block %s held out, fitting %s", material.name, block.name, model)
-        fitted = fit_material(rest, model, data=data, kind=fit.get("likelihood",
-                              "gaussian_cbrt"), subsample=int(fit.get("subsample", 20000)),
-                              seed=int(fit.get("seed", 0)), channels=channels,
-                              engine=fit.get("engine", "auto"))
+        fitted = fit_material(rest, model, data=data, kind=fit["likelihood"],
+                              subsample=int(fit["subsample"]), seed=int(fit["seed"]),
+                              channels=channels, engine=fit["engine"])
         fitted = FitFile.of(fitted)
         rows = {}
         for channel, channel_seed in zip(channels, seeds, strict=True):
