@@ -14,7 +14,7 @@ Inputs (layouts written by the workflow):
   :data:`sgdstat.posterior.summary.TABLE_COLUMNS`) and ``diagnostics.json``
   (:meth:`sgdstat.posterior.sampler.PosteriorResult.report`); material and channel are
   the two folders above the file;
-* G1 JSON ``results/g1/{material}/{channel}.json`` (:func:`sgdstat.evaluate.g1_posterior_refit`);
+* G1 JSON ``results/g1/{material}/{channel}.json`` (:func:`sgdstat.g1fit.g1_posterior_refit`);
 * render statistics ``results/renders/{material}/delta_e.csv`` (columns ``material, model,
   mean_delta_e, p95_delta_e, n_pixels``).
 

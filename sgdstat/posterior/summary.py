@@ -1,4 +1,5 @@
-"""Posterior summaries: natural-parameter draws, derived quantities, tables, InferenceData.
+"""Posterior summaries: natural-parameter draws, derived quantities, tables, InferenceData,
+and the draws read back (:func:`read_posterior`, :func:`select_draws`).
 
 Draw arrays follow ArviZ's ``(chain, draw)`` layout: one emcee walker per chain,
 ``array[nwalkers, ndraws]`` per parameter. Equal-tailed intervals are NumPy quantiles
@@ -13,7 +14,15 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
-__all__ = ["TABLE_COLUMNS", "natural_draws", "add_derived", "posterior_table", "to_inference_data"]
+__all__ = [
+    "TABLE_COLUMNS",
+    "natural_draws",
+    "add_derived",
+    "posterior_table",
+    "to_inference_data",
+    "read_posterior",
+    "select_draws",
+]
 
 TABLE_COLUMNS = (
     "median",
@@ -160,3 +169,30 @@ def read_posterior(path):
     with xr.open_dataset(path, group="posterior", engine="h5netcdf") as ds:
         return ds.load()
 
+
+def select_draws(posterior, names, n: int, seed: int) -> dict:
+    """A seeded random subset of the posterior draws (chains and draws pooled).
+
+    Parameters
+    ----------
+    posterior : xarray.Dataset or mapping of str to array
+        ``idata.posterior`` (variables of shape ``(chain, draw)``) or plain arrays.
+    names : sequence of str
+        Variables to return.
+    n : int
+        Draws wanted; all draws (in storage order) when ``n`` is at least their number.
+    seed : int
+        Seed of ``numpy.random.default_rng``; the chosen draws keep their storage order.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (min(n, total),)
+    """
+    flat = {k: np.asarray(posterior[k], dtype=float).reshape(-1) for k in names}
+    total = len(next(iter(flat.values())))
+    if n < 1:
+        raise ValueError(f"need at least one draw, got n={n}")
+    if n >= total:
+        return flat
+    index = np.sort(np.random.default_rng(seed).choice(total, size=n, replace=False))
+    return {k: v[index] for k, v in flat.items()}

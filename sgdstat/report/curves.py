@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from sgdstat.data.reference import CHANNELS, published_g1, published_params
-from sgdstat.evaluate import select_draws
+from sgdstat.posterior.summary import select_draws
 from sgdstat.report.inputs import MaterialInputs
 from sgdstat.results import FitFile
 

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from sgdstat.data.reference import CHANNELS, published_sgd
-from sgdstat.evaluate import select_draws
+from sgdstat.posterior.summary import select_draws
 from sgdstat.report import figures
 from sgdstat.report.curves import fresnel_bands, g1_curves, lobe_panels, residual_maps
 from sgdstat.report.html import escape, figure, image_file, page, paragraph, table

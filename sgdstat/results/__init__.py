@@ -20,6 +20,7 @@ from sgdstat.results.files import (
     read_metrics,
     read_summary,
     write_diagnostics,
+    write_g1,
     write_summary,
 )
 from sgdstat.results.join import ml_vs_posterior, with_derived
@@ -37,6 +38,7 @@ __all__ = [
     "write_diagnostics",
     "read_metrics",
     "read_g1",
+    "write_g1",
     "ml_vs_posterior",
     "with_derived",
 ]

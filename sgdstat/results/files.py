@@ -6,7 +6,7 @@
   :data:`sgdstat.posterior.summary.TABLE_COLUMNS`) and ``diagnostics.json``
   (:meth:`sgdstat.posterior.sampler.PosteriorResult.report`);
 * metrics ``results/metrics/{material}.json`` (:func:`sgdstat.evaluate.evaluate_material`);
-* G1 ``results/g1/{material}/{channel}.json`` (:func:`sgdstat.evaluate.g1_posterior_refit`).
+* G1 ``results/g1/{material}/{channel}.json`` (:func:`sgdstat.g1fit.g1_posterior_refit`).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ __all__ = [
     "write_diagnostics",
     "read_metrics",
     "read_g1",
+    "write_g1",
 ]
 
 
@@ -138,3 +139,8 @@ def read_metrics(path) -> dict:
 def read_g1(path) -> dict:
     """A G1 refit file (``material``, ``channel``, ``point``, ``intervals``, ``band``)."""
     return read_json(path)
+
+
+def write_g1(record: Mapping, path) -> None:
+    """Write :func:`sgdstat.g1fit.g1_posterior_refit`'s record as a G1 refit file."""
+    write_json(record, path)

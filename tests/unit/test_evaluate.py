@@ -11,12 +11,9 @@ import pytest
 from sgdstat.data.dataset import Material
 from sgdstat.data.reference import CHANNELS, published_params, published_sgd
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.evaluate import evaluate_material, g1_band_theta, g1_posterior_refit, select_draws
+from sgdstat.evaluate import evaluate_material
 from sgdstat.fit import FitResult, Likelihood
-from sgdstat.g1fit import theta_grid
 from sgdstat.models.cook_torrance import brdf
-from sgdstat.models.g1_approx import g1_approx
-from sgdstat.models.sgd import sgd_G1
 from sgdstat.pipeline import fit_material
 
 DIMS = (8, 8, 16)
@@ -126,44 +123,3 @@ def test_mixed_likelihood_kinds_raise(noisy):
     b["model"] = "beckmann"
     with pytest.raises(ValueError, match="mix likelihood kinds"):
         evaluate_material(noisy, {"sgd": a, "beckmann": b}, data=DATA)
-
-
-def test_select_draws_is_seeded_and_keeps_order():
-    post = {"alpha": np.arange(40.0).reshape(4, 10), "p": -np.arange(40.0).reshape(4, 10)}
-    a = select_draws(post, ("alpha", "p"), 7, seed=5)
-    b = select_draws(post, ("alpha", "p"), 7, seed=5)
-    np.testing.assert_array_equal(a["alpha"], b["alpha"])
-    assert len(np.unique(a["alpha"])) == 7 and np.all(np.diff(a["alpha"]) > 0)
-    np.testing.assert_array_equal(a["p"], -a["alpha"])  # same draws for every variable
-    assert not np.array_equal(a["alpha"], select_draws(post, ("alpha",), 7, seed=6)["alpha"])
-    np.testing.assert_array_equal(select_draws(post, ("alpha",), 100, seed=0)["alpha"],
-                                  np.arange(40.0))
-
-
-def test_g1_refit_result():
-    rng = np.random.default_rng(2)
-    alpha = 0.002 * np.exp(0.05 * rng.standard_normal(5))
-    p = 0.75 + 0.02 * rng.standard_normal(5)
-    theta = theta_grid(129, 128)
-    band = g1_band_theta(31, 30)
-    out = g1_posterior_refit(alpha, p, alpha_ml=0.0021, p_ml=0.74, material="m",
-                             channel="red", theta=theta, band_theta=band)
-    assert out["n_draws"] == 5 and out["material"] == "m" and out["channel"] == "red"
-    pt = out["point"]
-    approx = g1_approx(theta, pt["lambda"], k=pt["k"], log_c=pt["log10_c"] * math.log(10))
-    assert pt["max_err"] == pytest.approx(np.abs(approx - sgd_G1(theta, 0.0021, 0.74)).max(),
-                                          rel=1e-9)
-    for q, iv in out["intervals"].items():
-        lo, med, hi = np.quantile(out["draws"][q], [0.025, 0.5, 0.975])
-        assert (iv["lower"], iv["median"], iv["upper"]) == pytest.approx((lo, med, hi))
-    np.testing.assert_allclose(out["draws"]["c"], 10.0 ** np.asarray(out["draws"]["log10_c"]),
-                               rtol=1e-9)
-    b = {k: np.asarray(v) for k, v in out["band"].items()}
-    np.testing.assert_array_equal(b["theta"], band)
-    assert np.all(b["lower"] <= b["median"]) and np.all(b["median"] <= b["upper"])
-    np.testing.assert_allclose(b["exact_ml"], sgd_G1(band, 0.0021, 0.74), rtol=1e-12)
-    exact = sgd_G1(band[None, :], alpha[:, None], p[:, None])
-    np.testing.assert_allclose(b["exact_lower"], np.quantile(exact, 0.025, axis=0))
-    with pytest.raises(ValueError, match="'m', channel red: need at least 2"):
-        g1_posterior_refit(alpha[:1], p[:1], alpha_ml=0.002, p_ml=0.7, material="m",
-                           channel="red", theta=theta)

@@ -14,6 +14,8 @@ import sgdstat
 from sgdstat import g1fit
 from sgdstat.cli import main
 from sgdstat.data.reference import published_g1, published_sgd
+from sgdstat.g1fit import curve, minimax, remez
+from sgdstat.g1fit import exact as g1_exact
 
 FAST_ROWS = [int(i) for i in np.linspace(0, 299, 20)]
 """20 rows spread evenly over the table (all three channels occur)."""
@@ -170,10 +172,10 @@ def test_minimax_beats_the_l2_fit_in_max_error(grid):
 def test_shape_jacobian_matches_central_differences():
     w = np.pi / 2 - g1fit.theta_grid(65, 64)
     for z in (np.log([2.5, 20.0, 12.0]), np.log([1e-6, 300.0, 500.0]), np.log([1e5, 3.0, 2.0])):
-        _, jac = g1fit._shape(w, z)
+        _, jac = curve._shape(w, z)
         h = 1e-6
         fd = np.stack([
-            (g1fit._shape(w, z + h * e, jac=False) - g1fit._shape(w, z - h * e, jac=False))
+            (curve._shape(w, z + h * e, jac=False) - curve._shape(w, z - h * e, jac=False))
             / (2 * h) for e in np.eye(3)
         ], axis=-1)
         np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-8)
@@ -254,8 +256,8 @@ def test_interpolated_exact_g1_matches_the_quadrature_of_every_draw(spread, monk
         alpha = np.full(400, 0.05)
     theta = g1fit.theta_grid(129, 128)
     calls = []
-    original = g1fit._exact_g1
-    monkeypatch.setattr(g1fit, "_exact_g1", lambda t, a, q: calls.append(np.size(a))
+    original = g1_exact._exact_g1
+    monkeypatch.setattr(g1_exact, "_exact_g1", lambda t, a, q: calls.append(np.size(a))
                         or original(t, a, q))
     got = g1fit.exact_g1_draws(theta, alpha, p)
     assert sum(calls) <= 7 * 7 + 8
@@ -301,14 +303,14 @@ def test_remez_batch_certifies_equioscillating_minimax_fits(grid):
     w = np.pi / 2 - grid
     for alpha, p in [(0.01, 0.3), (0.2, 0.9), (0.05, 0.0)]:
         y = sgdstat.sgd_G1(grid, alpha, p)
-        starts = g1fit._select(g1fit._l2_batch(w, y, g1fit._design(w, y)), w, y, 3)
-        z, ok = g1fit._remez_batch(w, np.tile(y, (len(starts), 1)), starts)
+        starts = minimax._select(minimax._l2_batch(w, y, minimax._design(w, y)), w, y, 3)
+        z, ok = remez._remez_batch(w, np.tile(y, (len(starts), 1)), starts)
         assert ok.any()
         for zi in z[ok]:
             lam, b, k = np.exp(zi)
             theta0 = np.pi / 2 - k / b
             r = sgdstat.g1_approx(grid, lam, _c_from(lam, k, theta0), k) - y
-            ref, alternates = g1fit._alternation(r[None, :])
+            ref, alternates = remez._alternation(r[None, :])
             extrema = r[ref[0]]
             assert alternates[0]
             assert np.all(np.sign(extrema[1:]) == -np.sign(extrema[:-1]))
@@ -344,3 +346,46 @@ def test_cli_text_and_errors(capsys):
     assert "--alpha must be" in capsys.readouterr().err
     assert main(["g1fit", "--alpha", "0.01", "--p", "nan"]) == 1
     assert "--p must be" in capsys.readouterr().err
+
+
+def test_g1_refit_result():
+    rng = np.random.default_rng(2)
+    alpha = 0.002 * np.exp(0.05 * rng.standard_normal(5))
+    p = 0.75 + 0.02 * rng.standard_normal(5)
+    theta = g1fit.theta_grid(129, 128)
+    band = g1fit.g1_band_theta(31, 30)
+    out = g1fit.g1_posterior_refit(alpha, p, alpha_ml=0.0021, p_ml=0.74, material="m",
+                                   channel="red", theta=theta, band_theta=band)
+    assert out["n_draws"] == 5 and out["material"] == "m" and out["channel"] == "red"
+    pt = out["point"]
+    approx = sgdstat.g1_approx(theta, pt["lambda"], k=pt["k"],
+                               log_c=pt["log10_c"] * np.log(10.0))
+    exact_ml = sgdstat.sgd_G1(theta, 0.0021, 0.74)
+    assert pt["max_err"] == pytest.approx(np.abs(approx - exact_ml).max(), rel=1e-9)
+    for q, iv in out["intervals"].items():
+        lo, med, hi = np.quantile(out["draws"][q], [0.025, 0.5, 0.975])
+        assert (iv["lower"], iv["median"], iv["upper"]) == pytest.approx((lo, med, hi))
+    np.testing.assert_allclose(out["draws"]["c"], 10.0 ** np.asarray(out["draws"]["log10_c"]),
+                               rtol=1e-9)
+    b = {k: np.asarray(v) for k, v in out["band"].items()}
+    np.testing.assert_array_equal(b["theta"], band)
+    assert np.all(b["lower"] <= b["median"]) and np.all(b["median"] <= b["upper"])
+    np.testing.assert_allclose(b["exact_ml"], sgdstat.sgd_G1(band, 0.0021, 0.74), rtol=1e-12)
+    exact = sgdstat.sgd_G1(band[None, :], alpha[:, None], p[:, None])
+    np.testing.assert_allclose(b["exact_lower"], np.quantile(exact, 0.025, axis=0))
+    with pytest.raises(ValueError, match="'m', channel red: need at least 2"):
+        g1fit.g1_posterior_refit(alpha[:1], p[:1], alpha_ml=0.002, p_ml=0.7, material="m",
+                           channel="red", theta=theta)
+
+
+def test_package_exports_are_the_objects_not_submodules():
+    # Importing a submodule binds its name on the package: an export named like a
+    # submodule would then resolve to the module once that module has been imported.
+    import importlib
+    import pkgutil
+    import types
+
+    for info in pkgutil.iter_modules(g1fit.__path__):
+        importlib.import_module(f"sgdstat.g1fit.{info.name}")
+    for name in g1fit.__all__:
+        assert not isinstance(getattr(g1fit, name), types.ModuleType), name

@@ -11,6 +11,7 @@ from sgdstat.posterior.summary import (
     natural_draws,
     posterior_table,
     read_posterior,
+    select_draws,
     to_inference_data,
 )
 
@@ -81,3 +82,15 @@ def test_read_posterior_equals_arviz_posterior_group(tmp_path):
     assert "lp" not in ours  # sample_stats stays in its own group
     path.unlink()  # loaded into memory: the file is not needed any more
     np.testing.assert_array_equal(ours["b"].values, draws["b"])
+
+
+def test_select_draws_is_seeded_and_keeps_order():
+    post = {"alpha": np.arange(40.0).reshape(4, 10), "p": -np.arange(40.0).reshape(4, 10)}
+    a = select_draws(post, ("alpha", "p"), 7, seed=5)
+    b = select_draws(post, ("alpha", "p"), 7, seed=5)
+    np.testing.assert_array_equal(a["alpha"], b["alpha"])
+    assert len(np.unique(a["alpha"])) == 7 and np.all(np.diff(a["alpha"]) > 0)
+    np.testing.assert_array_equal(a["p"], -a["alpha"])  # same draws for every variable
+    assert not np.array_equal(a["alpha"], select_draws(post, ("alpha",), 7, seed=6)["alpha"])
+    np.testing.assert_array_equal(select_draws(post, ("alpha",), 100, seed=0)["alpha"],
+                                  np.arange(40.0))

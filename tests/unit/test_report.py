@@ -25,9 +25,9 @@ from sgdstat.data.dataset import Material
 from sgdstat.data.merl_io import write_merl
 from sgdstat.data.reference import CHANNELS, published_params
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.evaluate import evaluate_material, g1_band_theta, g1_posterior_refit
+from sgdstat.evaluate import evaluate_material
 from sgdstat.fit import FitResult, Likelihood
-from sgdstat.g1fit import theta_grid
+from sgdstat.g1fit import g1_band_theta, g1_posterior_refit, theta_grid
 from sgdstat.models.sgd import sgd_K
 from sgdstat.pipeline import fit_material
 from sgdstat.posterior.density import Coordinates
