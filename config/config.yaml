@@ -28,8 +28,8 @@ materials:
 synthetic:
   model: sgd              # model that generates the data: sgd, beckmann or ggx
   grid: [45, 45, 90]      # n_theta_h, n_theta_d, n_phi_d; MERL's own is 90 90 180 (8x the samples, see config/benchmark_100.yaml)
-  noise: gaussian-cbrt    # gaussian-cbrt (the default likelihood's own noise: the intervals can be checked against the truth), lognormal (multiplicative: a deliberately misspecified noise model for that likelihood), student-t or none
-  sigma: 0.01             # noise sd: of the cube-root values for gaussian-cbrt (sr^-1/3), of log values for lognormal and student-t (0.05: a 5% scatter)
+  noise: gaussian-cbrt    # gaussian-cbrt (the default likelihood's own noise: the intervals can be checked against the truth), gaussian-log (the gaussian_log likelihood's own), lognormal (multiplicative: a deliberately misspecified noise model for that likelihood), student-t or none
+  sigma: 0.01             # noise sd: of the cube-root values for gaussian-cbrt (sr^-1/3), of ln(1 + value cos theta_i) for gaussian-log, of log values for lognormal and student-t (0.05: a 5% scatter)
   dof: 5.0                # Student-t degrees of freedom (noise: student-t)
   corr_length: 0.0        # correlation length of a smooth noise field, in bins (0: none)
   corr_sigma: 0.0         # sd of that correlated field (log scale)

@@ -38,7 +38,7 @@ properties:
         minItems: 3
         maxItems: 3
         default: [45, 45, 90]
-      noise: {type: string, enum: [gaussian-cbrt, lognormal, student-t, none], default: gaussian-cbrt}
+      noise: {type: string, enum: [gaussian-cbrt, gaussian-log, lognormal, student-t, none], default: gaussian-cbrt}
       sigma: {type: number, minimum: 0, default: 0.01}
       dof: {type: number, exclusiveMinimum: 0, default: 5.0}
       corr_length: {type: number, minimum: 0, default: 0.0}

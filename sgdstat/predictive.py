@@ -91,7 +91,7 @@ def predictive_draws(model, kind, draws, theta_h, theta_d, phi_d, *, seed):
     """Draws of new measurements at the given angles, in the likelihood's transformed scale.
 
     For each draw ``s`` the model BRDF ``f_s`` is transformed with the likelihood's ``T``
-    (:func:`sgdstat.fit.likelihood.transform`: ``cbrt`` for ``gaussian_cbrt`` and
+    (:func:`sgdstat.data.scales.transform`: ``cbrt`` for ``gaussian_cbrt`` and
     ``student_t_cbrt``, ``ln(1 + f cos theta_i)`` for ``gaussian_log``) and one noise
     value per angle is added (``sigma_s N(0, 1)``, or ``sigma_s t_{nu_s}`` for Student-t).
 
@@ -114,7 +114,7 @@ def predictive_draws(model, kind, draws, theta_h, theta_d, phi_d, *, seed):
         ``T(f_s) + noise`` (sr^-1/3 for the cube-root kinds); NaN below the horizon for
         ``gaussian_log``.
     """
-    from sgdstat.fit.likelihood import transform
+    from sgdstat.data.scales import transform
     from sgdstat.geometry import cos_theta_io
     from sgdstat.models.distributions import get_distribution
 
@@ -153,7 +153,7 @@ def predictive_quantiles(model, kind, draws, theta_h, theta_d, phi_d, *, seed,
         Predictive quantiles, 1/sr (may be negative for the cube-root kinds, whose
         Gaussian noise is unbounded).
     """
-    from sgdstat.fit.likelihood import inverse_transform
+    from sgdstat.data.scales import inverse_transform
     from sgdstat.geometry import cos_theta_io
 
     t = predictive_draws(model, kind, draws, theta_h, theta_d, phi_d, seed=seed)

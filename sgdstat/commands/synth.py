@@ -39,13 +39,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=synthetic["noise"],
         choices=NOISE_KINDS,
         help="independent residual eps: of the cube root (gaussian-cbrt, the default "
-             "likelihood's noise) or of the log (lognormal, student-t); default %(default)s",
+             "likelihood's noise), of ln(1 + value cos theta_i) (gaussian-log, the "
+             "gaussian_log likelihood's) or of the log (lognormal, student-t); "
+             "default %(default)s",
     )
     parser.add_argument(
         "--sigma",
         type=float,
         default=synthetic["sigma"],
-        help="sd (gaussian-cbrt, in sr^-1/3; lognormal) or scale (student-t) of eps "
+        help="sd (gaussian-cbrt, in sr^-1/3; gaussian-log; lognormal) or scale (student-t) "
+             "of eps "
              "(default %(default)g)",
     )
     parser.add_argument("--dof", type=float, help="degrees of freedom of student-t noise")

@@ -1,13 +1,17 @@
 """Synthetic MERL-format data: a Cook-Torrance model on a MERL grid, with known noise.
 
 The noise-free table is :func:`sgdstat.models.cook_torrance.brdf` at the bin angles of
-:func:`sgdstat.data.merl_io.bin_angles`. Observed values (:meth:`NoiseModel.perturb`) are
+:func:`sgdstat.data.merl_io.bin_angles`. Observed values (:meth:`NoiseModel.simulate`) are
 
     cbrt(obs) = cbrt(model) + eps + g     ("gaussian-cbrt": the default likelihood's noise)
+    ln(1 + obs cos_i) = ln(1 + model cos_i) + eps + g
+                                          ("gaussian-log": the gaussian_log likelihood's)
     obs = model * exp(eps + g)            ("lognormal", "student-t": multiplicative noise)
 
 * ``eps`` - independent per sample: ``sigma * N(0, 1)`` (``"gaussian-cbrt"``, in cube-root
-  units, sr^-1/3; ``"lognormal"``, so ``log obs`` is normal around ``log model``),
+  units, sr^-1/3; ``"gaussian-log"``, in the units of the log transform of
+  :func:`sgdstat.data.scales.transform`; ``"lognormal"``, so ``log obs`` is normal
+  around ``log model``),
   ``sigma * t_dof`` (``"student-t"``; ``sigma`` is the scale, the standard deviation is
   ``sigma * sqrt(dof / (dof - 2))``) or 0 (``"none"``);
 * ``g`` - optional smooth, spatially correlated component in the same scale: a
@@ -17,9 +21,11 @@ The noise-free table is :func:`sgdstat.models.cook_torrance.brdf` at the bin ang
   independent per channel.
 
 ``"gaussian-cbrt"`` is what the default likelihood (Gaussian on cube-root values with one
-``sigma``) assumes, so a synthetic run's intervals can be checked against the truth;
+``sigma``) assumes, so a synthetic run's intervals can be checked against the truth
+(``"gaussian-log"`` likewise for the ``gaussian_log`` likelihood, :data:`LIKELIHOOD_NOISE`);
 the multiplicative kinds are heteroscedastic in cube root, a misspecified noise model
-for that likelihood.
+for that likelihood. The same :class:`NoiseModel` simulates the data of the
+simulation-based calibration (:mod:`sgdstat.posterior.sbc_brdf`).
 
 Bins where ``cos theta_i`` or ``cos theta_o`` is at or below the horizon
 (``<= sgdstat.data.dataset.HORIZON_EPS``) are stored invalid (negative) as in MERL files, and a
@@ -40,12 +46,14 @@ from sgdstat.config import DEFAULTS
 from sgdstat.data.dataset import HORIZON_EPS, Material
 from sgdstat.data.merl_io import INVALID_STORED, MERL_DIMS, bin_angles
 from sgdstat.data.reference import CHANNELS, published_params
+from sgdstat.data.scales import inverse_transform, transform
 from sgdstat.geometry import cos_theta_io
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.registry import get_model
 
 __all__ = [
     "NOISE_KINDS",
+    "LIKELIHOOD_NOISE",
     "NoiseModel",
     "params_from_sgd",
     "material_params",
@@ -55,7 +63,11 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-NOISE_KINDS = ("gaussian-cbrt", "lognormal", "student-t", "none")
+NOISE_KINDS = ("gaussian-cbrt", "gaussian-log", "lognormal", "student-t", "none")
+
+LIKELIHOOD_NOISE = {"gaussian_cbrt": "gaussian-cbrt", "gaussian_log": "gaussian-log"}
+"""The noise kind each Gaussian likelihood kind (:data:`sgdstat.fit.likelihood.KINDS`)
+assumes: data simulated with it are the likelihood's own model."""
 
 
 @dataclass(frozen=True)
@@ -64,12 +76,13 @@ class NoiseModel:
 
     Attributes
     ----------
-    kind : {"gaussian-cbrt", "lognormal", "student-t", "none"}
+    kind : {"gaussian-cbrt", "gaussian-log", "lognormal", "student-t", "none"}
         Distribution of the independent residual ``eps`` (of the cube root for
-        ``"gaussian-cbrt"``, of the log for the others).
+        ``"gaussian-cbrt"``, of ``ln(1 + v cos_i)`` for ``"gaussian-log"``, of the log
+        for the others).
     sigma : float
-        Standard deviation (``"gaussian-cbrt"``, ``"lognormal"``) or scale
-        (``"student-t"``) of ``eps``.
+        Standard deviation (``"gaussian-cbrt"``, ``"gaussian-log"``, ``"lognormal"``) or
+        scale (``"student-t"``) of ``eps``.
     dof : float or None, default None
         Degrees of freedom of ``"student-t"`` (required there, > 0).
     corr_length : float or None, default None
@@ -105,7 +118,8 @@ class NoiseModel:
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
 
-    def perturb(self, values, rng: np.random.Generator, field=None) -> np.ndarray:
+    def simulate(self, values, rng: np.random.Generator, field=None, *,
+                 cos_i=None) -> np.ndarray:
         """Observations of noise-free ``values`` (1/sr, any shape).
 
         Parameters
@@ -115,6 +129,9 @@ class NoiseModel:
             Source of ``eps``.
         field : array_like, optional
             The correlated component ``g``, broadcastable to ``values``.
+        cos_i : array_like, optional
+            ``cos theta_i``, broadcastable to ``values``; needed by ``"gaussian-log"``
+            (where it is at or below 0 the observation is not finite).
 
         Returns
         -------
@@ -122,9 +139,9 @@ class NoiseModel:
             Same shape as ``values``.
         """
         f = np.asarray(values, dtype=float)
-        if self.kind == "gaussian-cbrt":
-            eps = self.sigma * rng.standard_normal(f.shape)
-        elif self.kind == "lognormal":
+        if self.kind == "gaussian-log" and cos_i is None:
+            raise ValueError("gaussian-log noise needs cos_i")
+        if self.kind in ("gaussian-cbrt", "gaussian-log", "lognormal"):
             eps = self.sigma * rng.standard_normal(f.shape)
         elif self.kind == "student-t":
             eps = self.sigma * rng.standard_t(self.dof, size=f.shape)
@@ -134,6 +151,10 @@ class NoiseModel:
             eps = eps + field
         if self.kind == "gaussian-cbrt":
             return (np.cbrt(f) + eps) ** 3
+        if self.kind == "gaussian-log":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return np.broadcast_to(inverse_transform(
+                    "gaussian_log", transform("gaussian_log", f, cos_i) + eps, cos_i), f.shape)
         return f * np.exp(eps)
 
 
@@ -297,7 +318,7 @@ def synthesize(
         if noise.corr_length is not None and noise.corr_sigma > 0:
             field = gaussian_random_field(dims[:2], noise.corr_length, noise.corr_sigma,
                                           rng)[:, :, None]
-        observed = noise.perturb(f, rng, field)
+        observed = noise.simulate(f, rng, field, cos_i=cos_i)
         keep = above & (rng.random(dims) >= noise.dropout)
         values[c] = np.where(keep, observed, INVALID_STORED)
     return Material(name, None, tuple(dims), values)

@@ -3,7 +3,7 @@
 The posterior sampler asks for ``Likelihood.loglike`` at a batch of walkers per step.
 This module compiles the per-sample objective ``e`` of the fit kernel's trace
 (:class:`sgdstat.fit.kernel._Trace`, traced from the one formula of
-:func:`~sgdstat.models.cook_torrance.brdf`, :func:`~sgdstat.fit.likelihood.transform`
+:func:`~sgdstat.models.cook_torrance.brdf`, :func:`~sgdstat.data.scales.transform`
 and :func:`~sgdstat.fit.likelihood.sample_objective`) into a C loop over the samples
 whose inner loop runs over the walkers (:mod:`sgdstat.fit.simd`): sub-expressions of
 the sample alone (angle features, data, G1 design weights) are computed once per sample

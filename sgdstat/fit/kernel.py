@@ -3,7 +3,7 @@
 The fit objective of :class:`~sgdstat.fit.likelihood.Likelihood` is a sum over samples,
 ``S(y) = sum_i (w_i / W) s(T(y_i) - T(f_i(theta(y))))`` (``s`` from
 :func:`~sgdstat.fit.likelihood.sample_objective`, ``T`` from
-:func:`~sgdstat.fit.likelihood.transform`, ``f_i`` from
+:func:`~sgdstat.data.scales.transform`, ``f_i`` from
 :func:`~sgdstat.models.cook_torrance.brdf`). This module traces that one formula with
 CasADi SX symbols for a single sample and splits it three ways:
 
@@ -52,9 +52,10 @@ import casadi as ca
 import numpy as np
 
 from sgdstat.backend import CASADI
+from sgdstat.data.scales import transform
 from sgdstat.fit import simd
 from sgdstat.fit.cbuild import KernelUnavailable, compiler
-from sgdstat.fit.likelihood import sample_objective, transform
+from sgdstat.fit.likelihood import sample_objective
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.distributions import Distribution
 from sgdstat.models.registry import get_model

@@ -48,6 +48,7 @@ import numpy as np
 from sgdstat.backend import NUMPY
 from sgdstat.config import DEFAULTS
 from sgdstat.data.dataset import DatasetError
+from sgdstat.data.scales import transform
 from sgdstat.fit.transforms import NOISE_PARAMS, ParameterSpace, parameter_space
 from sgdstat.geometry import cos_theta_io
 
@@ -55,12 +56,10 @@ __all__ = [
     "KINDS",
     "FitDataError",
     "Likelihood",
-    "inverse_transform",
     "lgamma",
     "loglike_from_objective",
     "sample_objective",
     "sample_weights",
-    "transform",
 ]
 
 KINDS = tuple(NOISE_PARAMS)
@@ -101,25 +100,6 @@ def lgamma(x, xp=NUMPY):
     iz2 = iz * iz
     series = iz * (1.0 / 12 - iz2 * (1.0 / 360 - iz2 * (1.0 / 1260 - iz2 / 1680)))
     return (z - 0.5) * xp.log(z) - z + 0.5 * _LOG_2PI + series - xp.log(prod)
-
-
-def transform(kind: str, v, cos_i, xp=NUMPY):
-    """The kind's variance-stabilising transform ``T(v)`` of BRDF values ``v`` (1/sr).
-
-    ``ln(1 + v cos theta_i)`` for ``"gaussian_log"``, else ``cbrt(v)``; ``cos_i``
-    broadcasts against ``v`` (unused by the cube-root kinds).
-    """
-    if kind == "gaussian_log":
-        return xp.log1p(v * cos_i)
-    return xp.cbrt(v)
-
-
-def inverse_transform(kind: str, t, cos_i):
-    """BRDF values (1/sr) of transformed values ``t``: the inverse of :func:`transform`.
-
-    ``expm1(t) / cos_i`` for ``"gaussian_log"``, else ``t^3`` (NumPy).
-    """
-    return np.expm1(t) / cos_i if kind == "gaussian_log" else np.asarray(t) ** 3
 
 
 def sample_objective(kind: str, r, noise: dict, xp=NUMPY):

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from sgdstat.config import DEFAULTS
-from sgdstat.fit.likelihood import inverse_transform
 from sgdstat.posterior.sbc import SBCResult, run_sbc
 
 __all__ = ["BRDFSimulation", "SBC_PRIORS", "VARIANTS", "brdf_replication", "run_variant"]
@@ -82,8 +81,8 @@ class BRDFSimulation:
 def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Generator):
     """One simulated channel and the pseudo-true noise scale.
 
-    ``T(y) = T(f) + sigma * eps + a * u``, with ``eps`` iid normal
-    (:meth:`sgdstat.data.synth.NoiseModel.perturb` for the cube-root kind), ``u`` a standardised
+    ``T(y) = T(f) + sigma * eps + a * u`` (:meth:`sgdstat.data.synth.NoiseModel.simulate`
+    of the likelihood's own noise kind), with ``eps`` iid normal, ``u`` a standardised
     misfit field (:func:`sgdstat.posterior.misfit.simulate_field`) and ``a`` the
     ``misfit`` fraction of the root mean square of ``T(f)``.
 
@@ -94,11 +93,11 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
         The root mean square of ``misfit * T(f) * u + sigma * eps`` over the samples'
         expectation: what the iid likelihood's ``sigma`` estimates.
     """
-    from sgdstat.data.synth import NoiseModel, synthesize
-    from sgdstat.fit.likelihood import transform
+    from sgdstat.data.scales import transform
+    from sgdstat.data.synth import LIKELIHOOD_NOISE, NoiseModel, synthesize
     from sgdstat.posterior.misfit import simulate_field
 
-    if sim.kind not in ("gaussian_cbrt", "gaussian_log"):
+    if sim.kind not in LIKELIHOOD_NOISE:
         raise ValueError(f"SBC simulates Gaussian kinds only, got {sim.kind!r}")
     model_params = {k: v for k, v in truth.items() if k != "sigma"}
     clean = synthesize(sim.model, model_params, dims=tuple(sim.dims),
@@ -114,13 +113,8 @@ def _simulate_channel(sim: BRDFSimulation, truth: Mapping, rng: np.random.Genera
         amplitude = sim.misfit * float(np.sqrt(np.mean(t**2)))
         field = amplitude * u
         sigma_ref = float(np.hypot(truth["sigma"], amplitude))
-    if sim.kind == "gaussian_cbrt":  # the synthetic generator's noise of that likelihood
-        value = NoiseModel(kind="gaussian-cbrt", sigma=float(truth["sigma"])).perturb(
-            data.value, rng, field)
-    else:
-        noise = truth["sigma"] * rng.standard_normal(len(data))
-        value = inverse_transform(sim.kind, t + noise + (0.0 if field is None else field),
-                                  data.cos_i)
+    noise = NoiseModel(kind=LIKELIHOOD_NOISE[sim.kind], sigma=float(truth["sigma"]))
+    value = noise.simulate(data.value, rng, field, cos_i=data.cos_i)
     return data.take(np.arange(len(data)), value=value), sigma_ref
 
 

@@ -41,7 +41,7 @@ def test_model_enums_are_the_registry():
 
 def test_other_enums_are_the_library_names():
     from sgdstat.data.dataset import WEIGHTS
-    from sgdstat.data.synth import NOISE_KINDS
+    from sgdstat.data.synth import LIKELIHOOD_NOISE, NOISE_KINDS
     from sgdstat.fit.cbuild import ENGINES
     from sgdstat.fit.likelihood import KINDS
     from sgdstat.posterior.moves import MOVES
@@ -52,6 +52,8 @@ def test_other_enums_are_the_library_names():
     fit, post, sbc = (PROPS[s]["properties"] for s in ("fit", "posterior", "sbc"))
     assert _enum(fit["likelihood"]) == list(KINDS)
     assert _enum(sbc["likelihood"]) == [k for k in KINDS if k.startswith("gaussian")]
+    assert list(LIKELIHOOD_NOISE) == _enum(sbc["likelihood"])  # SBC simulates each kind's noise
+    assert set(LIKELIHOOD_NOISE.values()) <= set(NOISE_KINDS)
     assert _enum(fit["engine"]) == _enum(post["engine"]) == list(ENGINES)
     assert _enum(post["scale"]) == list(METHODS)
     assert _enum(post["moves"]) == list(MOVES)

@@ -9,15 +9,9 @@ from scipy import special, stats
 
 from sgdstat.backend import CASADI
 from sgdstat.data.dataset import subsample
+from sgdstat.data.scales import inverse_transform, transform
 from sgdstat.data.synth import NoiseModel, synthesize
-from sgdstat.fit.likelihood import (
-    FitDataError,
-    Likelihood,
-    inverse_transform,
-    lgamma,
-    sample_weights,
-    transform,
-)
+from sgdstat.fit.likelihood import FitDataError, Likelihood, lgamma, sample_weights
 from sgdstat.models.cook_torrance import brdf
 
 DIMS = (12, 12, 24)

@@ -104,6 +104,27 @@ def test_gaussian_cbrt_noise_is_the_default_likelihoods():
         assert np.std(r[big]) == pytest.approx(sigma, rel=0.05)  # homoscedastic
 
 
+def test_gaussian_log_noise_is_the_log_likelihoods():
+    """ln(1 + obs cos_i) - ln(1 + model cos_i) is N(0, sigma^2), computed here from the
+    bin angles (not through sgdstat.data.scales)."""
+    sigma = 0.02
+    params = material_params("sgd", "green-plastic")
+    m = synthesize("sgd", params, dims=MEDIUM, noise=NoiseModel(kind="gaussian-log",
+                                                                sigma=sigma), seed=5)
+    clean = synthesize("sgd", params, dims=MEDIUM, noise=NoiseModel(kind="none"), seed=5)
+    th, td, pd = np.meshgrid(*bin_angles(MEDIUM), indexing="ij")
+    wi, _ = dirs_from_half_diff(th, td, pd)
+    for c in range(3):
+        ok = clean.values[c] >= 0
+        cos_i = wi[..., 2][ok]
+        r = np.log(1 + m.values[c][ok] * cos_i) - np.log(1 + clean.values[c][ok] * cos_i)
+        assert np.std(r) == pytest.approx(sigma, rel=0.02)
+        assert abs(np.mean(r)) < 5 * sigma / np.sqrt(r.size)
+        assert stats.kstest(r[::7] / sigma, "norm").pvalue > 1e-3
+    with pytest.raises(ValueError, match="needs cos_i"):
+        NoiseModel(kind="gaussian-log").simulate(np.ones(3), np.random.default_rng(0))
+
+
 def test_student_t_scale_matches_requested():
     sigma, dof = 0.05, 4.0
     params = material_params("ggx", "blue-acrylic")
