@@ -31,6 +31,7 @@ import numpy as np
 
 from sgdstat.backend import CASADI
 from sgdstat.models import sgd_table as st
+from sgdstat.models import sgd_table_cache as tc
 from sgdstat.models.beckmann import beckmann_G1
 
 
@@ -183,7 +184,7 @@ def main(argv=None):
     rng = np.random.default_rng(2012)
     if not args.skip_build:
         bench_build()
-    table = st.get_table()
+    table = tc.get_table()
     bench_accuracy(table, rng)
     theta = rng.uniform(0.0, 0.5 * math.pi, args.n)
     bench_numpy(table, theta, args.nw, args.repeat, rng)

@@ -1,6 +1,6 @@
 """sgdstat's on-disk caches: their folder and the lock under which an entry is built.
 
-The G1 table (:mod:`sgdstat.models.sgd_table`) and the compiled kernels
+The G1 table (:mod:`sgdstat.models.sgd_table_cache`) and the compiled kernels
 (:mod:`sgdstat.fit.cbuild`) are built once per machine and shared by every job; each
 entry is built under :func:`build_lock` and moved into place by an atomic rename.
 """

@@ -391,7 +391,7 @@ class _Samples:
         tr = self.kernels.trace
         out = {"feat": self.kernels.feature_rows(angles)}
         if tr.ng:
-            from sgdstat.models.sgd_table import get_table
+            from sgdstat.models.sgd_table_cache import get_table
 
             out["table"] = table = get_table()
             out["n_u"] = table.n_u

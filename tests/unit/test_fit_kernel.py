@@ -25,7 +25,7 @@ from sgdstat.fit.batch_kernel import BatchLoglike
 from sgdstat.fit.ipopt import IpoptProblem
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel
-from sgdstat.models.sgd_table import get_table
+from sgdstat.models.sgd_table_cache import get_table
 
 pytestmark = pytest.mark.skipif(kernel.compiler() is None, reason="needs a C compiler")
 

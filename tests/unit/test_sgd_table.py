@@ -17,6 +17,7 @@ from scipy.interpolate import NdBSpline
 
 from sgdstat.backend import CASADI
 from sgdstat.models import sgd_table as st
+from sgdstat.models import sgd_table_cache as tc
 from sgdstat.models.beckmann import beckmann_G1
 
 HAVE_SGD = importlib.util.find_spec("sgdstat.models.sgd") is not None
@@ -55,7 +56,7 @@ TINY = st.TableSpec(
 def table():
     if not HAVE_SGD:
         pytest.skip("sgdstat.models.sgd (exact G1) not written yet")
-    return st.get_table()
+    return tc.get_table()
 
 
 @pytest.fixture(scope="module")
@@ -328,10 +329,10 @@ def _n_builds(counter):
 
 def test_cache_reuses_good_file(cache):
     exact = _Counting()
-    first = st.load_or_build(TINY, exact)
+    first = tc.load_or_build(TINY, exact)
     files = sorted(cache.glob("*.npz"))
     assert len(files) == 1 and _n_builds(exact) == 1
-    again = st.load_or_build(TINY, exact)
+    again = tc.load_or_build(TINY, exact)
     assert _n_builds(exact) == 1
     np.testing.assert_array_equal(again.coef, first.coef)
     assert again.key == first.key
@@ -340,33 +341,33 @@ def test_cache_reuses_good_file(cache):
 
 def test_cache_rebuilds_on_version_mismatch(cache, monkeypatch):
     exact = _Counting()
-    st.load_or_build(TINY, exact)
+    tc.load_or_build(TINY, exact)
     (path,) = cache.glob("*.npz")
     with np.load(path) as f:
         data = dict(f)
     data["key"] = np.array(str(data["key"]).replace('"format": 1', '"format": 0'))
     np.savez(path, **data)
-    st.load_or_build(TINY, exact)
+    tc.load_or_build(TINY, exact)
     assert _n_builds(exact) == 2
     with np.load(path) as f:
         assert '"format": 1' in str(f["key"])
     # a different build parameter is a different key (and file)
     other = st.TableSpec(u=TINY.u, log_alpha=TINY.log_alpha, p=st.Axis((0.0, 4.0), (5,)))
-    st.load_or_build(other, exact)
+    tc.load_or_build(other, exact)
     assert len(list(cache.glob("*.npz"))) == 2
     # so is a new table format version
     monkeypatch.setattr(st, "TABLE_FORMAT_VERSION", 99)
-    st.load_or_build(TINY, exact)
+    tc.load_or_build(TINY, exact)
     assert len(list(cache.glob("*.npz"))) == 3
     assert _n_builds(exact) == 4
 
 
 def test_cache_rebuilds_in_place_when_exact_source_changes(cache, monkeypatch):
     exact = _Counting()
-    st.load_or_build(TINY, exact)
+    tc.load_or_build(TINY, exact)
     real = st._exact_identity
     monkeypatch.setattr(st, "_exact_identity", lambda f: {**real(f), "sha256": "edited"})
-    st.load_or_build(TINY, exact)
+    tc.load_or_build(TINY, exact)
     assert _n_builds(exact) == 2
     (path,) = cache.glob("*.npz")  # same file, new key
     with np.load(path) as f:
@@ -376,7 +377,7 @@ def test_cache_rebuilds_in_place_when_exact_source_changes(cache, monkeypatch):
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "nan"])
 def test_cache_rebuilds_corrupt_file(cache, damage):
     exact = _Counting()
-    good = st.load_or_build(TINY, exact)
+    good = tc.load_or_build(TINY, exact)
     (path,) = cache.glob("*.npz")
     if damage == "garbage":
         path.write_bytes(b"not a table")
@@ -387,17 +388,17 @@ def test_cache_rebuilds_corrupt_file(cache, damage):
             data = dict(f)
         data["coef"] = np.where(data["coef"] == 1.0, 1.0, np.nan)
         np.savez(path, **data)
-    rebuilt = st.load_or_build(TINY, exact)
+    rebuilt = tc.load_or_build(TINY, exact)
     assert _n_builds(exact) == 2
     np.testing.assert_array_equal(rebuilt.coef, good.coef)
-    assert st._load(path, good.key) is not None
+    assert tc._load(path, good.key) is not None
 
 
 def test_concurrent_builders_build_once(cache):
     exact = _Counting()
     out = []
     threads = [
-        threading.Thread(target=lambda: out.append(st.load_or_build(TINY, exact))) for _ in range(3)
+        threading.Thread(target=lambda: out.append(tc.load_or_build(TINY, exact))) for _ in range(3)
     ]
     for th in threads:
         th.start()
@@ -412,7 +413,7 @@ def test_unwritable_cache_still_returns_table(tmp_path, monkeypatch):
     blocker.write_text("")
     monkeypatch.setenv("SGDSTAT_CACHE_DIR", str(blocker / "cache"))
     with pytest.warns(UserWarning, match="not cached"):
-        table = st.load_or_build(TINY, beckmann_family)
+        table = tc.load_or_build(TINY, beckmann_family)
     np.testing.assert_array_equal(table.coef, st.build_table(TINY, beckmann_family).coef)
 
 
@@ -431,6 +432,6 @@ def test_axis_validation():
 
 
 def test_default_table_shared_and_wrapped(table):
-    assert st.get_table() is table
+    assert tc.get_table() is table
     theta = np.linspace(0, HALF_PI, 7)
-    np.testing.assert_array_equal(st.sgd_G1_smooth(theta, 0.1, 0.5), table.g1(theta, 0.1, 0.5))
+    np.testing.assert_array_equal(tc.sgd_G1_smooth(theta, 0.1, 0.5), table.g1(theta, 0.1, 0.5))

@@ -1,7 +1,7 @@
 """The Shifted Gamma Distribution model (Bagher, Soler & Holzschuch, EGSR 2012).
 
 Lobe ``alpha, p``: ``D`` from :func:`sgdstat.models.sgd.sgd_D`, ``G1`` from the smooth table
-:func:`sgdstat.models.sgd_table.sgd_G1_smooth` (both imported on first use: they pull in
+:func:`sgdstat.models.sgd_table_cache.sgd_G1_smooth` (both imported on first use: they pull in
 SciPy and CasADi), and the derived normalisation ``K = sgd_K(alpha, p)``.
 """
 
@@ -28,7 +28,7 @@ class SGDDistribution(Distribution):
         return sgd_D(theta_m, alpha, p, xp=xp)
 
     def _G1(self, theta, alpha, p, *, xp):
-        from sgdstat.models.sgd_table import sgd_G1_smooth
+        from sgdstat.models.sgd_table_cache import sgd_G1_smooth
 
         return sgd_G1_smooth(theta, alpha, p, xp=xp)
 
