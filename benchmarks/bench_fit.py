@@ -36,7 +36,7 @@ import time
 import numpy as np
 from scipy.optimize import least_squares
 
-from sgdstat.data.dataset import subsample
+from sgdstat.data.reductions import subsample
 from sgdstat.data.reference import CHANNELS, published_params
 from sgdstat.data.synth import NoiseModel, params_from_sgd, synthesize
 from sgdstat.fit.active_set import POLISH_OPTIONS, polish, refine_active

@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sgdstat.data.dataset import Material, bin_average, subsample
+from sgdstat.data.dataset import Material
 from sgdstat.data.merl_io import INVALID_STORED, MERL_DIMS, read_merl, write_merl
+from sgdstat.data.reductions import bin_average, subsample
 
 __all__ = ["random_merl_file", "run", "main"]
 

@@ -54,7 +54,7 @@ def throughput(data, n_sub: int, nwalkers: int, repeats: int, seed: int,
     """Walker evaluations per second of the three log posteriors; each is timed in
     ``rounds`` rounds of ``repeats`` calls, the rounds interleaved, and its best round is
     kept (the usual estimate of the cost on a machine shared with other jobs)."""
-    from sgdstat.data.dataset import subsample
+    from sgdstat.data.reductions import subsample
     from sgdstat.fit.likelihood import Likelihood
     from sgdstat.posterior.density import LogPosterior, batched_loglike
     from sgdstat.posterior.priors import Prior

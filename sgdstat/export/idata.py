@@ -56,7 +56,7 @@ __all__ = ["sampler_subsample", "material_inference_data", "write_inference_data
 def sampler_subsample(channel_data, channel_dir):
     """The samples the posterior sampler's likelihood evaluated for one channel.
 
-    Reconstructed, not stored: :func:`sgdstat.data.dataset.subsample` of the channel's fitted
+    Reconstructed, not stored: :func:`sgdstat.data.reductions.subsample` of the channel's fitted
     samples with the size ``n_sub`` of ``diagnostics.json`` and the sampler's seed, which
     the chain file records (``chain.h5``, attribute ``sgdstat_seed`` of group ``mcmc``),
     exactly as :func:`sgdstat.posterior.sampler.sample_posterior` draws it.
@@ -79,7 +79,7 @@ def sampler_subsample(channel_data, channel_dir):
     """
     import h5py
 
-    from sgdstat.data.dataset import subsample
+    from sgdstat.data.reductions import subsample
 
     channel_dir = Path(channel_dir)
     diagnostics = read_diagnostics(channel_dir / "diagnostics.json")

@@ -8,7 +8,7 @@ Procedure of :func:`fit_channel` (documented in ``docs/likelihood.md``):
    ``(rho_d, rho_s, rho_s F0, rho_s F1)``; a bounded linear least-squares solve (rows
    scaled by ``1 / (3 y^(2/3))``, the derivative of the cube root, so it approximates the
    cube-root residual) gives ``rho_d, rho_s, F0, F1``, then projected onto the constraints.
-2. **Multi-start** on a stratified subsample (:func:`sgdstat.data.dataset.subsample` of
+2. **Multi-start** on a stratified subsample (:func:`sgdstat.data.reductions.subsample` of
    ``subsample`` samples, default the schema's ``fit.subsample``; all data when smaller):
    the candidates are ranked by their objective and IPOPT runs from the best
    :data:`N_STARTS`; the best optimum wins and the starts summary counts the runs within
@@ -138,7 +138,7 @@ def fit_channel(channel_data, model: str, kind: str = DEFAULTS["fit"]["likelihoo
     FitDataError
         For unusable data (message names material and channel).
     """
-    from sgdstat.data.dataset import subsample as stratified
+    from sgdstat.data.reductions import subsample as stratified
 
     t0, cpu0 = time.perf_counter(), time.process_time()
     space = parameter_space(model, kind, bounds)

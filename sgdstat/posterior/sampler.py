@@ -6,7 +6,7 @@ checked posterior draws:
 1. **honest scale** (:func:`sgdstat.posterior.scale.honest_scale`): the misfit model of
    the fit's residuals on the grid, the sandwich covariance and the adjustment of the
    likelihood point (or a temper, or nothing);
-2. **cheap density**: a stratified subsample (:func:`sgdstat.data.dataset.subsample`) of
+2. **cheap density**: a stratified subsample (:func:`sgdstat.data.reductions.subsample`) of
    ``n_sub`` samples whose ``count`` keeps the full data's total weight, corrected by a
    second-order control variate around the likelihood point of the mode
    (:mod:`sgdstat.posterior.control_variate`);
@@ -224,7 +224,7 @@ def sample_posterior(
     -------
     PosteriorResult
     """
-    from sgdstat.data.dataset import subsample
+    from sgdstat.data.reductions import subsample
     from sgdstat.fit.batch_kernel import BatchLoglike
     from sgdstat.fit.cbuild import check_engine
     from sgdstat.fit.likelihood import Likelihood, sample_weights

@@ -10,12 +10,11 @@ from sgdstat.data.dataset import (
     ChannelData,
     DatasetError,
     Material,
-    bin_average,
     bin_solid_angle,
     channel_index,
-    subsample,
 )
 from sgdstat.data.merl_io import INVALID_STORED, MerlFormatError, angles_to_bins, bin_angles
+from sgdstat.data.reductions import bin_average, subsample
 from sgdstat.geometry import dirs_from_half_diff, half_diff_from_dirs
 
 DIMS = (16, 12, 24)

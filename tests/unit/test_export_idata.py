@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-import sgdstat.data.dataset
+import sgdstat.data.reductions
 from sgdstat.export.idata import sampler_subsample
 from sgdstat.fit.mle import fit_channel
 from sgdstat.posterior.ensemble import SamplerConfig
@@ -21,13 +21,13 @@ def test_reconstructed_subsample_is_the_one_the_sampler_used(tmp_path, monkeypat
         np.random.default_rng(0))
     fit = fit_channel(data, "ggx", "gaussian_cbrt", subsample=None)
     used = []
-    original = sgdstat.data.dataset.subsample
+    original = sgdstat.data.reductions.subsample
 
     def recording(*args, **kwargs):
         used.append(original(*args, **kwargs))
         return used[-1]
 
-    monkeypatch.setattr(sgdstat.data.dataset, "subsample", recording)
+    monkeypatch.setattr(sgdstat.data.reductions, "subsample", recording)
     result = sample_posterior(
         data, "ggx", "gaussian_cbrt", fit.params, n_sub=150, seed=12345,
         backend_path=tmp_path / "chain.h5", engine="symbolic",

@@ -8,7 +8,7 @@ import pytest
 from scipy import special, stats
 
 from sgdstat.backend import CASADI
-from sgdstat.data.dataset import subsample
+from sgdstat.data.reductions import subsample
 from sgdstat.data.scales import inverse_transform, transform
 from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.likelihood import FitDataError, Likelihood, lgamma, sample_weights

@@ -7,7 +7,7 @@ Gaussian approximation around the fit, the region the sandwich-adjusted sampler 
 import numpy as np
 import pytest
 
-from sgdstat.data.dataset import subsample
+from sgdstat.data.reductions import subsample
 from sgdstat.data.synth import NoiseModel, synthesize
 from sgdstat.fit.likelihood import Likelihood
 from sgdstat.fit.mle import fit_channel

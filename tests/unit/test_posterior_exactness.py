@@ -58,7 +58,7 @@ def test_the_exact_density_passes_its_own_check(channel):
 
 
 def test_a_density_without_control_variate_on_a_small_subsample_is_caught(channel):
-    from sgdstat.data.dataset import subsample
+    from sgdstat.data.reductions import subsample
 
     data, fit, full, coords, prior, honest, exact, draws = channel
     small = Likelihood(subsample(data, 300, seed=1), "ggx", space=full.space)
@@ -69,7 +69,7 @@ def test_a_density_without_control_variate_on_a_small_subsample_is_caught(channe
 
 
 def test_a_subsample_with_wrong_values_is_caught_even_with_its_control_variate(channel):
-    from sgdstat.data.dataset import subsample
+    from sgdstat.data.reductions import subsample
 
     data, fit, full, coords, prior, honest, exact, draws = channel
     sub = subsample(data, 2000, seed=1)
