@@ -221,6 +221,7 @@ class Likelihood:
         self.total_weight = float(w.sum())
         self.n = int(w.size)
         self._geometry = None
+        self._last_point = None
         self.target = self._transform(self.value, NUMPY)
 
     # ---------------------------------------------------------------- pieces
@@ -230,7 +231,13 @@ class Likelihood:
 
     def model_values(self, natural: dict, *, xp=NUMPY):
         """Model BRDF at the samples (1/sr): (n,) for floats, (nw, n) for (nw, 1) arrays,
-        (n, 1) expression for CasADi scalars."""
+        (n, 1) expression for CasADi scalars.
+
+        The NumPy values of the last float parameter point are kept (read-only), so that
+        :meth:`gaussian_sigma`, :meth:`objective` and :meth:`loglike` at one point (as
+        :func:`sgdstat.fit.objective_at` and the metrics call them) evaluate the model
+        once.
+        """
         from sgdstat.models.cook_torrance import Geometry, brdf_at
 
         params = {k: natural[k] for k in self.space.model_names}
@@ -238,7 +245,16 @@ class Likelihood:
             return brdf_at(self.model, params,
                            Geometry(self.theta_h, self.theta_d, self.phi_d, xp), xp=xp)
         params = {k: _as_column(v) for k, v in params.items()}
-        return brdf_at(self.model, params, self.geometry(), xp=NUMPY)
+        key = tuple(params.values())
+        point = all(isinstance(v, float) for v in key)
+        if point and self._last_point is not None and self._last_point[0] == key:
+            return self._last_point[1]
+        values = brdf_at(self.model, params, self.geometry(), xp=NUMPY)
+        if point:
+            values = np.array(values, dtype=float)
+            values.flags.writeable = False
+            self._last_point = (key, values)
+        return values
 
     def geometry(self):
         """The samples' NumPy :class:`~sgdstat.models.cook_torrance.Geometry` (cached)."""

@@ -142,3 +142,27 @@ def test_inverse_transform_undoes_the_transform(kind):
     cos_i = rng.uniform(0.05, 1.0, 200)
     np.testing.assert_allclose(inverse_transform(kind, transform(kind, v, cos_i), cos_i), v,
                                rtol=1e-12)
+
+
+def test_one_point_evaluates_the_model_once(channel, monkeypatch):
+    import sgdstat.models.cook_torrance as ct
+
+    calls = []
+    original = ct.brdf_at
+    monkeypatch.setattr(ct, "brdf_at", lambda *a, **k: calls.append(1) or original(*a, **k))
+    like = Likelihood(channel, "beckmann", "gaussian_cbrt")
+    nat = _natural("gaussian_cbrt")
+    sigma = like.gaussian_sigma(nat)
+    objective = like.objective(nat)
+    loglike = like.loglike({**nat, "sigma": sigma})
+    assert len(calls) == 1
+    fresh = Likelihood(channel, "beckmann", "gaussian_cbrt")
+    assert fresh.objective(nat) == objective and fresh.loglike({**nat, "sigma": sigma}) == loglike
+    with pytest.raises(ValueError, match="read-only"):
+        like.model_values(nat)[0] = 0.0
+    other = {**nat, "m": nat["m"] * 1.1}
+    assert like.objective(other) != objective and len(calls) == 3  # fresh's call, then other
+    assert like.objective(nat) == objective and len(calls) == 4
+    like.loglike({k: np.full((2, 1), v) for k, v in {**nat, "sigma": sigma}.items()})
+    like.loglike({k: np.full((2, 1), v) for k, v in {**nat, "sigma": sigma}.items()})
+    assert len(calls) == 6  # batched points are not kept
