@@ -35,15 +35,12 @@ import numpy as np
 from sgdstat.data.merl_io import MERL_DIMS, bin_angles, read_merl
 from sgdstat.data.reference import published_params
 from sgdstat.models.cook_torrance import brdf
+from sgdstat.render.analytic import analytic_material
 from sgdstat.render.lighting import PointLight, SkyEnvironment
+from sgdstat.render.material import Material
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import (
-    Material,
-    SeedProposal,
-    analytic_material,
-    render_sphere,
-    render_spheres,
-)
+from sgdstat.render.proposal import SeedProposal
+from sgdstat.render.sphere import render_sphere, render_spheres
 
 __all__ = ["TARGET_S", "benchmark_fits", "tabulate", "run", "main"]
 

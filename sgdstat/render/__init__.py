@@ -3,14 +3,18 @@
 Submodules (see ``docs/render.md``):
 
 * :mod:`~sgdstat.render.lighting` - procedural sky with a sun disc, distant point light;
-* :mod:`~sgdstat.render.sphere` - orthographic sphere, the seed importance-sampling
-  proposal, Monte Carlo (sky) and deterministic (point light) estimators;
+* :mod:`~sgdstat.render.sphere` - orthographic sphere, Monte Carlo (sky) and
+  deterministic (point light) estimators;
+* :mod:`~sgdstat.render.material` - a BRDF with its importance-sampling proposal;
+* :mod:`~sgdstat.render.proposal` - the seed importance-sampling proposal;
+* :mod:`~sgdstat.render.analytic` - fitted Cook-Torrance models as render materials;
 * :mod:`~sgdstat.render.merl_lookup` - trilinear lookup of MERL-format tables;
 * :mod:`~sgdstat.render.color` - exposure, tone mapping, sRGB, CIELAB, CIEDE2000;
 * :mod:`~sgdstat.render.compare` - Delta E maps and statistics, the per-material
   comparison and its files.
 """
 
+from sgdstat.render.analytic import AnalyticBRDF, analytic_material
 from sgdstat.render.color import (
     delta_e_ciede2000,
     reinhard_exposure,
@@ -31,16 +35,10 @@ from sgdstat.render.compare import (
     write_comparison,
 )
 from sgdstat.render.lighting import PointLight, SkyEnvironment, make_lighting
+from sgdstat.render.material import Material
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import (
-    AnalyticBRDF,
-    Material,
-    SeedProposal,
-    SphereView,
-    analytic_material,
-    render_sphere,
-    render_spheres,
-)
+from sgdstat.render.proposal import SeedProposal
+from sgdstat.render.sphere import SphereView, render_sphere, render_spheres
 
 __all__ = [
     "AnalyticBRDF",

@@ -25,10 +25,12 @@ import numpy as np
 
 from sgdstat.config import DEFAULTS
 from sgdstat.models.distributions import get_distribution
+from sgdstat.render.analytic import AnalyticBRDF
 from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display
 from sgdstat.render.lighting import make_lighting
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import AnalyticBRDF, SeedProposal, render_spheres
+from sgdstat.render.proposal import SeedProposal
+from sgdstat.render.sphere import render_spheres
 
 __all__ = [
     "CHANNEL_NAMES",
@@ -368,7 +370,7 @@ def render_comparison(
         ``"sgd"``; without it the first SGD fit, else the first fit).
     defensive : float, optional
         Defensive fraction of the shared proposal (see
-        :class:`~sgdstat.render.sphere.SeedProposal`; default 0.5).
+        :class:`~sgdstat.render.proposal.SeedProposal`; default 0.5).
     operator : {"reinhard", "clip"}, optional
         Tone-mapping operator.
 

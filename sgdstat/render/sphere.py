@@ -33,8 +33,9 @@ use well):
 Both are unbiased for any proposal that covers the hemisphere, so the proposal changes
 the variance only. The proposal of an analytic material is the seed's importance
 sampling (Bagher et al. 2012 supplemental, via :mod:`sgdstat.models.sampling`). One
-proposal serves the three channels of a render (see :class:`SeedProposal`), and
-:func:`render_spheres` renders several BRDFs from one proposal's samples: a comparison
+proposal serves the three channels of a render (see
+:class:`~sgdstat.render.proposal.SeedProposal`), and :func:`render_spheres` renders
+several BRDFs from one proposal's samples: a comparison
 (:func:`sgdstat.render.compare.render_comparison`) renders the data and every fit from
 the SGD fit's proposal made defensive (``defensive=0.5``), so their Monte Carlo errors
 are correlated and their differences carry little noise.
@@ -46,26 +47,18 @@ Random numbers come from ``numpy.random.default_rng([seed, chunk])`` per chunk o
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Callable, Mapping
 
 import numpy as np
 
-from sgdstat.backend import NUMPY
 from sgdstat.geometry import half_diff_above
-from sgdstat.models.cook_torrance import Geometry, brdf_at
-from sgdstat.models.distributions import get_distribution
-from sgdstat.models.ggx import ggx_D
-from sgdstat.models.sampling import sample_cosine_hemisphere, sample_ggx_normals
+from sgdstat.render.analytic import rgb_geometry
 from sgdstat.render.lighting import PointLight, SkyEnvironment, tangent_frame
+from sgdstat.render.material import Material
 
 __all__ = [
     "CHUNK_PIXELS",
     "SphereView",
-    "Material",
-    "SeedProposal",
-    "AnalyticBRDF",
-    "rgb_geometry",
-    "analytic_material",
     "render_sphere",
     "render_spheres",
 ]
@@ -138,241 +131,10 @@ class SphereView:
         return out
 
 
-class Material:
-    """A BRDF to render: evaluation in the local frame plus an importance-sampling proposal.
-
-    Parameters
-    ----------
-    evaluate : callable
-        ``evaluate(wi, wo) -> f`` with unit local directions of shape (..., 3) and the
-        BRDF in 1/sr of shape (..., 3) (R, G, B), 0 below the horizon.
-    proposal : object
-        Has ``sample(wo, u) -> wi`` (``u`` uniforms of shape (..., 3), ``wi`` shape
-        (..., 3)) and ``pdf(wi, wo) -> p`` (solid-angle density in 1/sr, shape (...)).
-    name : str, optional
-        Label used in file names and tables.
-    """
-
-    def __init__(self, evaluate: Callable, proposal: Any, name: str = ""):
-        self.evaluate = evaluate
-        self.proposal = proposal
-        self.name = name
-
-
-class SeedProposal:
-    """The seed's importance sampling, one proposal for the three channels of a render.
-
-    Bagher et al. (2012), supplemental, "Importance sampling", as implemented by
-    :mod:`sgdstat.models.sampling`: with probability ``p_spec = rho_s / (rho_d + rho_s)``
-    a microfacet normal ``m`` from ``D_GGX(m) cos theta_m`` with the distribution's
-    roughness (:func:`~sgdstat.models.sampling.sample_ggx_normals`) mirrored about ``m``,
-    otherwise a cosine-weighted direction
-    (:func:`~sgdstat.models.sampling.sample_cosine_hemisphere`). The channels have
-    their own ``p_spec`` and roughness, so the proposal of a render is the equal mixture
-    of the three channels' proposals; its density is::
-
-        q(w) = sum_c (1/3) p_spec_c D_GGX(h; r_c) cos theta_h / (4 v.h) + p_diff cos theta_w / pi
-
-    with ``h = (v + w)/|v + w|`` and ``p_diff = 1 - sum_c p_spec_c / 3``. Normals with
-    ``v . m <= 0`` do not give a reflection; such samples are returned below the horizon
-    (they contribute 0) and ``q`` is the density of the others.
-
-    With ``defensive = d > 0`` the proposal is the defensive mixture (Hesterberg 1995)
-    ``(1 - d) q + d (q_1 + ... + q_K + q_cos) / (K + 1)`` of the above with GGX lobes of
-    the fixed roughnesses ``defensive_roughness`` (``q_k``) and the cosine lobe: its
-    weights stay bounded where a measured BRDF reflects outside the fitted lobe.
-
-    Parameters
-    ----------
-    model : str
-        ``"sgd"``, ``"beckmann"`` or ``"ggx"`` (gives the roughness parameter name).
-    params : sequence of 3 mappings
-        Per-channel parameters (``rho_d``, ``rho_s`` and the roughness are used).
-    defensive : float, optional
-        Probability ``d`` of the defensive components, in ``[0, 1]``. 0 (default) is the
-        seed's recipe (fitted models); the measured-data render uses 0.5.
-    defensive_roughness : sequence of float, optional
-        GGX roughnesses of the defensive lobes (default ``(0.05, 0.25)``: a glossy halo
-        and a broad lobe).
-
-    Attributes
-    ----------
-    p_lobe : ndarray, shape (L,)
-        Probabilities of the specular lobes (the three channels, then the defensive ones).
-    roughness : ndarray, shape (L,)
-        Their GGX roughnesses.
-    p_diffuse : float
-        Probability of the cosine lobe, ``1 - sum(p_lobe)``.
-
-    Raises
-    ------
-    ValueError
-        If ``rho_d`` or ``rho_s`` is not finite, a channel has ``rho_d + rho_s <= 0``, a
-        roughness is not positive (or not finite) where ``p_spec > 0``, or ``defensive``
-        is outside ``[0, 1]``.
-    """
-
-    def __init__(
-        self,
-        model: str,
-        params: Sequence[Mapping[str, float]],
-        *,
-        defensive: float = 0.0,
-        defensive_roughness: Sequence[float] = (0.05, 0.25),
-    ):
-        if len(params) != 3:
-            raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
-        if not 0.0 <= defensive <= 1.0:
-            raise ValueError(f"defensive must be in [0, 1], got {defensive!r}")
-        name = get_distribution(model).roughness_name
-        rho_d = np.array([float(p["rho_d"]) for p in params])
-        rho_s = np.array([float(p["rho_s"]) for p in params])
-        if not np.all(np.isfinite(np.concatenate([rho_d, rho_s]))):
-            raise ValueError("rho_d and rho_s must be finite")
-        if np.any(rho_d + rho_s <= 0):
-            raise ValueError("rho_d + rho_s must be positive in every channel")
-        p_spec = rho_s / (rho_d + rho_s)
-        rough = np.array([float(p[name]) for p in params])
-        if np.any((p_spec > 0) & ~((rough > 0) & np.isfinite(rough))):
-            raise ValueError(f"roughness {name!r} must be positive where rho_s > 0")
-        extra = np.asarray(defensive_roughness, dtype=float) if defensive > 0 else np.zeros(0)
-        if np.any(~(extra > 0)):
-            raise ValueError("defensive roughnesses must be positive")
-        share = defensive / (extra.size + 1)
-        self.p_lobe = np.concatenate([(1.0 - defensive) * p_spec / 3.0, np.full(extra.size, share)])
-        self.roughness = np.concatenate([np.where(p_spec > 0, rough, 1.0), extra])
-        self.p_diffuse = 1.0 - float(np.sum(self.p_lobe))
-
-    def sample(self, v, u):
-        """Draw directions.
-
-        Parameters
-        ----------
-        v : array_like, shape (..., 3)
-            Unit view directions (upper hemisphere), broadcast against ``u``.
-        u : array_like, shape (..., 3)
-            Uniforms in ``[0, 1)``: two for the direction, one for the lobe choice.
-
-        Returns
-        -------
-        w : ndarray, shape (..., 3)
-            Unit directions; failed specular samples are ``(0, 0, -1)``.
-        """
-        u = np.asarray(u, dtype=float)
-        v = np.broadcast_to(np.asarray(v, dtype=float), u.shape)
-        n_lobes = self.p_lobe.size
-        lobe = np.searchsorted(np.cumsum(self.p_lobe), u[..., 2], side="right")  # n_lobes: cosine
-        spec = lobe < n_lobes
-        m, _ = sample_ggx_normals(
-            self.roughness[np.minimum(lobe, n_lobes - 1)], u[..., 0], u[..., 1]
-        )
-        vm = np.sum(v * m, axis=-1, keepdims=True)
-        w_spec = np.where(vm > 0, 2.0 * vm * m - v, np.array([0.0, 0.0, -1.0]))
-        return np.where(spec[..., None], w_spec, sample_cosine_hemisphere(u[..., 0], u[..., 1]))
-
-    def pdf(self, w, v):
-        """Solid-angle density of :meth:`sample` at ``w`` (1/sr), shape (...).
-
-        Parameters
-        ----------
-        w, v : array_like, shape (..., 3)
-            Unit directions (broadcastable); 0 where ``w`` is below the horizon.
-        """
-        w = np.asarray(w, dtype=float)
-        v = np.asarray(v, dtype=float)
-        hv = w + v
-        norm = np.linalg.norm(hv, axis=-1, keepdims=True)
-        h = hv / np.where(norm > 0, norm, 1.0)
-        vh = np.sum(v * h, axis=-1)
-        cos_h = h[..., 2]
-        ok = (w[..., 2] > 0) & (vh > 0) & (cos_h > 0)
-        theta_h = np.arctan2(np.hypot(h[..., 0], h[..., 1]), cos_h)
-        q_m = sum(
-            pc * ggx_D(theta_h, r)
-            for pc, r in zip(self.p_lobe, self.roughness, strict=True)
-            if pc > 0
-        )
-        q_spec = np.where(ok, q_m * cos_h / (4.0 * np.where(ok, vh, 1.0)), 0.0)
-        return np.where(w[..., 2] > 0, q_spec + self.p_diffuse * w[..., 2] / np.pi, 0.0)
-
-
-class AnalyticBRDF:
-    """Cook-Torrance BRDF of one fitted model, with per-channel parameters.
-
-    Parameters
-    ----------
-    model : str
-        ``"sgd"``, ``"beckmann"`` or ``"ggx"``.
-    params : sequence of 3 mappings
-        Parameter dictionaries of the red, green and blue channels (keys of the model, see
-        ``docs/ARCHITECTURE.md``), float values.
-
-    Notes
-    -----
-    Calling the object evaluates :func:`sgdstat.models.cook_torrance.brdf` on the
-    Rusinkiewicz angles of :func:`sgdstat.geometry.half_diff_above`, with the three
-    channels' parameters stacked on a last axis of size 3.
-    """
-
-    def __init__(self, model: str, params: Sequence[Mapping[str, float]]):
-        if len(params) != 3:
-            raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
-        self.model = model
-        self.params = [dict(p) for p in params]
-        keys = self.params[0].keys()
-        if any(p.keys() != keys for p in self.params):
-            raise ValueError("the three channels must have the same parameter names")
-        self._stacked = {k: np.array([float(p[k]) for p in self.params]) for k in keys}
-        if not all(np.all(np.isfinite(v)) for v in self._stacked.values()):
-            raise ValueError(f"{model} parameters must be finite, got {self.params}")
-
-    def __call__(self, wi, wo):
-        """BRDF in 1/sr, shape (..., 3), of unit local direction pairs (shape (..., 3))."""
-        return self.at_angles(*half_diff_above(wi, wo))
-
-    def at_angles(self, above, theta_h, theta_d, phi_d):
-        """BRDF in 1/sr, shape (..., 3), from :func:`~sgdstat.geometry.half_diff_above`."""
-        return self.at_geometry(above, rgb_geometry(theta_h, theta_d, phi_d))
-
-    def at_geometry(self, above, geometry):
-        """BRDF in 1/sr, shape (..., 3), from the ``above`` mask of
-        :func:`~sgdstat.geometry.half_diff_above` and :func:`rgb_geometry` of its angles."""
-        return np.where(above[..., None], brdf_at(self.model, self._stacked, geometry), 0.0)
-
-
-def rgb_geometry(theta_h, theta_d, phi_d):
-    """NumPy :class:`~sgdstat.models.cook_torrance.Geometry` of Rusinkiewicz angles (radians,
-    shape (...)) with a last axis of size 1 that broadcasts against the stacked R, G, B
-    parameters of :class:`AnalyticBRDF`."""
-    return Geometry(theta_h[..., None], theta_d[..., None], phi_d[..., None], NUMPY)
-
-
-def analytic_material(
-    model: str, params: Sequence[Mapping[str, float]], name: str = ""
-) -> Material:
-    """A fitted Cook-Torrance model with the seed's importance sampling as its proposal.
-
-    Parameters
-    ----------
-    model : str
-        ``"sgd"``, ``"beckmann"`` or ``"ggx"``.
-    params : sequence of 3 mappings
-        Per-channel parameter dictionaries (R, G, B).
-    name : str, optional
-        Label (default: ``model``).
-
-    Returns
-    -------
-    Material
-        ``AnalyticBRDF(model, params)`` with ``SeedProposal(model, params)``.
-    """
-    return Material(AnalyticBRDF(model, params), SeedProposal(model, params), name or model)
-
-
 def _evaluate_all(brdfs, wi, wo):
     """``{label: f(wi, wo)}``; BRDFs with ``at_angles`` share one
     :func:`~sgdstat.geometry.half_diff_above` of the direction pairs, and those with
-    ``at_geometry`` also one :func:`rgb_geometry` of its angles."""
+    ``at_geometry`` also one :func:`~sgdstat.render.analytic.rgb_geometry` of its angles."""
     angles = geometry = None
     out = {}
     for label, f in brdfs.items():
@@ -463,13 +225,16 @@ def render_spheres(
     Parameters
     ----------
     brdfs : mapping of str to callable
-        Label to ``evaluate(wi, wo)`` (see :class:`Material`). Objects that also have
-        ``at_angles(above, theta_h, theta_d, phi_d)`` (:class:`AnalyticBRDF`,
+        Label to ``evaluate(wi, wo)`` (see :class:`~sgdstat.render.material.Material`).
+        Objects that also have ``at_angles(above, theta_h, theta_d, phi_d)``
+        (:class:`~sgdstat.render.analytic.AnalyticBRDF`,
         :class:`~sgdstat.render.merl_lookup.MerlTable`) share one computation of the
-        Rusinkiewicz angles; those with ``at_geometry`` (:class:`AnalyticBRDF`) also one
-        :func:`rgb_geometry` of them.
+        Rusinkiewicz angles; those with ``at_geometry``
+        (:class:`~sgdstat.render.analytic.AnalyticBRDF`) also one
+        :func:`~sgdstat.render.analytic.rgb_geometry` of them.
     proposal : object
-        Importance-sampling proposal (``sample``, ``pdf``; e.g. :class:`SeedProposal`).
+        Importance-sampling proposal (``sample``, ``pdf``; e.g.
+        :class:`~sgdstat.render.proposal.SeedProposal`).
     lighting, resolution, spp, sun_spp, seed
         As in :func:`render_sphere`.
 
@@ -524,7 +289,7 @@ def render_sphere(
     Parameters
     ----------
     material : Material
-        BRDF and proposal (see :class:`Material`).
+        BRDF and proposal (see :class:`~sgdstat.render.material.Material`).
     lighting : SkyEnvironment or PointLight
         The lighting (see :mod:`sgdstat.render.lighting`).
     resolution : int, optional

@@ -1,21 +1,17 @@
-"""Tests of sgdstat.render.sphere: geometry, the seed proposal and the sphere estimators."""
+"""Tests of the sphere renders: the view and estimators (sgdstat.render.sphere), the seed
+proposal (sgdstat.render.proposal) and the analytic material (sgdstat.render.analytic)."""
 
 import numpy as np
 import pytest
 
 from sgdstat.models.cook_torrance import brdf
 from sgdstat.models.sampling import directional_albedo
+from sgdstat.render.analytic import AnalyticBRDF, analytic_material
 from sgdstat.render.lighting import PointLight, SkyEnvironment, normalize
+from sgdstat.render.material import Material
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import (
-    AnalyticBRDF,
-    Material,
-    SeedProposal,
-    SphereView,
-    analytic_material,
-    render_sphere,
-    render_spheres,
-)
+from sgdstat.render.proposal import SeedProposal
+from sgdstat.render.sphere import SphereView, render_sphere, render_spheres
 
 RHO_D = (0.6, 0.4, 0.2)
 LAMBERT = [dict(rho_d=r, rho_s=0.0, alpha=0.3, F0=0.05, F1=0.0) for r in RHO_D]
