@@ -5,6 +5,12 @@ direction pairs (the channels' parameters stacked on a last axis of size 3, BRDF
 :func:`rgb_geometry` is the :class:`~sgdstat.models.cook_torrance.Geometry` of Rusinkiewicz
 angles that broadcasts against those stacked parameters, and :func:`analytic_material`
 pairs a fit with its seed proposal (:class:`~sgdstat.render.proposal.SeedProposal`).
+
+The BRDF is evaluated by a compiled loop over the samples, the three channels together
+(:mod:`sgdstat.models.brdf_kernel`, ``engine="compiled"``), or by NumPy
+(``engine="symbolic"``); ``engine="auto"`` takes the compiled route when a C compiler
+works. Both start from the same :class:`~sgdstat.models.cook_torrance.Geometry` and agree
+to rounding.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import numpy as np
 
 from sgdstat.backend import NUMPY
 from sgdstat.geometry import half_diff_above
+from sgdstat.models.brdf_kernel import compiled_brdf
 from sgdstat.models.cook_torrance import Geometry, brdf_at
 from sgdstat.render.material import Material
 from sgdstat.render.proposal import SeedProposal
@@ -32,15 +39,34 @@ class AnalyticBRDF:
     params : sequence of 3 mappings
         Parameter dictionaries of the red, green and blue channels (keys of the model, see
         ``docs/ARCHITECTURE.md``), float values.
+    engine : {"auto", "compiled", "symbolic"}, optional
+        ``"compiled"``: the three channels in one compiled C loop
+        (:mod:`sgdstat.models.brdf_kernel`, needs a C compiler); ``"symbolic"``: NumPy;
+        ``"auto"`` (default): compiled when a compiler works, else NumPy with a warning.
+        The two agree to rounding (1e-12 relative).
+
+    Attributes
+    ----------
+    engine : str
+        The route used, ``"compiled"`` or ``"symbolic"``.
 
     Notes
     -----
     Calling the object evaluates :func:`sgdstat.models.cook_torrance.brdf` on the
     Rusinkiewicz angles of :func:`sgdstat.geometry.half_diff_above`, with the three
     channels' parameters stacked on a last axis of size 3.
+
+    Raises
+    ------
+    ValueError
+        For other than 3 parameter dictionaries, different keys, non-finite values or an
+        unknown engine.
+    KernelUnavailable
+        With ``engine="compiled"`` and no working C compiler.
     """
 
-    def __init__(self, model: str, params: Sequence[Mapping[str, float]]):
+    def __init__(self, model: str, params: Sequence[Mapping[str, float]], *,
+                 engine: str = "auto"):
         if len(params) != 3:
             raise ValueError(f"need 3 parameter dictionaries (R, G, B), got {len(params)}")
         self.model = model
@@ -51,6 +77,8 @@ class AnalyticBRDF:
         self._stacked = {k: np.array([float(p[k]) for p in self.params]) for k in keys}
         if not all(np.all(np.isfinite(v)) for v in self._stacked.values()):
             raise ValueError(f"{model} parameters must be finite, got {self.params}")
+        self._compiled = compiled_brdf(model, 3, engine)
+        self.engine = "symbolic" if self._compiled is None else "compiled"
 
     def __call__(self, wi, wo):
         """BRDF in 1/sr, shape (..., 3), of unit local direction pairs (shape (..., 3))."""
@@ -63,6 +91,8 @@ class AnalyticBRDF:
     def at_geometry(self, above, geometry):
         """BRDF in 1/sr, shape (..., 3), from the ``above`` mask of
         :func:`~sgdstat.geometry.half_diff_above` and :func:`rgb_geometry` of its angles."""
+        if self._compiled is not None:
+            return self._compiled(self._stacked, geometry, above)
         return np.where(above[..., None], brdf_at(self.model, self._stacked, geometry), 0.0)
 
 
@@ -74,7 +104,7 @@ def rgb_geometry(theta_h, theta_d, phi_d):
 
 
 def analytic_material(
-    model: str, params: Sequence[Mapping[str, float]], name: str = ""
+    model: str, params: Sequence[Mapping[str, float]], name: str = "", *, engine: str = "auto"
 ) -> Material:
     """A fitted Cook-Torrance model with the seed's importance sampling as its proposal.
 
@@ -86,10 +116,13 @@ def analytic_material(
         Per-channel parameter dictionaries (R, G, B).
     name : str, optional
         Label (default: ``model``).
+    engine : {"auto", "compiled", "symbolic"}, optional
+        Evaluation route of the BRDF (see :class:`AnalyticBRDF`).
 
     Returns
     -------
     Material
-        ``AnalyticBRDF(model, params)`` with ``SeedProposal(model, params)``.
+        ``AnalyticBRDF(model, params, engine=engine)`` with ``SeedProposal(model, params)``.
     """
-    return Material(AnalyticBRDF(model, params), SeedProposal(model, params), name or model)
+    brdf = AnalyticBRDF(model, params, engine=engine)
+    return Material(brdf, SeedProposal(model, params), name or model)
