@@ -89,6 +89,7 @@ render:
   spp: 64                 # samples per pixel
   lighting: sky           # sky (gradient with a sun disc) or point
   seed: 17
+  engine: auto            # fitted models' BRDF: compiled (one C loop for the three channels, needs gcc/$CC), symbolic (NumPy, no compiler, slower) or auto (compiled if a compiler works)
 
 # Held-out validation (`snakemake --cores 2 validate`, see docs/posterior.md): each material
 # is refitted and sampled with one block of its grid held out (an angle range in degrees;

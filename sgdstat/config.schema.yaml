@@ -115,6 +115,7 @@ properties:
       spp: {type: integer, minimum: 1, default: 64}
       lighting: {type: string, enum: [sky, point], default: sky}
       seed: {type: integer, minimum: 0, default: 17}
+      engine: {$ref: "#/$defs/engine", default: auto}
   validate:
     type: object
     additionalProperties: false

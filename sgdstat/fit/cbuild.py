@@ -21,15 +21,18 @@ __all__ = ["ENGINES", "FLAGS", "KernelUnavailable", "check_engine", "compile_sou
 
 ENGINES = ("auto", "compiled", "symbolic")
 """How a likelihood is evaluated, in the fit and in the sampler (``fit.engine``,
-``posterior.engine`` of the configuration):
+``posterior.engine`` of the configuration), and the fitted BRDFs in the renders
+(``render.engine``):
 
 ``"compiled"``
     Generated C, compiled once per machine (needs a C compiler): the fit's objective with
-    its exact derivatives (:mod:`sgdstat.fit.kernel`) and the sampler's log-likelihood
-    batched over walkers (:mod:`sgdstat.fit.batch_kernel`).
+    its exact derivatives (:mod:`sgdstat.fit.kernel`), the sampler's log-likelihood
+    batched over walkers (:mod:`sgdstat.fit.batch_kernel`) and the renders' BRDF of the
+    three channels (:mod:`sgdstat.models.brdf_kernel`).
 ``"symbolic"``
     No compiler: CasADi expressions differentiated by CasADi (the fit's objective, the
-    sampler's derivatives) and the NumPy log-likelihood for the sampler's walkers; slower.
+    sampler's derivatives), the NumPy log-likelihood for the sampler's walkers and the
+    NumPy BRDF in the renders; slower.
 ``"auto"``
     ``"compiled"`` when a C compiler works, otherwise ``"symbolic"`` with a warning.
 """

@@ -343,6 +343,7 @@ def render_comparison(
     proposal="sgd",
     defensive=0.5,
     operator="reinhard",
+    engine=DEFAULTS["render"]["engine"],
 ):
     """Render the measured data and every fit with the same sampled directions, and
     compare them.
@@ -373,6 +374,9 @@ def render_comparison(
         :class:`~sgdstat.render.proposal.SeedProposal`; default 0.5).
     operator : {"reinhard", "clip"}, optional
         Tone-mapping operator.
+    engine : {"auto", "compiled", "symbolic"}, optional
+        Evaluation route of the fits' BRDFs (:class:`~sgdstat.render.analytic.AnalyticBRDF`;
+        default: the schema's ``render.engine``).
 
     Returns
     -------
@@ -391,7 +395,7 @@ def render_comparison(
     kw = dict(resolution=resolution, spp=spp, seed=seed)
     model, params = _proposal_fit(fits, proposal)
     brdfs = {DATA_LABEL: MerlTable(measured)}
-    brdfs.update({label: AnalyticBRDF(m, p) for label, (m, p) in fits.items()})
+    brdfs.update({label: AnalyticBRDF(m, p, engine=engine) for label, (m, p) in fits.items()})
     renders, mask = render_spheres(
         brdfs, SeedProposal(model, params, defensive=defensive), light, **kw
     )

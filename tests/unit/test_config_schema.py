@@ -52,7 +52,9 @@ def test_other_enums_are_the_library_names():
     fit, post, sbc = (PROPS[s]["properties"] for s in ("fit", "posterior", "sbc"))
     assert _enum(fit["likelihood"]) == list(KINDS)
     assert _enum(sbc["likelihood"]) == [k for k in KINDS if k.startswith("gaussian")]
-    assert _enum(fit["engine"]) == _enum(post["engine"]) == list(ENGINES)
+    render = PROPS["render"]["properties"]
+    assert _enum(fit["engine"]) == _enum(post["engine"]) == _enum(render["engine"]) == list(
+        ENGINES)
     assert _enum(post["scale"]) == list(METHODS)
     assert _enum(post["moves"]) == list(MOVES)
     assert _enum(sbc["variants"]["items"]) == list(VARIANTS)
@@ -105,6 +107,7 @@ def test_config_yaml_lists_every_default():
     ("sgdstat.data.synth:NoiseModel", "sigma", "synthetic", "sigma"),
     ("sgdstat.render.compare:render_comparison", "resolution", "render", "size"),
     ("sgdstat.render.compare:render_comparison", "spp", "render", "spp"),
+    ("sgdstat.render.compare:render_comparison", "engine", "render", "engine"),
     ("sgdstat.validate:validate_material", "level", "validate", "level"),
     ("sgdstat.export.idata:material_inference_data", "draws", "export", "draws"),
     ("sgdstat.posterior.sbc_brdf:run_variant", "model", "sbc", "model"),

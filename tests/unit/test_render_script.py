@@ -45,7 +45,8 @@ def test_render_script_writes_images_and_stats(tmp_path, monkeypatch):
             ],
             summaries=summaries,
         ),
-        params=SimpleNamespace(render=dict(enabled=True, size=16, spp=4, lighting="sky", seed=1)),
+        params=SimpleNamespace(render=dict(enabled=True, size=16, spp=4, lighting="sky", seed=1,
+                                           engine="auto")),
         output=SimpleNamespace(
             stats=str(tmp_path / "delta_e.csv"), images=str(tmp_path / "images")
         ),

@@ -18,7 +18,7 @@ Params
 ------
 ``params.render``
     The config ``render`` section: ``size`` (image side), ``spp`` (samples per pixel),
-    ``lighting`` (``sky`` or ``point``), ``seed``.
+    ``lighting`` (``sky`` or ``point``), ``seed``, ``engine`` (the fitted BRDFs' route).
 ``params.posterior_model`` (optional)
     Model of the posterior summaries; defaults to ``config["posterior"]["model"]``.
 
@@ -64,6 +64,7 @@ comparison = render_comparison(
     resolution=cfg["size"],
     spp=cfg["spp"],
     seed=cfg["seed"],
+    engine=cfg["engine"],
 )
 write_comparison(comparison, snakemake.output.images, snakemake.output.stats, material=material)  # noqa: F821
 for row in comparison.rows:
