@@ -25,10 +25,12 @@ import numpy as np
 
 from sgdstat.config import DEFAULTS
 from sgdstat.models.distributions import get_distribution
+from sgdstat.render.analytic import AnalyticBRDF
 from sgdstat.render.color import delta_e_ciede2000, reinhard_exposure, rgb_to_lab, to_display
 from sgdstat.render.lighting import make_lighting
 from sgdstat.render.merl_lookup import MerlTable
-from sgdstat.render.sphere import AnalyticBRDF, SeedProposal, render_spheres
+from sgdstat.render.proposal import SeedProposal
+from sgdstat.render.sphere import render_spheres
 
 __all__ = [
     "CHANNEL_NAMES",
@@ -341,6 +343,7 @@ def render_comparison(
     proposal="sgd",
     defensive=0.5,
     operator="reinhard",
+    engine=DEFAULTS["render"]["engine"],
 ):
     """Render the measured data and every fit with the same sampled directions, and
     compare them.
@@ -368,9 +371,12 @@ def render_comparison(
         ``"sgd"``; without it the first SGD fit, else the first fit).
     defensive : float, optional
         Defensive fraction of the shared proposal (see
-        :class:`~sgdstat.render.sphere.SeedProposal`; default 0.5).
+        :class:`~sgdstat.render.proposal.SeedProposal`; default 0.5).
     operator : {"reinhard", "clip"}, optional
         Tone-mapping operator.
+    engine : {"auto", "compiled", "symbolic"}, optional
+        Evaluation route of the fits' BRDFs (:class:`~sgdstat.render.analytic.AnalyticBRDF`;
+        default: the schema's ``render.engine``).
 
     Returns
     -------
@@ -389,7 +395,7 @@ def render_comparison(
     kw = dict(resolution=resolution, spp=spp, seed=seed)
     model, params = _proposal_fit(fits, proposal)
     brdfs = {DATA_LABEL: MerlTable(measured)}
-    brdfs.update({label: AnalyticBRDF(m, p) for label, (m, p) in fits.items()})
+    brdfs.update({label: AnalyticBRDF(m, p, engine=engine) for label, (m, p) in fits.items()})
     renders, mask = render_spheres(
         brdfs, SeedProposal(model, params, defensive=defensive), light, **kw
     )
