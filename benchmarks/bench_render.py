@@ -17,7 +17,7 @@ Usage::
 
 ``--engines`` times the two routes of the fitted models' BRDFs instead
 (:class:`~sgdstat.render.analytic.AnalyticBRDF`, ``engine="symbolic"``: NumPy, the old
-route; ``"compiled"``: :mod:`sgdstat.models.brdf_kernel`), alternately in the same run
+route; ``"compiled"``: :mod:`sgdstat.render.brdf_kernel`), alternately in the same run
 (old, new, new, old, ...; ``--repeat`` pairs, default 3 here): the BRDF evaluation of
 one chunk of pixels (``CHUNK_PIXELS`` pixels times ``--spp`` directions of the
 comparison's proposal, fresh ones for every evaluation, so the SGD table's design matrix

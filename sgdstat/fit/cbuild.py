@@ -28,7 +28,7 @@ ENGINES = ("auto", "compiled", "symbolic")
     Generated C, compiled once per machine (needs a C compiler): the fit's objective with
     its exact derivatives (:mod:`sgdstat.fit.kernel`), the sampler's log-likelihood
     batched over walkers (:mod:`sgdstat.fit.batch_kernel`) and the renders' BRDF of the
-    three channels (:mod:`sgdstat.models.brdf_kernel`).
+    three channels (:mod:`sgdstat.render.brdf_kernel`).
 ``"symbolic"``
     No compiler: CasADi expressions differentiated by CasADi (the fit's objective, the
     sampler's derivatives), the NumPy log-likelihood for the sampler's walkers and the

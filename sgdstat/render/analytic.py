@@ -7,7 +7,7 @@ angles that broadcasts against those stacked parameters, and :func:`analytic_mat
 pairs a fit with its seed proposal (:class:`~sgdstat.render.proposal.SeedProposal`).
 
 The BRDF is evaluated by a compiled loop over the samples, the three channels together
-(:mod:`sgdstat.models.brdf_kernel`, ``engine="compiled"``), or by NumPy
+(:mod:`sgdstat.render.brdf_kernel`, ``engine="compiled"``), or by NumPy
 (``engine="symbolic"``); ``engine="auto"`` takes the compiled route when a C compiler
 works. Both start from the same :class:`~sgdstat.models.cook_torrance.Geometry` and agree
 to rounding.
@@ -21,8 +21,8 @@ import numpy as np
 
 from sgdstat.backend import NUMPY
 from sgdstat.geometry import half_diff_above
-from sgdstat.models.brdf_kernel import compiled_brdf
 from sgdstat.models.cook_torrance import Geometry, brdf_at
+from sgdstat.render.brdf_kernel import compiled_brdf
 from sgdstat.render.material import Material
 from sgdstat.render.proposal import SeedProposal
 
@@ -41,7 +41,7 @@ class AnalyticBRDF:
         ``docs/ARCHITECTURE.md``), float values.
     engine : {"auto", "compiled", "symbolic"}, optional
         ``"compiled"``: the three channels in one compiled C loop
-        (:mod:`sgdstat.models.brdf_kernel`, needs a C compiler); ``"symbolic"``: NumPy;
+        (:mod:`sgdstat.render.brdf_kernel`, needs a C compiler); ``"symbolic"``: NumPy;
         ``"auto"`` (default): compiled when a compiler works, else NumPy with a warning.
         The two agree to rounding (1e-12 relative).
 

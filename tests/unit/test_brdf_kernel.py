@@ -1,4 +1,4 @@
-"""The compiled BRDF of the renders (:mod:`sgdstat.models.brdf_kernel`) against NumPy.
+"""The compiled BRDF of the renders (:mod:`sgdstat.render.brdf_kernel`) against NumPy.
 
 * SGD, Beckmann and GGX with three parameter sets each, from the ends of the fitter's box
   (SGD ``alpha`` 1e-6 with ``p`` 4, Beckmann ``m`` and GGX ``alpha`` 1e-4) to broad lobes,
@@ -20,7 +20,7 @@ import pytest
 
 from sgdstat.fit.cbuild import KernelUnavailable, compiler
 from sgdstat.geometry import half_diff_above, spherical_to_dir
-from sgdstat.models import brdf_kernel
+from sgdstat.render import brdf_kernel
 from sgdstat.render.analytic import AnalyticBRDF, rgb_geometry
 from sgdstat.render.lighting import PointLight, SkyEnvironment
 from sgdstat.render.proposal import SeedProposal
