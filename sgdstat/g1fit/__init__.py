@@ -27,8 +27,8 @@ of a posterior, and for every row of the published table. Modules, in pipeline o
 * :mod:`~sgdstat.g1fit.published` - our fits against the published ``(lambda, c, k)``
   (:func:`compare_with_published`).
 
-Angles in radians. The method and its measured accuracy: ``docs/g1fit.md``. The names
-below are imported on first access.
+Angles in radians. The method: ``docs/g1fit.md``; its measured accuracy and speed:
+``docs/results.md``, "G1 refit". The names below are imported on first access.
 """
 
 from sgdstat._lazy import lazy_exports

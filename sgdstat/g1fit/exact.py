@@ -32,8 +32,8 @@ _INTERP_TOL = 1e-10
 G1's own error is about 1e-14; fitted approximations miss it by 1e-4 to 1e-2)."""
 _INTERP_REFINE = 1e-5
 """The finer grid is tried only when the coarser one missed the checks by at most this:
-on posterior-sized boxes its error then falls below :data:`_INTERP_TOL` (alum-bronze
-stand-in, full grid: 1.4e-7 with 7 nodes, 4.7e-13 with 13); further off, the
+on posterior-sized boxes its error then falls below :data:`_INTERP_TOL` (measured:
+``docs/results.md``, "G1 refit"); further off, the
 quadrature of every draw costs less. It decides the cost only, never the accuracy."""
 
 
