@@ -186,8 +186,8 @@ PRELUDE = """#include <math.h>
 """Head of every emitted source. ``SGDSTAT_FLUSH_BEGIN``/``END`` bracket a kernel's body:
 on x86 they set the flush-to-zero and denormals-are-zero bits of MXCSR and restore the
 caller's value, so subnormal numbers (below 2.2e-308, e.g. ``exp`` of the far tail of a
-narrow lobe) count as 0 instead of taking the processor's slow path (measured 2x per
-sample on the Beckmann objective)."""
+narrow lobe) count as 0 instead of taking the processor's slow path (that path's cost on the
+Beckmann objective: ``docs/results.md``, "Fit")."""
 
 
 def _cube_root_of(name: str, origin: dict) -> str | None:
