@@ -18,13 +18,13 @@ likelihood points stay within the iid posterior's reach of the fit, where that r
 is far below a nat; whether it is, is measured after every run against the full data
 (:mod:`sgdstat.posterior.exactness`). The expansion is in box coordinates rather than in
 the sampler's ``z`` because the difference is smooth in the natural parameters: near a
-bound ``z`` is the logarithm of the distance to it (silver-paint green, ``F0`` near 0,
-4,000 of 923,688 samples: the quadratic in ``z`` misses the difference by 640 nats 2.5
-units of ``z_F0`` from the mode, the one in box coordinates by 0.05).
+bound ``z`` is the logarithm of the distance to it (near ``F0 = 0`` the quadratic in ``z``
+misses the difference by hundreds of nats where the one in box coordinates misses it by a
+fraction of one: ``docs/results.md``, "Posterior").
 
 Far from ``u_hat`` neither an unbounded quadratic nor the raw subsample can be trusted
-(the raw subsample likelihood was measured thousands of nats above the true maximum 16
-standard deviations out, which gave an earlier version's walkers a spurious mode). The
+(far out the raw subsample likelihood can lie far above the true maximum, which gave an
+earlier version's walkers a spurious mode: ``docs/results.md``, "Posterior"). The
 corrected likelihood is therefore blended, by a smooth weight of the Mahalanobis radius
 ``r = sqrt(du^T P du)`` (``P`` the curvature of the tempered full-data likelihood at
 ``u_hat``), into the full data's own second-order expansion

@@ -22,18 +22,18 @@ or on ``F0 - F1 = c`` (about one channel in three of the published table: ``F0 =
 ``F0 - F1 = 1``, ``p = 0``, ``rho_s = 0``), the likelihood still rises beyond it, and the
 constrained estimator stays on the bound. A Gaussian posterior of the sandwich's width
 truncated there puts its mass well inside, and the parameters correlated with the pinned
-one shift to compensate (measured on chrome red, ``F0 = 0`` and ``F0 - F1 = 1``: the
-posterior-median fit's cube-root RMS 2.1 times the fit's, ``rho_s`` 0.32 [0.14, 0.56]
-against a fit of 0.114). So the posterior is taken on the face of the active constraints:
-those parameters keep their fitted values (``F1 = F0 - c`` follows ``F0`` when only the
-Fresnel constraint is active), reported as pinned.
+one shift to compensate (chrome red, ``F0 = 0`` and ``F0 - F1 = 1``; measured:
+``docs/results.md``, "Posterior"). So the posterior is taken on the face of the active
+constraints: those parameters keep their fitted values (``F1 = F0 - c`` follows ``F0``
+when only the Fresnel constraint is active), reported as pinned.
 
 ``u`` is projected onto the feasible set (box and Fresnel constraint,
 :meth:`ParameterSpace.project`): the contraction towards a fit can leave it at the iid
-posterior's scale, and outside it the likelihood may rise above the fit's (measured on
-chrome red before pinning: 800 nats). ``l`` is either the full-data likelihood (the
-exact density) or a subsample likelihood corrected by a control variate
-(:mod:`sgdstat.posterior.control_variate`; what the sampler evaluates at every step).
+posterior's scale, and outside it the likelihood may rise above the fit's (on chrome red
+before pinning by hundreds of nats: ``docs/results.md``, "Posterior"). ``l`` is either
+the full-data likelihood (the exact density) or a subsample likelihood corrected by a
+control variate (:mod:`sgdstat.posterior.control_variate`; what the sampler evaluates at
+every step).
 :class:`LogPosterior` is vectorised: emcee (``vectorize=True``) hands over a whole
 half-ensemble, and the likelihood is called once on the walkers inside the prior support.
 """

@@ -3,17 +3,18 @@
 The residuals ``r(x) = T(y(x)) - T(f(x; theta_hat))`` of a BRDF fit to measured data are
 not independent noise: they are dominated by what the model cannot represent, which is
 smooth over the ``(theta_h, theta_d, phi_d)`` grid (on the NBRDF stand-ins of real MERL
-materials the correlation reaches 5-60 bins along ``theta_h`` and ``theta_d`` and often
-the whole ``phi_d`` axis), and larger near the specular peak than elsewhere. The model is
+materials the correlation reaches tens of bins along ``theta_h`` and ``theta_d`` and often
+the whole ``phi_d`` axis; measured: ``docs/results.md``, "Posterior"), and larger near
+the specular peak than elsewhere. The model is
 
     r(x) = s(x) u(x),    Cov(u(x), u(x')) = rho(x - x'),
     rho(l) = (1 - eta) prod_a exp(-|l_a| / L_a) + eta [l = 0],
 
 with ``s(x)`` the local root mean square of the residuals over a window of grid cells
-(:func:`local_scale`; heteroscedastic: the peak's residuals are 10-100 times the diffuse
-region's) and ``u`` a standardised field with a separable exponential correlation of
-lengths ``L_a`` (bins) plus an uncorrelated part ``eta`` (the nugget: measurement noise).
-``eta`` and ``L_a`` are fitted by least squares to the empirical autocorrelation of
+(:func:`local_scale`; heteroscedastic: the peak's residuals are much larger than the
+diffuse region's) and ``u`` a standardised field with a separable exponential correlation
+of lengths ``L_a`` (bins) plus an uncorrelated part ``eta`` (the nugget: measurement
+noise). ``eta`` and ``L_a`` are fitted by least squares to the empirical autocorrelation of
 ``u`` along each axis (:func:`fit_misfit`). The exponential form is the roughest of the
 usual stationary families and has the heaviest tail, so where the true correlation is
 smoother (Gaussian-like at short lags, as for the NBRDF stand-ins) it errs towards more
@@ -50,9 +51,9 @@ __all__ = [
 
 WINDOW_FRACTION = (1 / 18, 1 / 18, 1 / 20)
 """Window of :func:`local_scale` per axis, as a fraction of the axis length (5 x 5 x 9
-cells on the 90 x 90 x 180 MERL grid; at least 3 cells, always odd). The variability
-``J`` of the stand-ins changes by less than 10% between windows of half and twice this
-size."""
+cells on the 90 x 90 x 180 MERL grid; at least 3 cells, always odd). How much the
+variability ``J`` of the stand-ins depends on this size: ``docs/results.md``,
+"Posterior"."""
 
 MAX_LAG_FRACTION = 0.4
 """Largest lag of the autocorrelation fit, as a fraction of the axis length (at most 40

@@ -12,9 +12,9 @@ of :class:`~sgdstat.fit.transforms.ParameterSpace`, model parameters only) and `
 long-run covariance of its score under the misfit model
 (:func:`~sgdstat.posterior.misfit.score_variability`). ``J v = lambda H v`` gives the
 variance inflation ``lambda_i`` (floored at 1: never narrower than the iid posterior)
-along each direction; on the NBRDF stand-ins the ``lambda_i`` of one channel span one to
-two decades (e.g. 800 for ``rho_d`` against 60,000 for ``F1``), so no single factor
-makes every parameter honest.
+along each direction; on the NBRDF stand-ins the ``lambda_i`` of one channel span decades
+(measured: ``docs/results.md``, "Posterior"), so no single factor makes every parameter
+honest.
 
 Methods (:data:`METHODS`):
 
