@@ -9,7 +9,8 @@ where they work). The library is compiled once per machine (the cache of
 :mod:`sgdstat.fit.cbuild`). Like the fit kernels it flushes subnormal numbers to zero, so
 it agrees with the NumPy route to rounding, about 1e-13 relative, down to the smallest
 normal double, 2.2e-308 (``tests/unit/test_sgd.py``; ``G1 = 1 / (1 + Lambda)`` cannot
-see the difference); it is 3-4 times faster.
+see the difference); its speed against the NumPy route:
+``docs/results.md``, "SGD G1 table and the compiled exact Lambda".
 """
 
 from __future__ import annotations

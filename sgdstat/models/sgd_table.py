@@ -25,9 +25,9 @@ coefficient columns).
   and MX graphs do not grow with the table; its active-basis search is written with the
   :class:`~sgdstat.backend.Namespace` whitelist (``xp.where``, ``xp.matvec``). The data
   product is emitted as ``sum_r W[:, r] * c[start + r]`` (4 gathers and 4 element-wise
-  products), which equals ``xp.matvec(B, c)`` and evaluates 1.2-1.4x (value) and
-  2.8-3x (value and gradient) faster than CasADi's sparse ``mtimes`` on 1.1 million
-  rows (``benchmarks/bench_sgd_table.py``).
+  products), which equals ``xp.matvec(B, c)`` and evaluates faster than CasADi's sparse
+  ``mtimes`` (``benchmarks/bench_sgd_table.py``; its numbers:
+  ``docs/results.md``, "SGD G1 table and the compiled exact Lambda").
 
 Outside the tabulated ``u`` range:
 
@@ -49,18 +49,15 @@ the one-sided derivatives from inside. Finite or infinite inputs never give NaN;
 NumPy a NaN input gives NaN (CasADi: NaN parameters give unspecified finite values).
 
 Accuracy of the default table (:data:`DEFAULT_SPEC`, ``165 x 126 x 95`` coefficients)
-against the exact G1, maximum over 1e5 random points (``benchmarks/bench_sgd_table.py``;
-``tests/unit/test_sgd_table.py`` asserts ``1e-5`` on 1e4 points of each kind):
+against the exact G1: ``tests/unit/test_sgd_table.py`` asserts ``1e-5`` on 1e4 points of
+each kind, for ``alpha`` in ``[1e-5, 2]``, ``p`` in ``[0, 3]`` (the contract) and for the
+fitter's box ``alpha`` in ``[1e-6, 2]``, ``p`` in ``[0, 4]``, with ``theta`` uniform on
+``[0, pi/2)`` and with ``log cot theta`` uniform on ``[-30, 3]`` (grazing angles, where
+small ``alpha`` varies). The measured maxima (``benchmarks/bench_sgd_table.py``):
+``docs/results.md``, "SGD G1 table and the compiled exact Lambda".
 
-* ``alpha`` in ``[1e-5, 2]``, ``p`` in ``[0, 3]`` (the contract): ``1.7e-6``, both for
-  ``theta`` uniform on ``[0, pi/2)`` and for ``log cot theta`` uniform on ``[-30, 3]``
-  (grazing angles, where small ``alpha`` varies);
-* the fitter's box ``alpha`` in ``[1e-6, 2]``, ``p`` in ``[0, 4]``: ``1.7e-6`` for uniform
-  ``theta``, up to ``5.6e-6`` with grazing angles (worst at ``alpha ~ 1e-6``, ``p ~ 4``,
-  ``theta`` within ``1e-9`` rad of the horizon).
-
-Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core: 8-11 s of CPU
-time measured with 8-11 jobs sharing 2 cores (30-32 s wall), 24 s CPU (88 s wall) with 14.
+Building it takes ``165 * 126 * 95 ~ 2.0e6`` exact evaluations on one core (its measured
+time: the same section).
 
 The table is cached on disk and loaded once per process by
 :mod:`sgdstat.models.sgd_table_cache` (:func:`~sgdstat.models.sgd_table_cache.get_table`,
