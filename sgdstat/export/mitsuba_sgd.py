@@ -21,7 +21,8 @@ Usage::
 Mitsuba's LLVM variants need an LLVM that compiles Dr.Jit's ``minimum``/``maximum``:
 Debian 12's LLVM 14 and 15 abort (``Cannot select: fminimum``), ``libllvm19`` works.
 Its speed is measured by ``benchmarks/bench_mitsuba_sgd.py`` against the exported GGX
-``roughconductor`` blend.
+``roughconductor`` blend (the numbers: ``docs/results.md``, "Exports: the Mitsuba 3 SGD
+plugin").
 """
 
 from __future__ import annotations
