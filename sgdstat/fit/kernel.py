@@ -218,24 +218,12 @@ def _features_source(trace, vector_math) -> str:
     overlap, which ``GCC ivdep`` tells the compiler (it cannot prove it for an unknown
     ``n`` and gives up vectorising with a dozen rows to check)."""
     code = simd.emit(trace.feat, None, lambda i_in, nz: f"a{nz}[i]", prefix="f")
-    pad = "\n    "
     rows = [f"const double* restrict a{k} = angT + {k} * n;" for k in range(3)]
     rows += [f"double* restrict o{m} = outT + {m} * n;" for m in range(len(code.outputs))]
     stores = [f"o{m}[i] = {o};" for m, o in enumerate(code.outputs)]
-    return f"""{simd.PRELUDE}{simd.vector_declarations(code.calls, vector_math)}
-
-int sgdstat_features(long long int n, const double* restrict angT, double* restrict outT) {{
-  SGDSTAT_FLUSH_BEGIN
-  long long int i;
-  {pad[:-2].join(rows + code.invariant)}
-  _Pragma("GCC ivdep")
-  for (i = 0; i < n; ++i) {{
-    {pad.join(code.lane + stores)}
-  }}
-  SGDSTAT_FLUSH_END
-  return 0;
-}}
-"""
+    return simd.map_source(
+        "sgdstat_features(long long int n, const double* restrict angT, double* restrict outT)",
+        code, vector_math, rows, stores)
 
 
 class _Kernels:

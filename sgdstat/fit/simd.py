@@ -41,6 +41,7 @@ __all__ = [
     "cbrt_pays",
     "emit",
     "isa_flags",
+    "map_source",
     "vector_declarations",
 ]
 
@@ -188,6 +189,42 @@ on x86 they set the flush-to-zero and denormals-are-zero bits of MXCSR and resto
 caller's value, so subnormal numbers (below 2.2e-308, e.g. ``exp`` of the far tail of a
 narrow lobe) count as 0 instead of taking the processor's slow path (that path's cost on the
 Beckmann objective: ``docs/results.md``, "Fit")."""
+
+
+def map_source(signature: str, code, vector_math, setup=(), stores=()) -> str:
+    """C source of an element-wise kernel over ``n`` samples.
+
+    ``int <signature>`` (which declares ``n``) runs the ``setup`` lines and ``code``'s
+    invariants once, then ``code``'s lane statements and ``stores`` for every ``i < n`` in
+    a loop the compiler vectorises (``GCC ivdep``: the caller's outputs never overlap,
+    which the compiler cannot prove for an unknown ``n``), between
+    ``SGDSTAT_FLUSH_BEGIN``/``END`` (:data:`PRELUDE`).
+
+    Parameters
+    ----------
+    signature : str
+        Name and parameter list, e.g. ``"f(long long int n, const double* x)"``.
+    code : the result of :func:`emit`
+    vector_math : sequence of str
+        Vector math functions the compiler can call (:func:`vector_declarations`).
+    setup, stores : sequence of str
+        C statements.
+    """
+    pad = "\n    "
+    return f"""{PRELUDE}{vector_declarations(code.calls, vector_math)}
+
+int {signature} {{
+  SGDSTAT_FLUSH_BEGIN
+  long long int i;
+  {pad[:-2].join([*setup, *code.invariant])}
+  _Pragma("GCC ivdep")
+  for (i = 0; i < n; ++i) {{
+    {pad.join([*code.lane, *stores])}
+  }}
+  SGDSTAT_FLUSH_END
+  return 0;
+}}
+"""
 
 
 def _cube_root_of(name: str, origin: dict) -> str | None:

@@ -90,27 +90,15 @@ def _source(code, n_sets: int, vector_math) -> str:
     is 0."""
     from sgdstat.fit import simd
 
-    pad = "\n    "
     rows = [f"const double* restrict c{k} = cols[{k}];" for k in range(len(GEOMETRY_COLUMNS))]
     stores = [f"out[{n_sets} * i + {s}] = ok[i] ? {o} : 0.0;"
               for s, o in enumerate(code.outputs)]
-    return f"""{simd.PRELUDE}{simd.vector_declarations(code.calls, vector_math)}
-
-int sgdstat_brdf(long long int n, const double* const* cols, const double* restrict g1i,
-                 const double* restrict g1o, const unsigned char* restrict ok,
-                 const double* restrict z, double* restrict out) {{
-  SGDSTAT_FLUSH_BEGIN
-  long long int i;
-  (void)g1i; (void)g1o;
-  {pad[:-2].join(rows + code.invariant)}
-  _Pragma("GCC ivdep")
-  for (i = 0; i < n; ++i) {{
-    {pad.join(code.lane + stores)}
-  }}
-  SGDSTAT_FLUSH_END
-  return 0;
-}}
-"""
+    signature = ("sgdstat_brdf(long long int n, const double* const* cols, "
+                 "const double* restrict g1i, const double* restrict g1o, "
+                 "const unsigned char* restrict ok, const double* restrict z, "
+                 "double* restrict out)")
+    return simd.map_source(signature, code, vector_math, ["(void)g1i; (void)g1o;", *rows],
+                           stores)
 
 
 class CompiledBRDF:
