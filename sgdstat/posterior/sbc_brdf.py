@@ -60,8 +60,9 @@ class BRDFSimulation:
         Sampler moves (:data:`sgdstat.posterior.moves.MOVES`).
 
     The defaults of the fields that the configuration sets are the schema's
-    (:data:`sgdstat.config.DEFAULTS`: ``model``, ``kind`` and ``dims`` from ``sbc``, the
-    cut from ``data``, ``scale``, ``nwalkers`` and ``moves`` from ``posterior``).
+    (:data:`sgdstat.config.DEFAULTS`: ``model``, ``kind``, ``dims``, ``nsteps`` and ``burn``
+    from ``sbc``, the cut from ``data``, ``scale``, ``nwalkers`` and ``moves`` from
+    ``posterior``).
     """
 
     model: str = DEFAULTS["sbc"]["model"]
@@ -72,8 +73,8 @@ class BRDFSimulation:
     misfit_lengths: tuple = ((0.08, 0.3), (0.08, 0.3), (1.0, 3.0))
     scale: str = DEFAULTS["posterior"]["scale"]
     n_sub: int = 0
-    nsteps: int = 2000
-    burn: int = 500
+    nsteps: int = DEFAULTS["sbc"]["steps"]
+    burn: int = DEFAULTS["sbc"]["burn"]
     nwalkers: int = DEFAULTS["posterior"]["nwalkers"]
     moves: str = DEFAULTS["posterior"]["moves"]
 
@@ -222,8 +223,8 @@ def run_variant(
     seed: int,
     model: str = DEFAULTS["sbc"]["model"],
     kind: str = DEFAULTS["sbc"]["likelihood"],
-    nsteps: int = 2000,
-    burn: int = 500,
+    nsteps: int = DEFAULTS["sbc"]["steps"],
+    burn: int = DEFAULTS["sbc"]["burn"],
     L: int = 99,
     progress: bool = True,
     overrides: Mapping | None = None,
