@@ -51,6 +51,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from sgdstat.config import DEFAULTS
 from sgdstat.geometry import half_diff_above
 from sgdstat.render.analytic import rgb_geometry
 from sgdstat.render.lighting import PointLight, SkyEnvironment, tangent_frame
@@ -74,7 +75,7 @@ class SphereView:
     Parameters
     ----------
     resolution : int, optional
-        Image side ``N`` in pixels (default 256).
+        Image side ``N`` in pixels (default the schema's ``render.size``, 256).
 
     Attributes
     ----------
@@ -88,7 +89,7 @@ class SphereView:
         The view direction ``(0, 0, 1)`` in each pixel's local frame.
     """
 
-    resolution: int = 256
+    resolution: int = DEFAULTS["render"]["size"]
 
     def __post_init__(self):
         n_px = int(self.resolution)
@@ -210,10 +211,10 @@ def render_spheres(
     proposal,
     lighting,
     *,
-    resolution: int = 256,
-    spp: int = 64,
+    resolution: int = DEFAULTS["render"]["size"],
+    spp: int = DEFAULTS["render"]["spp"],
     sun_spp=None,
-    seed: int = 0,
+    seed: int = DEFAULTS["render"]["seed"],
 ):
     """Render several BRDFs on the unit sphere with the same sampled directions.
 
@@ -279,10 +280,10 @@ def render_sphere(
     material: Material,
     lighting,
     *,
-    resolution: int = 256,
-    spp: int = 64,
+    resolution: int = DEFAULTS["render"]["size"],
+    spp: int = DEFAULTS["render"]["spp"],
     sun_spp=None,
-    seed: int = 0,
+    seed: int = DEFAULTS["render"]["seed"],
 ):
     """Render the unit sphere of a material under a lighting.
 
@@ -293,14 +294,15 @@ def render_sphere(
     lighting : SkyEnvironment or PointLight
         The lighting (see :mod:`sgdstat.render.lighting`).
     resolution : int, optional
-        Image side in pixels (default 256).
+        Image side in pixels (default the schema's ``render.size``, 256).
     spp : int, optional
-        BRDF-proposal samples per pixel (sky only).
+        BRDF-proposal samples per pixel (sky only; default ``render.spp``, 64).
     sun_spp : int, optional
         Sun-disc samples per pixel (sky only; default ``max(1, spp // 8)``). Pixels whose
         tangent plane the disc does not reach get none.
     seed : int, optional
-        Seed of the random streams (sky only; the point light is deterministic).
+        Seed of the random streams (sky only; the point light is deterministic; default
+        ``render.seed``).
 
     Returns
     -------
