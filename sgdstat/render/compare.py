@@ -339,7 +339,7 @@ def render_comparison(
     lighting=DEFAULTS["render"]["lighting"],
     resolution=DEFAULTS["render"]["size"],
     spp=DEFAULTS["render"]["spp"],
-    seed=0,
+    seed=DEFAULTS["render"]["seed"],
     proposal="sgd",
     defensive=0.5,
     operator="reinhard",
