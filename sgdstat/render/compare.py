@@ -365,7 +365,7 @@ def render_comparison(
         :class:`SkyEnvironment` / :class:`PointLight`.
     resolution, spp, seed : int, optional
         Passed to :func:`sgdstat.render.sphere.render_spheres` (defaults of ``lighting``,
-        ``resolution`` and ``spp``: the schema's ``render`` section).
+        ``resolution``, ``spp`` and ``seed``: the schema's ``render`` section).
     proposal : str, optional
         Label of the fit whose seed importance sampling drives every render (default
         ``"sgd"``; without it the first SGD fit, else the first fit).
